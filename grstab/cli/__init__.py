@@ -1,0 +1,42 @@
+"""The ``grstab`` command line: one module per subcommand, each with ``register(subparsers)``.
+
+A subcommand module's ``register`` adds its parser and sets ``func`` (``args -> int`` exit code)
+as the parser default. Errors meant for the user are raised as :class:`CliError` (or the core's
+ValueError subclasses) and printed as one line, never as a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+SUBCOMMAND_MODULES = [
+]
+
+
+class CliError(Exception):
+    """A user-facing error: printed as ``grstab: <message>`` with exit code 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="grstab", description="Ground-resonance stability analysis.")
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in SUBCOMMAND_MODULES:
+        importlib.import_module(f"grstab.cli.{name}").register(subparsers)
+    return parser
+
+
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (CliError, ValueError, OSError) as exc:
+        print(f"grstab: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,331 @@
+"""The ground-resonance rotor model: N blades on lead-lag hinges, rotating frame, hub on springs.
+
+This is the one definition of the model (spec 01-rotor-model.md), used by the simulator, the
+monitor and every analysis. Coordinates ``q = [x, y, phi_1 .. phi_N]`` (hub displacement in m,
+inertial frame; blade lag angles in rad, rotating frame), state ``s = [q, q']`` of length
+``2 (N + 2)``. Blade k sits at azimuth ``psi_k = psi + 2 pi (k - 1) / N``.
+
+Speed changes are treated as quasi-steady: ``Omega`` enters the equations as a parameter and the
+``Omega'`` (inertial lag moment) terms of a run-up are neglected.
+
+Functions take the blade-1 azimuth ``psi`` (rad) and the rotor speed ``omega`` (rad/s); ``psi``
+may be an array of shape ``(m,)``, in which case matrices come back stacked, shape ``(m, n, n)``.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+DAMPER_LAWS = ("linear", "saturated")
+
+
+class RotorDescriptionError(ValueError):
+    """A rotor description is invalid; the message names the offending field."""
+
+
+@dataclass(frozen=True)
+class Rotor:
+    """Physical parameters of the rotor on its landing gear (SI units).
+
+    Per-blade fields are arrays of shape ``(N,)``. ``lag_damping`` is the linear damper
+    coefficient ``C_k`` for a ``"linear"`` blade and the zero-rate slope ``C_L`` for a
+    ``"saturated"`` one. ``damper_chi_bar`` (N m s^2/rad^2) and ``damper_v_limit`` (rad/s) only
+    matter for saturated blades. A removed damper is ``lag_damping = 0`` (and ``chi_bar = 0``).
+    """
+
+    name: str
+    static_moment: np.ndarray  # S_k, kg m
+    inertia: np.ndarray  # J_k about the hinge, kg m^2
+    lag_stiffness: np.ndarray  # K_k, N m/rad
+    lag_damping: np.ndarray  # C_k or C_L, N m s/rad
+    hinge_offset: float  # a, m
+    hub_mass: np.ndarray  # [M_x, M_y], kg, blades included
+    hub_damping: np.ndarray  # [C_x, C_y], N s/m
+    hub_stiffness: np.ndarray  # [K_x, K_y], N/m
+    omega_nominal: float  # rad/s
+    damper_law: tuple[str, ...] = ()
+    damper_chi_bar: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    damper_v_limit: float = np.deg2rad(1.0)
+
+    def __post_init__(self):
+        # The blade count is the length of the first per-blade field given as a list; scalars
+        # apply to every blade.
+        sizes = [np.size(getattr(self, f)) for f in ("static_moment", "inertia", "lag_stiffness", "lag_damping")
+                 if np.ndim(getattr(self, f)) > 0]
+        n = sizes[0] if sizes else 1
+        if n < 1:
+            raise RotorDescriptionError("static_moment: a rotor needs at least one blade")
+        for name in ("static_moment", "inertia", "lag_stiffness", "lag_damping"):
+            object.__setattr__(self, name, _per_blade(getattr(self, name), n, name))
+        if not self.damper_law:
+            object.__setattr__(self, "damper_law", ("linear",) * n)
+        object.__setattr__(self, "damper_law", tuple(self.damper_law))
+        chi = np.zeros(n) if np.size(self.damper_chi_bar) == 0 else self.damper_chi_bar
+        object.__setattr__(self, "damper_chi_bar", _per_blade(chi, n, "damper_chi_bar"))
+        for name in ("hub_mass", "hub_damping", "hub_stiffness"):
+            object.__setattr__(self, name, _per_blade(getattr(self, name), 2, name))
+        validate(self)
+
+    @property
+    def n_blades(self) -> int:
+        return self.static_moment.shape[0]
+
+    @property
+    def n_dof(self) -> int:
+        """Number of generalised coordinates, N + 2."""
+        return self.n_blades + 2
+
+    @property
+    def n_states(self) -> int:
+        """State length, 2 (N + 2)."""
+        return 2 * self.n_dof
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """Boolean mask, shape (N,): blades with the saturated hydraulic damper."""
+        return np.array([law == "saturated" for law in self.damper_law])
+
+    def replace(self, **changes) -> "Rotor":
+        return dataclasses.replace(self, **changes)
+
+    def aged(self, stiffness_deviation=0.0, damping_deviation=0.0) -> "Rotor":
+        """The rotor with relative per-blade deviations applied.
+
+        ``K_k -> (1 + dK_k) K_k`` and, for the damper, ``C_k -> (1 + dC_k) C_k``; a saturated
+        damper has both ``C_L`` and ``chi_bar`` scaled by ``(1 + dC_k)`` (``dC_k = -1``: damper lost).
+        Scalars apply to every blade.
+        """
+        dk = _per_blade(stiffness_deviation, self.n_blades, "stiffness_deviation")
+        dc = _per_blade(damping_deviation, self.n_blades, "damping_deviation")
+        if np.any(dk < -1.0) or np.any(dc < -1.0):
+            raise RotorDescriptionError("stiffness_deviation/damping_deviation: must be >= -1 (a property cannot go negative)")
+        return self.replace(
+            lag_stiffness=self.lag_stiffness * (1.0 + dk),
+            lag_damping=self.lag_damping * (1.0 + dc),
+            damper_chi_bar=self.damper_chi_bar * (1.0 + dc),
+        )
+
+    def with_damper(self, law: str, cl_ratio: float | None = None, chi_bar: float = 1.2203e6,
+                    v_limit: float = np.deg2rad(1.0)) -> "Rotor":
+        """Every blade given the damper ``law``; for ``"saturated"``, ``C_L = cl_ratio * C_d``
+        with ``C_d`` the current linear coefficient."""
+        if law not in DAMPER_LAWS:
+            raise RotorDescriptionError(f"damper_law: {law!r} is not one of {DAMPER_LAWS}")
+        if law == "linear":
+            return self.replace(damper_law=("linear",) * self.n_blades, damper_chi_bar=np.zeros(self.n_blades))
+        if cl_ratio is None or not 0.0 <= cl_ratio <= 1.0:
+            raise RotorDescriptionError(f"cl_ratio: must be in [0, 1] for the saturated damper, got {cl_ratio}")
+        return self.replace(
+            damper_law=("saturated",) * self.n_blades,
+            lag_damping=cl_ratio * self.lag_damping,
+            damper_chi_bar=np.full(self.n_blades, chi_bar),
+            damper_v_limit=v_limit,
+        )
+
+    def deviations_from(self, nominal: "Rotor") -> tuple[np.ndarray, np.ndarray]:
+        """Relative (dK, dC) of this rotor against ``nominal``, per blade (0 where nominal is 0)."""
+        return (_relative(self.lag_stiffness, nominal.lag_stiffness),
+                _relative(self.lag_damping, nominal.lag_damping))
+
+
+def _relative(value, reference):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(reference != 0.0, value / np.where(reference != 0.0, reference, 1.0) - 1.0, 0.0)
+
+
+def _per_blade(value, n, name) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise RotorDescriptionError(f"{name}: expected {n} values, got shape {arr.shape}")
+    return arr.copy()
+
+
+def validate(rotor: Rotor) -> None:
+    """Raise RotorDescriptionError naming the first invalid field of ``rotor``."""
+    n = rotor.n_blades
+    checks = [
+        ("static_moment", rotor.static_moment, "positive", lambda v: v > 0),
+        ("inertia", rotor.inertia, "positive", lambda v: v > 0),
+        ("lag_stiffness", rotor.lag_stiffness, "non-negative", lambda v: v >= 0),
+        ("lag_damping", rotor.lag_damping, "non-negative", lambda v: v >= 0),
+        ("damper_chi_bar", rotor.damper_chi_bar, "non-negative", lambda v: v >= 0),
+        ("hub_mass", rotor.hub_mass, "positive", lambda v: v > 0),
+        ("hub_damping", rotor.hub_damping, "non-negative", lambda v: v >= 0),
+        ("hub_stiffness", rotor.hub_stiffness, "non-negative", lambda v: v >= 0),
+        ("hinge_offset", np.atleast_1d(rotor.hinge_offset), "non-negative", lambda v: v >= 0),
+        ("omega_nominal", np.atleast_1d(rotor.omega_nominal), "non-negative", lambda v: v >= 0),
+        ("damper_v_limit", np.atleast_1d(rotor.damper_v_limit), "positive", lambda v: v > 0),
+    ]
+    for name, values, word, ok in checks:
+        if not np.all(np.isfinite(values)) or not np.all(ok(values)):
+            raise RotorDescriptionError(f"{name}: must be finite and {word}, got {np.asarray(values).tolist()}")
+    if len(rotor.damper_law) != n:
+        raise RotorDescriptionError(f"damper_law: expected {n} entries, got {len(rotor.damper_law)}")
+    for law in rotor.damper_law:
+        if law not in DAMPER_LAWS:
+            raise RotorDescriptionError(f"damper_law: {law!r} is not one of {DAMPER_LAWS}")
+    # M(t) is positive definite iff its Schur complement on the hub block is: the hub masses
+    # must exceed what the blades' static moments take away (J_k M_x > sum S_k^2 sin^2 ...).
+    # The worst case over azimuth is checked on the bound sum S_k^2 / J_k.
+    blade_share = np.sum(rotor.static_moment**2 / rotor.inertia)
+    if np.any(rotor.hub_mass <= blade_share):
+        raise RotorDescriptionError(
+            f"hub_mass: {rotor.hub_mass.tolist()} kg must exceed sum(S_k^2/J_k) = {blade_share:.6g} kg, "
+            "otherwise the mass matrix M(t) is singular")
+
+
+# --- the equations of motion -------------------------------------------------------------------
+
+def blade_azimuths(rotor: Rotor, psi) -> np.ndarray:
+    """Azimuth of every blade, rad, shape ``psi.shape + (N,)``."""
+    n = rotor.n_blades
+    return np.asarray(psi, dtype=float)[..., None] + 2.0 * np.pi * np.arange(n) / n
+
+
+def ltp_matrices(rotor: Rotor, psi, omega: float):
+    """Mass, gyroscopic/damping and stiffness matrices ``M(psi), G(psi), K(psi)`` of
+    ``M q'' + G q' + K q = F`` (linear dampers at their zero-rate slope).
+
+    Returns three arrays of shape ``psi.shape + (N+2, N+2)`` in kg, N s/m, N/m (blade rows in
+    the matching angular units).
+    """
+    psi_k = blade_azimuths(rotor, psi)
+    shape = psi_k.shape[:-1]
+    n = rotor.n_dof
+    s_sin = rotor.static_moment * np.sin(psi_k)
+    s_cos = rotor.static_moment * np.cos(psi_k)
+    blades = np.arange(2, n)
+
+    mass = np.zeros(shape + (n, n))
+    mass[..., 0, 0] = rotor.hub_mass[0]
+    mass[..., 1, 1] = rotor.hub_mass[1]
+    mass[..., blades, blades] = rotor.inertia
+    mass[..., 0, 2:] = -s_sin
+    mass[..., 1, 2:] = s_cos
+    mass[..., 2:, 0] = -s_sin
+    mass[..., 2:, 1] = s_cos
+
+    damping = np.zeros(shape + (n, n))
+    damping[..., 0, 0] = rotor.hub_damping[0]
+    damping[..., 1, 1] = rotor.hub_damping[1]
+    damping[..., blades, blades] = rotor.lag_damping
+    damping[..., 0, 2:] = -2.0 * omega * s_cos
+    damping[..., 1, 2:] = -2.0 * omega * s_sin
+
+    stiffness = np.zeros(shape + (n, n))
+    stiffness[..., 0, 0] = rotor.hub_stiffness[0]
+    stiffness[..., 1, 1] = rotor.hub_stiffness[1]
+    stiffness[..., blades, blades] = rotor.lag_stiffness + rotor.hinge_offset * rotor.static_moment * omega**2
+    stiffness[..., 0, 2:] = omega**2 * s_sin
+    stiffness[..., 1, 2:] = -(omega**2) * s_cos
+    return mass, damping, stiffness
+
+
+def first_order(mass, damping, stiffness) -> np.ndarray:
+    """``A = [[0, I], [-M^-1 K, -M^-1 G]]`` from stacked second-order matrices."""
+    n = mass.shape[-1]
+    minv_k = np.linalg.solve(mass, stiffness)
+    minv_g = np.linalg.solve(mass, damping)
+    a = np.zeros(mass.shape[:-2] + (2 * n, 2 * n))
+    a[..., :n, n:] = np.eye(n)
+    a[..., n:, :n] = -minv_k
+    a[..., n:, n:] = -minv_g
+    return a
+
+
+def state_matrix(rotor: Rotor, psi, omega: float) -> np.ndarray:
+    """The LTP state matrix ``A(psi)`` of ``s' = A s`` linearised at rest, shape ``psi.shape + (2n, 2n)``."""
+    return first_order(*ltp_matrices(rotor, psi, omega))
+
+
+def force_input_matrix(rotor: Rotor, psi) -> np.ndarray:
+    """``B_F(psi)`` (shape ``psi.shape + (2n, 2)``): how hub forces ``[F_x, F_y]`` (N) enter ``s'``."""
+    mass, _, _ = ltp_matrices(rotor, psi, 0.0)
+    n = rotor.n_dof
+    select = np.zeros((n, 2))
+    select[0, 0] = select[1, 1] = 1.0
+    b = np.zeros(mass.shape[:-2] + (2 * n, 2))
+    b[..., n:, :] = np.linalg.solve(mass, np.broadcast_to(select, mass.shape[:-2] + (n, 2)))
+    return b
+
+
+def damper_moment(rotor: Rotor, lag_rate) -> np.ndarray:
+    """Lag damper moments ``f_k(phi_k')`` in N m, shape like ``lag_rate`` (..., N).
+
+    Linear blades: ``C_k v``. Saturated blades (spec 1): ``chi v|v| + C_L v`` below ``v_L``,
+    ``sign(v) chi_bar v_L^2`` above, with ``chi = chi_bar - C_L / v_L``.
+    """
+    v = np.asarray(lag_rate, dtype=float)
+    linear = rotor.lag_damping * v
+    if not rotor.saturated.any():
+        return linear
+    v_l = rotor.damper_v_limit
+    chi = rotor.damper_chi_bar - rotor.lag_damping / v_l
+    inside = chi * v * np.abs(v) + rotor.lag_damping * v
+    saturated = np.where(np.abs(v) < v_l, inside, np.sign(v) * rotor.damper_chi_bar * v_l**2)
+    return np.where(rotor.saturated, saturated, linear)
+
+
+def damper_slope(rotor: Rotor, lag_rate) -> np.ndarray:
+    """``d f_k / d phi_k'`` in N m s/rad, shape like ``lag_rate``."""
+    v = np.asarray(lag_rate, dtype=float)
+    linear = np.broadcast_to(rotor.lag_damping, v.shape)
+    if not rotor.saturated.any():
+        return linear.copy()
+    v_l = rotor.damper_v_limit
+    chi = rotor.damper_chi_bar - rotor.lag_damping / v_l
+    saturated = np.where(np.abs(v) < v_l, 2.0 * chi * np.abs(v) + rotor.lag_damping, 0.0)
+    return np.where(rotor.saturated, saturated, linear)
+
+
+def _split(rotor: Rotor, state):
+    s = np.asarray(state, dtype=float)
+    n = rotor.n_dof
+    return s[..., :n], s[..., n:]
+
+
+def accelerations(rotor: Rotor, state, psi: float, omega: float, force=(0.0, 0.0)) -> np.ndarray:
+    """``q''`` of the nonlinear model (nonlinear damper law), shape ``(N+2,)``.
+
+    ``state`` has shape (2n,); ``force`` is the hub force ``[F_x, F_y]`` in N.
+    """
+    q, qd = _split(rotor, state)
+    mass, damping, stiffness = ltp_matrices(rotor, psi, omega)
+    n = rotor.n_dof
+    blades = np.arange(2, n)
+    damping = damping.copy()
+    damping[blades, blades] = 0.0
+    rhs = -stiffness @ q - damping @ qd
+    rhs[2:] -= damper_moment(rotor, qd[2:])
+    rhs[:2] += np.asarray(force, dtype=float)
+    return np.linalg.solve(mass, rhs)
+
+
+def state_derivative(rotor: Rotor, state, psi: float, omega: float, force=(0.0, 0.0)) -> np.ndarray:
+    """``s'`` of the nonlinear model, shape (2n,)."""
+    _, qd = _split(rotor, state)
+    return np.concatenate([qd, accelerations(rotor, state, psi, omega, force)])
+
+
+def jacobian(rotor: Rotor, state, psi, omega: float) -> np.ndarray:
+    """``d s' / d s`` along a trajectory: the LTP ``A`` with each blade's damper replaced by its
+    local slope at the current lag rate. ``state`` (..., 2n), ``psi`` (...) -> (..., 2n, 2n)."""
+    _, qd = _split(rotor, state)
+    mass, damping, stiffness = ltp_matrices(rotor, psi, omega)
+    n = rotor.n_dof
+    blades = np.arange(2, n)
+    damping[..., blades, blades] = damper_slope(rotor, qd[..., 2:])
+    return first_order(mass, damping, stiffness)
+
+
+def mechanical_energy(rotor: Rotor, state, psi: float, omega: float) -> float:
+    """Kinetic plus potential energy in the rotating-frame sense, J: ``q'^T M q' / 2 + q^T K_s q / 2``
+    with ``K_s`` the symmetric part of ``K``. Conserved without damping for a non-rotating rotor."""
+    q, qd = _split(rotor, state)
+    mass, _, stiffness = ltp_matrices(rotor, psi, omega)
+    k_sym = 0.5 * (stiffness + stiffness.T)
+    return 0.5 * qd @ mass @ qd + 0.5 * q @ k_sym @ q
