@@ -14,9 +14,11 @@ may be an array of shape ``(m,)``, in which case matrices come back stacked, sha
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg import lapack
 
 DAMPER_LAWS = ("linear", "saturated")
 
@@ -329,3 +331,81 @@ def mechanical_energy(rotor: Rotor, state, psi: float, omega: float) -> float:
     mass, _, stiffness = ltp_matrices(rotor, psi, omega)
     k_sym = 0.5 * (stiffness + stiffness.T)
     return 0.5 * qd @ mass @ qd + 0.5 * q @ k_sym @ q
+
+
+class AgedDynamics:
+    """``accelerations(rotor.aged(dK, dC), state, psi, omega, force)`` fast, for one base rotor and
+    azimuth, speed, force and aging deviations that change from call to call (the simulator's
+    inner loop: no Rotor is rebuilt and no matrix is assembled per call).
+
+    This is not a second model: every coefficient is read off :func:`ltp_matrices` and
+    :func:`damper_moment`, using how they depend on their arguments: the matrices are first
+    harmonics in ``psi`` (``X0 + Xs sin psi + Xc cos psi``) and polynomials of degree 2 in
+    ``omega``; ``K`` is linear in the lag stiffnesses; and :meth:`Rotor.aged` scales each damper
+    moment by ``1 + dC_k``. The constructor checks the result against :func:`accelerations` at a
+    test point and raises ``RuntimeError`` if the model no longer has that structure.
+    """
+
+    _TEST_TOLERANCE = 1e-9  # relative, for the constructor's check
+
+    def __init__(self, rotor: Rotor):
+        self.rotor = rotor
+        n, nb = rotor.n_dof, rotor.n_blades
+        psi3 = np.array([0.0, 0.5 * np.pi, np.pi])
+
+        def harmonics(x):  # x: (3 azimuths psi3, ...) -> (3 [const, sin, cos], ...)
+            const = 0.5 * (x[0] + x[2])
+            return np.stack([const, x[1] - const, 0.5 * (x[0] - x[2])])
+
+        mass, _, _ = ltp_matrices(rotor, psi3, 0.0)
+        self._mass = harmonics(mass).reshape(3, n * n)  # [const, sin, cos] x (n n)
+        # [K | G] without the blade dampers (they enter through damper_moment), at omega = 0, 1, -1.
+        rows = []
+        for omega in (0.0, 1.0, -1.0):
+            _, damping, stiffness = ltp_matrices(rotor, psi3, omega)
+            damping[:, np.arange(2, n), np.arange(2, n)] = 0.0
+            rows.append(harmonics(np.concatenate([stiffness, damping], axis=-1)))
+        at0, plus, minus = rows
+        powers = np.stack([at0, 0.5 * (plus - minus), 0.5 * (plus + minus) - at0])  # (omega^0..2, 3, n, 2n)
+        self._coupling = powers.reshape(9 * n, 2 * n)
+        # dK/dK_k times the nominal K_k: the stiffness-aging term is -sum_k dK_k (this[k] @ q).
+        unit = [ltp_matrices(rotor.replace(lag_stiffness=np.eye(nb)[k] if k < nb else np.zeros(nb)), 0.0, 0.0)[2]
+                for k in range(nb + 1)]
+        self._stiffness_aging = np.stack([unit[k] - unit[nb] for k in range(nb)]) * rotor.lag_stiffness[:, None, None]
+        self._n = n
+        self._check()
+
+    def accelerations(self, state, psi: float, omega: float, force, stiffness_deviation,
+                      damping_deviation) -> np.ndarray:
+        """``q''`` (shape ``(N+2,)``) of ``rotor.aged(stiffness_deviation, damping_deviation)``.
+
+        ``state`` (2n,), ``psi`` (rad) and ``omega`` (rad/s) scalars, ``force`` (2,) in N, the
+        deviations arrays of shape ``(N,)`` (no broadcasting here: this is the hot path).
+        """
+        n = self._n
+        s, c = math.sin(psi), math.cos(psi)
+        trig = np.array([1.0, s, c])
+        weights = np.concatenate([trig, omega * trig, omega * omega * trig])
+        rhs = -(weights @ (self._coupling @ state).reshape(9, n))
+        rhs -= stiffness_deviation @ (self._stiffness_aging @ state[:n])
+        rhs[2:] -= (1.0 + damping_deviation) * damper_moment(self.rotor, state[n + 2:])
+        rhs[:2] += force
+        # M(psi) is symmetric positive definite (validate() guarantees it): Cholesky solve.
+        _, q_ddot, info = lapack.dposv((trig @ self._mass).reshape(n, n), rhs)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"AgedDynamics: mass matrix not positive definite at psi={psi} (info {info})")
+        return q_ddot
+
+    def _check(self) -> None:
+        rotor, nb = self.rotor, self.rotor.n_blades
+        rng = np.random.default_rng(12345)
+        state = rng.standard_normal(rotor.n_states) * 1e-2
+        # lag rates on both sides of the saturated damper's limit
+        state[self._n + 2:] = rotor.damper_v_limit * np.linspace(-2.0, 2.0, nb) * rng.uniform(0.5, 1.0, nb)
+        dk, dc = rng.uniform(-0.5, 0.5, nb), rng.uniform(-1.0, 0.5, nb)
+        psi, omega, force = 1.234, 1.1 * rotor.omega_nominal + 1.0, np.array([123.0, -45.0])
+        fast = self.accelerations(state, psi, omega, force, dk, dc)
+        reference = accelerations(rotor.aged(dk, dc), state, psi, omega, force)
+        if not np.allclose(fast, reference, rtol=self._TEST_TOLERANCE, atol=self._TEST_TOLERANCE * np.abs(reference).max()):
+            raise RuntimeError("AgedDynamics: the model no longer decomposes as assumed; "
+                               f"max difference {np.abs(fast - reference).max():.3g}")
