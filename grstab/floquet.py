@@ -1,0 +1,184 @@
+"""Floquet analysis of linear time-periodic systems ``s' = A(t) s`` (spec 02, section 2.2).
+
+The monodromy matrix ``R = Phi(T, 0)`` is computed two ways:
+
+- :func:`monodromy` / :func:`ltp_monodromy`: accurate adaptive integration of ``Phi' = A(t) Phi``
+  over one period (the reference);
+- :func:`switched_monodromy`: the switched approximation ``R_a = prod_{k = n_h-1 .. 0} expm(A_k h)``
+  with ``A`` held constant on each sub-interval, batched over any leading dimensions (many
+  parameter points at once) with a numpy scaling-and-squaring Pade exponential on stacks
+  (:func:`expm_stack`).
+
+The characteristic multipliers are the eigenvalues of ``R``; the system is exponentially stable
+iff all have modulus < 1. Floquet exponents are ``log(mu) / T`` (1/s); their real parts are the
+Lyapunov exponents of the linear system.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .model import Rotor, state_matrix
+
+# Pade(13) coefficients and the 1-norm bound below which it is accurate to double precision
+# without scaling (Higham 2005, "The scaling and squaring method for the matrix exponential
+# revisited", Table 2.3).
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+           129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
+           40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+_THETA13 = 5.371920351148152
+
+# Matrices per batched chunk: bounds the temporaries of expm_stack (about a dozen n x n arrays
+# per matrix) to a few tens of MB for 12 x 12 blocks.
+_CHUNK_MATRICES = 8192
+
+
+def expm_stack(a) -> np.ndarray:
+    """Matrix exponential of every matrix of a stack ``a`` (shape ``(..., n, n)``, real or complex).
+
+    Scaling and squaring with the degree-13 Pade approximant, the scaling chosen per matrix from
+    its 1-norm (the algorithm of ``scipy.linalg.expm`` without the lower-degree shortcuts), all in
+    batched numpy so that thousands of small exponentials cost a few array operations.
+    """
+    a = np.asarray(a)
+    if a.ndim < 2 or a.shape[-1] != a.shape[-2]:
+        raise ValueError(f"a: expected a stack of square matrices (..., n, n), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("a: matrices must be finite")
+    if a.ndim == 2:
+        return expm_stack(a[None])[0]
+    norm1 = np.abs(a).sum(axis=-2).max(axis=-1)
+    squarings = np.maximum(0, np.ceil(np.log2(np.maximum(norm1, 1e-300) / _THETA13))).astype(int)
+    x = a / np.ldexp(1.0, squarings)[..., None, None]
+    b = _PADE13
+    eye = np.broadcast_to(np.eye(a.shape[-1], dtype=x.dtype), x.shape)
+    x2 = x @ x
+    x4 = x2 @ x2
+    x6 = x4 @ x2
+    u = x @ (x6 @ (b[13] * x6 + b[11] * x4 + b[9] * x2) + b[7] * x6 + b[5] * x4 + b[3] * x2 + b[1] * eye)
+    v = x6 @ (b[12] * x6 + b[10] * x4 + b[8] * x2) + b[6] * x6 + b[4] * x4 + b[2] * x2 + b[0] * eye
+    r = np.linalg.solve(v - u, v + u)
+    for i in range(int(squarings.max(initial=0))):
+        todo = squarings > i
+        r = np.where(todo[..., None, None], r @ r, r) if not todo.all() else r @ r
+    return r
+
+
+def ordered_product(stack) -> np.ndarray:
+    """``stack[..., m-1, :, :] @ ... @ stack[..., 0, :, :]`` for a stack of shape ``(..., m, n, n)``.
+
+    The time-ordered product (later factors on the left), by pairwise reduction: ``log2(m)``
+    batched matrix products instead of ``m`` sequential ones.
+    """
+    stack = np.asarray(stack)
+    if stack.ndim < 3 or stack.shape[-1] != stack.shape[-2] or stack.shape[-3] < 1:
+        raise ValueError(f"stack: expected shape (..., m >= 1, n, n), got {stack.shape}")
+    while stack.shape[-3] > 1:
+        m = stack.shape[-3]
+        even = m - m % 2
+        pairs = stack[..., 1:even:2, :, :] @ stack[..., 0:even:2, :, :]
+        stack = np.concatenate([pairs, stack[..., even:, :, :]], axis=-3) if m % 2 else pairs
+    return stack[..., 0, :, :]
+
+
+def switched_monodromy(a_stack, h) -> np.ndarray:
+    """Switched approximation of the monodromy, ``prod_{k = n_h-1 .. 0} expm(A_k h)``.
+
+    ``a_stack``: shape ``(..., n_h, n, n)``, the state matrix held on each of the ``n_h``
+    sub-intervals (1/s). ``h``: the sub-interval length (s), a scalar or an array broadcastable
+    to the leading dimensions ``a_stack.shape[:-3]`` (one step per parameter point, e.g. when the
+    rotor speed, hence the period, varies). Returns shape ``(..., n, n)``.
+    """
+    a_stack = np.asarray(a_stack, dtype=float)
+    if a_stack.ndim < 3 or a_stack.shape[-1] != a_stack.shape[-2]:
+        raise ValueError(f"a_stack: expected shape (..., n_h, n, n), got {a_stack.shape}")
+    lead = a_stack.shape[:-3]
+    try:
+        h = np.broadcast_to(np.asarray(h, dtype=float), lead)
+    except ValueError:
+        raise ValueError(f"h: shape {np.shape(h)} does not broadcast to the leading dimensions {lead}") from None
+    if not np.all(np.isfinite(h)) or np.any(h <= 0.0):
+        raise ValueError("h: the sub-interval length must be finite and positive")
+    n_h, n = a_stack.shape[-3], a_stack.shape[-1]
+    flat_a = a_stack.reshape((-1, n_h, n, n))
+    flat_h = h.reshape(-1)
+    out = np.empty((flat_a.shape[0], n, n))
+    per_chunk = max(1, _CHUNK_MATRICES // n_h)
+    for start in range(0, flat_a.shape[0], per_chunk):
+        part = slice(start, start + per_chunk)
+        out[part] = ordered_product(expm_stack(flat_a[part] * flat_h[part, None, None, None]))
+    return out.reshape(lead + (n, n))
+
+
+def ltp_monodromy(a_of_t: Callable[[float], np.ndarray], period: float, n: int, rtol: float = 1e-10,
+                  t0: float = 0.0) -> np.ndarray:
+    """Monodromy ``Phi(t0 + T, t0)`` of ``s' = A(t) s`` by adaptive integration (DOP853).
+
+    ``a_of_t(t)`` returns the ``(n, n)`` state matrix at time ``t`` (s); ``period`` is ``T`` (s).
+    ``rtol`` is the integrator's relative tolerance (absolute tolerance ``1e-3 rtol`` on the
+    entries of ``Phi``, which start at the identity). Returns shape ``(n, n)``.
+    """
+    if not (np.isfinite(period) and period > 0.0):
+        raise ValueError(f"period: must be finite and positive, got {period}")
+    if int(n) != n or n < 1:
+        raise ValueError(f"n: the state dimension must be a positive integer, got {n}")
+    if not 0.0 < rtol < 1.0:
+        raise ValueError(f"rtol: must be in (0, 1), got {rtol}")
+    n = int(n)
+
+    def rhs(t, phi_flat):
+        return (np.asarray(a_of_t(t)) @ phi_flat.reshape(n, n)).ravel()
+
+    sol = solve_ivp(rhs, (t0, t0 + period), np.eye(n).ravel(), method="DOP853", rtol=rtol, atol=1e-3 * rtol)
+    if not sol.success:
+        raise RuntimeError(f"ltp_monodromy: integration failed: {sol.message}")
+    return sol.y[:, -1].reshape(n, n)
+
+
+def monodromy(rotor: Rotor, omega: float, rtol: float = 1e-10) -> np.ndarray:
+    """Monodromy of the rotor's LTP model at constant speed ``omega`` (rad/s) over ``T = 2 pi / omega``,
+    from blade-1 azimuth 0, by accurate integration. Shape ``(2(N+2), 2(N+2))``."""
+    period = rotor_period(omega)
+    return ltp_monodromy(lambda t: state_matrix(rotor, omega * t, omega), period, rotor.n_states, rtol)
+
+
+def rotor_period(omega) -> np.ndarray | float:
+    """The LTP period ``T = 2 pi / omega`` (s) for rotor speed ``omega`` (rad/s, positive)."""
+    omega = np.asarray(omega, dtype=float)
+    if not np.all(np.isfinite(omega)) or np.any(omega <= 0.0):
+        raise ValueError(f"omega: the rotor speed must be finite and positive, got {omega.tolist()}")
+    period = 2.0 * np.pi / omega
+    return float(period) if period.ndim == 0 else period
+
+
+def multipliers(r) -> np.ndarray:
+    """Characteristic multipliers (eigenvalues of the monodromy ``r``, shape ``(..., n, n)``),
+    sorted by decreasing modulus; complex, shape ``(..., n)``."""
+    r = _square_stack(r, "r")
+    mu = np.linalg.eigvals(r).astype(complex)
+    order = np.argsort(-np.abs(mu), axis=-1, kind="stable")
+    return np.take_along_axis(mu, order, axis=-1)
+
+
+def max_multiplier(r) -> np.ndarray | float:
+    """Largest multiplier modulus of the monodromy ``r`` (shape ``(..., n, n)``); shape ``(...)``."""
+    value = np.abs(np.linalg.eigvals(_square_stack(r, "r"))).max(axis=-1)
+    return float(value) if value.ndim == 0 else value
+
+
+def floquet_exponents(r, period: float) -> np.ndarray:
+    """Floquet exponents ``log(mu) / T`` (1/s, complex, principal logarithm: the imaginary part is
+    only defined modulo ``2 pi / T``), in the multiplier order of :func:`multipliers`."""
+    if not (np.isfinite(period) and period > 0.0):
+        raise ValueError(f"period: must be finite and positive, got {period}")
+    with np.errstate(divide="ignore"):
+        return np.log(multipliers(r)) / period
+
+
+def _square_stack(r, name: str) -> np.ndarray:
+    r = np.asarray(r)
+    if r.ndim < 2 or r.shape[-1] != r.shape[-2]:
+        raise ValueError(f"{name}: expected square matrices (..., n, n), got shape {r.shape}")
+    return r
