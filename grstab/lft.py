@@ -1,0 +1,170 @@
+"""The uncertain LTP rotor model as a linear fractional transformation (spec 02, section 2.1).
+
+::
+
+    s'(t) = A(t) s + B(t) w,     w = Delta z,   Delta = diag(delta_1 .. delta_p)  (real)
+    z(t)  = C    s + D    w,     D = 0
+    closed loop: A_p(t, Delta) = A + B Delta C
+
+Each channel ``j`` is one uncertain parameter of one blade ``k``, a relative deviation of the
+given (possibly already aged) rotor:
+
+- ``"stiffness"``: ``K_k -> (1 + delta_j) K_k`` with ``K_k`` the hinge spring only (the centrifugal
+  stiffness ``a S_k Omega^2`` is not uncertain); ``z_j = omega_bk^2 phi_k`` with
+  ``omega_bk^2 = K_k / J_k`` (rad/s^2);
+- ``"damping"``: ``C_k -> (1 + delta_j) C_k`` (for a saturated damper, its zero-rate slope ``C_L``;
+  :meth:`UncertainLTP.perturbed_rotor` also scales ``chi_bar``, which the linearisation at rest
+  does not see); ``z_j = r_ck phi_k'`` with ``r_ck = C_k / J_k`` (1/s).
+
+``w_j`` is the resulting angular acceleration of blade k: the moment ``J_k w_j`` enters the blade
+row of ``M(t) q'' = ...``, hence ``B(t) = [0; -M(t)^-1 E J]`` with ``E`` the blade-row selector.
+
+A relative deviation of a zero nominal value (hammond1974 has no lag spring; a removed damper has
+``C_k = 0``) changes nothing, so it cannot describe any uncertainty: building such a channel raises
+ValueError. Express the uncertainty on a rotor with a non-zero nominal value instead (e.g. an aged
+rotor whose spring is defined), or choose other blades/parameters.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import floquet
+from .model import Rotor, first_order, ltp_matrices
+
+UNCERTAIN_SETS = ("stiffness", "damping", "both")
+
+
+@dataclass(frozen=True)
+class UncertainLTP:
+    """The rotor's LTP model at speed ``omega`` (rad/s) with uncertain ``blades`` (0-based tuple,
+    ``None``: every blade). ``uncertain="both"`` gives ``2 len(blades)`` channels, the stiffnesses
+    first. Channel ``j`` is ``channels[j] = (parameter, blade)``.
+    """
+
+    rotor: Rotor
+    omega: float
+    uncertain: str = "stiffness"
+    blades: tuple[int, ...] | None = None
+
+    def __post_init__(self):
+        if self.uncertain not in UNCERTAIN_SETS:
+            raise ValueError(f"uncertain: {self.uncertain!r} is not one of {UNCERTAIN_SETS}")
+        floquet.rotor_period(self.omega)  # validates omega
+        object.__setattr__(self, "omega", float(self.omega))
+        n = self.rotor.n_blades
+        blades = tuple(range(n)) if self.blades is None else tuple(int(b) for b in np.atleast_1d(self.blades))
+        if not blades or len(set(blades)) != len(blades) or min(blades) < 0 or max(blades) >= n:
+            raise ValueError(f"blades: expected distinct 0-based blade indices in 0..{n - 1}, got {self.blades}")
+        object.__setattr__(self, "blades", tuple(sorted(blades)))
+        for parameter in self._parameters():
+            nominal = self._nominal(parameter)
+            zero = [k + 1 for k in self.blades if nominal[k] == 0.0]
+            if zero:
+                raise ValueError(
+                    f"blades: nominal {parameter} of blade(s) {zero} (1-based) of rotor {self.rotor.name!r} is 0; "
+                    f"a relative deviation (1 + delta) * 0 is undefined as an uncertainty. "
+                    f"Choose other blades or another uncertain parameter")
+
+    def _parameters(self) -> tuple[str, ...]:
+        return ("stiffness", "damping") if self.uncertain == "both" else (self.uncertain,)
+
+    def _nominal(self, parameter: str) -> np.ndarray:
+        return self.rotor.lag_stiffness if parameter == "stiffness" else self.rotor.lag_damping
+
+    @property
+    def channels(self) -> tuple[tuple[str, int], ...]:
+        """``(parameter, 0-based blade)`` of each uncertainty channel, in the order of ``delta``."""
+        return tuple((parameter, k) for parameter in self._parameters() for k in self.blades)
+
+    @property
+    def n(self) -> int:
+        """State dimension ``2 (N + 2)``."""
+        return self.rotor.n_states
+
+    @property
+    def p(self) -> int:
+        """Number of uncertain parameters (size of ``Delta``)."""
+        return len(self.channels)
+
+    @property
+    def period(self) -> float:
+        """``T = 2 pi / omega`` (s)."""
+        return floquet.rotor_period(self.omega)
+
+    def _output_and_input_selectors(self):
+        rotor, n_dof = self.rotor, self.rotor.n_dof
+        c = np.zeros((self.p, self.n))
+        moment = np.zeros((n_dof, self.p))  # E J: blade moment per unit w
+        for j, (parameter, k) in enumerate(self.channels):
+            offset = 0 if parameter == "stiffness" else n_dof  # phi_k or phi_k'
+            c[j, offset + 2 + k] = self._nominal(parameter)[k] / rotor.inertia[k]
+            moment[2 + k, j] = rotor.inertia[k]
+        return c, moment
+
+    def matrices(self, psi):
+        """``(A, B, C, D)`` at blade-1 azimuth ``psi`` (rad, shape ``(m,)`` or scalar).
+
+        Shapes ``psi.shape + (n, n)``, ``+ (n, p)``, ``+ (p, n)``, ``+ (p, p)``.
+        """
+        psi = np.asarray(psi, dtype=float)
+        mass, damping, stiffness = ltp_matrices(self.rotor, psi, self.omega)
+        a = first_order(mass, damping, stiffness)
+        c, moment = self._output_and_input_selectors()
+        n_dof, shape = self.rotor.n_dof, psi.shape
+        b = np.zeros(shape + (self.n, self.p))
+        b[..., n_dof:, :] = -np.linalg.solve(mass, np.broadcast_to(moment, shape + moment.shape))
+        c = np.broadcast_to(c, shape + c.shape).copy()
+        d = np.zeros(shape + (self.p, self.p))
+        return a, b, c, d
+
+    def closed_loop(self, psi, delta) -> np.ndarray:
+        """``A_p(psi, Delta) = A + B Delta C`` (``D = 0``).
+
+        ``delta``: shape ``(p,)`` or batched ``(..., p)``; returns ``delta.shape[:-1] + psi.shape + (n, n)``.
+        """
+        delta = self._check_delta(delta)
+        psi = np.asarray(psi, dtype=float)
+        a, b, c, _ = self.matrices(psi)
+        scale = delta.reshape(delta.shape[:-1] + (1,) * psi.ndim + (1, self.p))
+        return a + (b * scale) @ c
+
+    def perturbed_rotor(self, delta) -> Rotor:
+        """The rotor rebuilt with the parameters of ``delta`` (shape ``(p,)``) applied (``Rotor.aged``)."""
+        delta = self._check_delta(delta)
+        if delta.ndim != 1:
+            raise ValueError(f"delta: expected shape ({self.p},), got {delta.shape}")
+        deviation = {"stiffness": np.zeros(self.rotor.n_blades), "damping": np.zeros(self.rotor.n_blades)}
+        for value, (parameter, k) in zip(delta, self.channels):
+            deviation[parameter][k] = value
+        return self.rotor.aged(stiffness_deviation=deviation["stiffness"], damping_deviation=deviation["damping"])
+
+    def sample_azimuths(self, n_h: int) -> np.ndarray:
+        """Blade-1 azimuths ``omega k h`` (rad) at the start of the ``n_h`` sub-intervals, shape ``(n_h,)``."""
+        if int(n_h) != n_h or n_h < 1:
+            raise ValueError(f"n_h: the number of sub-intervals must be a positive integer, got {n_h}")
+        return 2.0 * np.pi * np.arange(int(n_h)) / int(n_h)
+
+    def switched_monodromy(self, delta, n_h: int) -> np.ndarray:
+        """Switched monodromy ``R_a(Delta)`` with ``A_p`` held at the start of each of ``n_h``
+        sub-intervals; ``delta`` (..., p) -> (..., n, n)."""
+        a_stack = self.closed_loop(self.sample_azimuths(n_h), delta)
+        return floquet.switched_monodromy(a_stack, self.period / n_h)
+
+    def monodromy(self, delta, rtol: float = 1e-10) -> np.ndarray:
+        """Monodromy ``R(Delta)`` by accurate integration of the closed loop (any real ``delta``, also
+        below -1 where :meth:`perturbed_rotor` would have a negative property); shape ``(n, n)``."""
+        delta = self._check_delta(delta)
+        if delta.ndim != 1:
+            raise ValueError(f"delta: expected shape ({self.p},), got {delta.shape}")
+        return floquet.ltp_monodromy(lambda t: self.closed_loop(self.omega * t, delta), self.period, self.n, rtol)
+
+    def _check_delta(self, delta) -> np.ndarray:
+        delta = np.asarray(delta, dtype=float)
+        if delta.ndim == 0 or delta.shape[-1] != self.p:
+            raise ValueError(f"delta: expected shape (..., {self.p}) (one value per channel {self.channels}), "
+                             f"got {delta.shape}")
+        if not np.all(np.isfinite(delta)):
+            raise ValueError("delta: values must be finite")
+        return delta
