@@ -1,6 +1,6 @@
 """Time integration of the nonlinear rotor model (fixed step, classical 4th-order Runge-Kutta).
 
-Used by the simulator node, the LCE checks and the tests. The step is fixed so that samples
+Used by the simulator node (through :class:`RotorSimulator`), the LCE checks and the tests. The step is fixed so that samples
 come out on a regular grid (the monitor's 1 kHz stream); ``substeps`` RK4 steps are taken per
 output sample. The saturated damper is only piecewise smooth, so near ``|phi'| = v_L`` the
 local order drops; the error against a tight adaptive reference is measured in the tests.
@@ -11,7 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import Rotor, accelerations
+from .aging import AgingProfile, AgingProfileError, Constant, blade_deviations
+from .excitation import ExcitationSettings, HubExcitation, MeasurementNoise
+from .model import AgedDynamics, Rotor, accelerations
 
 
 @dataclass(frozen=True)
@@ -48,20 +50,28 @@ class SpeedProfile:
         return self.azimuth_start + w0 * before + ramp + w1 * after
 
 
+def _rk4(deriv, state: np.ndarray, dt: float, k1: np.ndarray | None = None) -> np.ndarray:
+    """One classical RK4 step; ``deriv(s, stage)`` evaluates ``s'`` at the step's start
+    (``stage`` 0), midpoint (1) or end (2). ``k1`` may be passed when already known."""
+    half = 0.5 * dt
+    k1 = deriv(state, 0) if k1 is None else k1
+    k2 = deriv(state + half * k1, 1)
+    k3 = deriv(state + half * k2, 1)
+    k4 = deriv(state + dt * k3, 2)
+    return state + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
 def rk4_step(rotor: Rotor, state: np.ndarray, t: float, dt: float, speed: SpeedProfile,
              force=(0.0, 0.0)) -> np.ndarray:
     """One RK4 step of ``s' = f(s, t)`` from ``t`` to ``t + dt`` with the hub force held constant."""
     n = rotor.n_dof
+    taus = (t, t + 0.5 * dt, t + dt)
 
-    def deriv(s, tau):
+    def deriv(s, stage):
+        tau = taus[stage]
         return np.concatenate([s[n:], accelerations(rotor, s, speed.azimuth(tau), speed.omega(tau), force)])
 
-    half = 0.5 * dt
-    k1 = deriv(state, t)
-    k2 = deriv(state + half * k1, t + half)
-    k3 = deriv(state + half * k2, t + half)
-    k4 = deriv(state + dt * k3, t + dt)
-    return state + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return _rk4(deriv, state, dt)
 
 
 def integrate(rotor: Rotor, state0, speed: SpeedProfile, duration: float, dt: float,
@@ -85,3 +95,165 @@ def integrate(rotor: Rotor, state0, speed: SpeedProfile, duration: float, dt: fl
         t = t0 + (i + 1) * dt
         states[i + 1] = s
     return t0 + dt * np.arange(n_samples + 1), states
+
+
+# Measured channels, in the order of the measurement vector [q, q', q''] (length 3 (N + 2)):
+# name -> (offset in q, q' or q'' block, which block, is it per blade).
+CHANNELS = ("hub_displacement", "lag_angle", "hub_velocity", "lag_rate", "hub_acceleration", "lag_acceleration")
+
+
+def channel_slices(n_blades: int) -> dict[str, slice]:
+    """Where each of :data:`CHANNELS` sits in a measurement vector ``[q, q', q'']``."""
+    n = n_blades + 2
+    slices = {}
+    for block in range(3):
+        hub, blades = CHANNELS[2 * block], CHANNELS[2 * block + 1]
+        slices[hub] = slice(block * n, block * n + 2)
+        slices[blades] = slice(block * n + 2, (block + 1) * n)
+    return slices
+
+
+def noise_std_vector(n_blades: int, channel_std: dict[str, float]) -> np.ndarray:
+    """Per-entry noise standard deviations (shape ``(3 (N+2),)``) from one value per channel name
+    (units of the channel: m, rad, m/s, rad/s, m/s^2, rad/s^2); missing channels get 0."""
+    unknown = sorted(set(channel_std) - set(CHANNELS))
+    if unknown:
+        raise ValueError(f"noise std: unknown channel {unknown[0]!r}; known: {list(CHANNELS)}")
+    std = np.zeros(3 * (n_blades + 2))
+    for name, where in channel_slices(n_blades).items():
+        std[where] = channel_std.get(name, 0.0)
+    return std
+
+
+@dataclass(frozen=True)
+class SimulatorSamples:
+    """``m`` consecutive samples of the simulated rotor (N blades, n = N + 2).
+
+    Sample ``i`` is the state at ``time[i]``; force and aging are held over the interval that
+    starts there, and ``acceleration[i]`` is ``q''`` at ``time[i]`` with that force and aging.
+    """
+
+    time: np.ndarray  # (m,) s
+    azimuth: np.ndarray  # (m,) blade-1 azimuth, rad, wrapped to [0, 2 pi)
+    omega: np.ndarray  # (m,) rad/s
+    state: np.ndarray  # (m, 2n) true [q, q']
+    acceleration: np.ndarray  # (m, n) true q''
+    measured: np.ndarray  # (m, 3n) [q, q', q''] plus measurement noise
+    force: np.ndarray  # (m, 2) hub force, N
+    stiffness_deviation: np.ndarray  # (m, N)
+    damping_deviation: np.ndarray  # (m, N)
+
+    def channel(self, name: str) -> np.ndarray:
+        """Measured values of one of :data:`CHANNELS`, shape ``(m, 2)`` or ``(m, N)``."""
+        return self.measured[:, channel_slices(self.stiffness_deviation.shape[1])[name]]
+
+
+@dataclass(frozen=True)
+class SimulatorTruth:
+    """What the simulator is running at ``time`` (s): speed (rad/s), per-blade deviations (N,),
+    damper laws and the aged dampers' zero-rate slopes (N,) in N m s/rad."""
+
+    time: float
+    omega: float
+    stiffness_deviation: np.ndarray
+    damping_deviation: np.ndarray
+    damper_law: tuple[str, ...]
+    damper_slope: np.ndarray
+
+
+class RotorSimulator:
+    """Streaming simulation of the nonlinear rotor with aging, hub excitation and measurement noise.
+
+    Fixed-step RK4 (``substeps`` steps per sample interval ``dt`` s) of the model of
+    :mod:`grstab.model`, evaluated through :class:`grstab.model.AgedDynamics`. Speed from
+    ``speed`` (quasi-steady, see :class:`SpeedProfile`). ``stiffness_aging``/``damping_aging``:
+    one :mod:`grstab.aging` profile per blade (default: none). ``noise_std``: one standard
+    deviation per channel name of :data:`CHANNELS`. ``seed`` seeds the random force and the noise
+    (independent streams). ``initial_state`` (2n,), default at rest.
+
+    ``step(m)`` returns the next ``m`` samples; aging, excitation and noise settings may be
+    changed between calls and apply from the next sample.
+    """
+
+    def __init__(self, rotor: Rotor, dt: float, speed: SpeedProfile | None = None, substeps: int = 1,
+                 stiffness_aging=None, damping_aging=None, excitation: ExcitationSettings = ExcitationSettings(),
+                 noise_std: dict[str, float] | None = None, seed: int = 0, initial_state=None):
+        if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+            raise ValueError(f"substeps: must be an integer >= 1, got {substeps!r}")
+        self.rotor = rotor
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        self.speed = SpeedProfile(rotor.omega_nominal) if speed is None else speed
+        force_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
+        self.excitation = HubExcitation(self.dt, excitation, seed=force_seed)
+        self._noise = MeasurementNoise(noise_std_vector(rotor.n_blades, noise_std or {}), seed=noise_seed)
+        self._dynamics = AgedDynamics(rotor)
+        none = (Constant(0.0),) * rotor.n_blades
+        self.stiffness_aging, self.damping_aging = none, none
+        self.set_aging(stiffness_aging, damping_aging)
+        state = np.zeros(rotor.n_states) if initial_state is None else np.array(initial_state, dtype=float)
+        if state.shape != (rotor.n_states,):
+            raise ValueError(f"initial_state: expected shape ({rotor.n_states},), got {state.shape}")
+        self.state = state
+        self._index = 0
+
+    @property
+    def time(self) -> float:
+        """Time of the next sample, s."""
+        return self._index * self.dt
+
+    def set_aging(self, stiffness=None, damping=None) -> None:
+        """Replace the per-blade profiles (tuples of N profiles); ``None`` keeps the current ones."""
+        for name, profiles in (("stiffness_aging", stiffness), ("damping_aging", damping)):
+            if profiles is not None and len(profiles) != self.rotor.n_blades:
+                raise AgingProfileError(f"{name}: expected {self.rotor.n_blades} profiles, got {len(profiles)}")
+        self.stiffness_aging = self.stiffness_aging if stiffness is None else tuple(stiffness)
+        self.damping_aging = self.damping_aging if damping is None else tuple(damping)
+
+    def set_noise_std(self, noise_std: dict[str, float]) -> None:
+        """New standard deviation per channel (channels not named are set to 0)."""
+        self._noise.set_std(noise_std_vector(self.rotor.n_blades, noise_std))
+
+    def step(self, m: int) -> SimulatorSamples:
+        """Advance ``m`` samples; returns them (starting with the current state)."""
+        n, dt, h = self.rotor.n_dof, self.dt, self.dt / self.substeps
+        t = (self._index + np.arange(m)) * dt
+        force = self.excitation.next(m)
+        dk = blade_deviations(self.stiffness_aging, t)
+        dc = blade_deviations(self.damping_aging, t)
+        # stage times of every RK4 step: (sample, substep, start/mid/end)
+        taus = t[:, None, None] + h * (np.arange(self.substeps)[:, None] + np.array([0.0, 0.5, 1.0]))
+        psi, omega = self.speed.azimuth(taus).tolist(), self.speed.omega(taus).tolist()
+        states = np.empty((m, 2 * n))
+        acc = np.empty((m, n))
+        s = self.state
+        accelerate = self._dynamics.accelerations
+        for i in range(m):
+            f, dk_i, dc_i = force[i], dk[i], dc[i]
+            for j in range(self.substeps):
+                psi_j, omega_j = psi[i][j], omega[i][j]
+
+                def deriv(x, stage):
+                    return np.concatenate([x[n:], accelerate(x, psi_j[stage], omega_j[stage], f, dk_i, dc_i)])
+
+                k1 = deriv(s, 0)
+                if j == 0:
+                    states[i], acc[i] = s, k1[n:]
+                s = _rk4(deriv, s, h, k1)
+        if not np.all(np.isfinite(s)):
+            raise FloatingPointError(f"RotorSimulator: the state diverged (non-finite) before t = {t[-1] + dt:g} s")
+        self.state = s
+        self._index += m
+        measured = np.concatenate([states, acc], axis=1) + self._noise.next(m)
+        return SimulatorSamples(time=t, azimuth=np.mod(np.array([p[0][0] for p in psi]), 2.0 * np.pi),
+                                omega=np.array([w[0][0] for w in omega]), state=states, acceleration=acc,
+                                measured=measured, force=force, stiffness_deviation=dk, damping_deviation=dc)
+
+    def truth(self) -> SimulatorTruth:
+        """The rotor's parameters at the time of the next sample."""
+        t = self.time
+        dk = blade_deviations(self.stiffness_aging, t)
+        dc = blade_deviations(self.damping_aging, t)
+        return SimulatorTruth(time=t, omega=float(self.speed.omega(t)), stiffness_deviation=dk,
+                              damping_deviation=dc, damper_law=self.rotor.damper_law,
+                              damper_slope=self.rotor.aged(dk, dc).lag_damping)
