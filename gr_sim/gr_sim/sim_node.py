@@ -1,0 +1,336 @@
+"""gr_sim_node: the ground-resonance rotor simulator.
+
+A thin ROS 2 adapter around :class:`grstab.simulate.RotorSimulator` (the model, aging, excitation
+and noise all live in the ``grstab`` core). Parameters are documented in their descriptors and in
+docs/gr_sim.md.
+
+Topics and QoS (chosen for what each consumer needs):
+
+- ``/gr/rotor_state`` (gr_stability_msgs/RotorState), ``rate_hz`` samples per sim second:
+  **reliable, keep_last, depth = one sim second of samples** (``rate_hz``), volatile. The monitor
+  identifies the rotor from consecutive samples and needs every one; samples are published in
+  batches (one per timer tick), so a depth of a second absorbs a subscriber that falls behind
+  briefly without dropping or blocking.
+- ``/gr/sim/truth`` (gr_stability_msgs/SimTruth), ``truth_rate_hz``: **reliable, transient_local,
+  depth 1**: a late joiner (plot, test, bag recorder) gets the current truth at once.
+- ``/clock`` (rosgraph_msgs/Clock), only with ``real_time:=false``: **best effort, keep_last 1,
+  volatile**, the profile rclpy's and rclcpp's time sources subscribe with (rclcpp::ClockQoS).
+
+Stamps are sim time: with ``real_time:=true`` the wall-clock time of the start plus the sim time
+(so stamps line up with other nodes' clocks); with ``real_time:=false`` the sim time itself, which
+is also what ``/clock`` carries (run other nodes with ``use_sim_time:=true``).
+
+Timing: in real time, a 100 Hz wall timer publishes every sample that became due since the last
+tick. With ``real_time:=false`` the node steps as fast as it can (``time_scale`` 0) or paces at
+``time_scale`` times real time, 10 ms of sim time per batch. ``duration_s > 0`` ends the run
+after that much sim time: the node waits (up to 5 s) until reliable subscribers have acknowledged
+every sample, then exits with code 0. Ctrl-C (SIGINT) exits with code 0 as well.
+"""
+from __future__ import annotations
+
+import array
+import math
+import time
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from gr_stability_msgs.msg import RotorState, SimTruth
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+
+from grstab.aging import parse_blade_profiles
+from grstab.excitation import ExcitationSettings
+from grstab.presets import load_rotor
+from grstab.simulate import CHANNELS, RotorSimulator, SpeedProfile
+
+# Real-time / paced tick (s of wall time) and the sim time stepped per tick when unpaced.
+TICK_S = 0.01
+# At most this much sim time per tick, so that parameter services stay responsive when behind.
+MAX_BATCH_S = 0.25
+
+# Noise parameter names and units, per measured channel of grstab.simulate.CHANNELS.
+NOISE_UNITS = {"hub_displacement": "m", "lag_angle": "rad", "hub_velocity": "m_s", "lag_rate": "rad_s",
+               "hub_acceleration": "m_s2", "lag_acceleration": "rad_s2"}
+NOISE_DEFAULTS = {"hub_displacement": 1e-6, "lag_angle": 1e-5, "hub_velocity": 1e-5, "lag_rate": 1e-4,
+                  "hub_acceleration": 1e-3, "lag_acceleration": 1e-2}
+# Excitation parameter -> ExcitationSettings field.
+EXCITATION_FIELDS = {"force_std_n": "force_std", "force_cutoff_hz": "cutoff_hz", "kick_amplitude_n": "kick_amplitude",
+                     "kick_period_s": "kick_period", "kick_duration_s": "kick_duration",
+                     "kick_direction_rad": "kick_direction"}
+AGING_PARAMETERS = ("stiffness_aging", "damping_aging")
+
+
+def noise_parameter(channel: str) -> str:
+    return f"noise_{channel}_{NOISE_UNITS[channel]}"
+
+
+def _float_range(low: float, high: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+
+
+def _stamp(nanoseconds: int) -> Time:
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+class SimNode(Node):
+    """Publishes the simulated rotor's motion and ground truth (see the module docstring)."""
+
+    def __init__(self):
+        super().__init__("gr_sim")
+        self._declare_parameters()
+        p = self._values
+        rotor = load_rotor(p("preset"))
+        if p("damper_law"):
+            rotor = rotor.with_damper(p("damper_law"), p("cl_ratio"))
+        omega = p("omega_rad_s") or rotor.omega_nominal
+        if p("runup_omega_end_rad_s") > 0.0:
+            speed = SpeedProfile(omega, p("runup_omega_end_rad_s"), p("runup_start_s"), p("runup_duration_s"))
+        else:
+            speed = SpeedProfile(omega)
+        self.rate_hz, self.truth_rate_hz = p("rate_hz"), p("truth_rate_hz")
+        if self.truth_rate_hz > self.rate_hz:
+            raise ValueError(f"truth_rate_hz: must not exceed rate_hz = {self.rate_hz:g}, got {self.truth_rate_hz:g}")
+        state0 = np.zeros(rotor.n_states)
+        state0[2] = p("initial_lag_rad")  # blade 1: breaks the symmetry, so every mode starts moving
+        self.sim = RotorSimulator(
+            rotor, 1.0 / self.rate_hz, speed=speed, substeps=p("substeps"),
+            stiffness_aging=parse_blade_profiles(p("stiffness_aging"), rotor.n_blades, "stiffness_aging"),
+            damping_aging=parse_blade_profiles(p("damping_aging"), rotor.n_blades, "damping_aging"),
+            excitation=self._excitation_settings({}), noise_std=self._noise_std({}), seed=p("seed"),
+            initial_state=state0)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.real_time = p("real_time")
+        self.time_scale = 1.0 if self.real_time else p("time_scale")
+        self.total_samples = round(p("duration_s") * self.rate_hz) if p("duration_s") > 0.0 else None
+        self.finished = Future()
+        self._batch = max(1, round(TICK_S * self.rate_hz))
+        self._max_batch = max(1, round(MAX_BATCH_S * self.rate_hz))
+        self._epoch_ns = self.get_clock().now().nanoseconds if self.real_time else 0
+        self._next_truth = 0.0
+        self._behind_since = None
+
+        state_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(1, round(self.rate_hz)),
+                               reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        truth_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.state_pub = self.create_publisher(RotorState, "/gr/rotor_state", state_qos)
+        self.truth_pub = self.create_publisher(SimTruth, "/gr/sim/truth", truth_qos)
+        self.clock_pub = None if self.real_time else self.create_publisher(
+            Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self._wait_for_subscribers = p("wait_for_subscribers")
+        self._wall_start = time.monotonic()
+        paced = self.time_scale > 0.0
+        self.timer = self.create_timer(TICK_S if paced else 0.0, self._tick)
+        mode = "real time" if self.real_time else (f"{self.time_scale:g} x real time" if paced else "as fast as possible")
+        self.get_logger().info(
+            f"simulating {rotor.name} ({rotor.n_blades} blades, {', '.join(sorted(set(rotor.damper_law)))} dampers) "
+            f"at {omega:.4g} rad/s, {self.rate_hz:g} Hz, {mode}"
+            + (f", for {p('duration_s'):g} s" if self.total_samples else ""))
+
+    # --- parameters -------------------------------------------------------------------------
+
+    def _declare_parameters(self):
+        big = 1e7
+
+        def declare(name, default, description, *, live=False, low=None, high=None, choices=None):
+            extra = f" One of {choices}." if choices else ""
+            descriptor = ParameterDescriptor(
+                description=description + extra + ("" if live else " Read-only (set at start)."), read_only=not live)
+            if isinstance(default, bool):
+                pass
+            elif isinstance(default, int):
+                descriptor.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
+            elif isinstance(default, float):
+                descriptor.floating_point_range = _float_range(low, high)
+            self.declare_parameter(name, default, descriptor)
+
+        declare("preset", "sanches2013", "Rotor description: a preset name (sanches2013, hammond1974) or the path of a "
+                "YAML rotor file.")
+        declare("omega_rad_s", 0.0, "Rotor speed (start speed of a run-up) in rad/s; 0 = the rotor description's "
+                "nominal speed.", low=0.0, high=1000.0)
+        declare("runup_omega_end_rad_s", 0.0, "Run-up: speed in rad/s reached at the end of the ramp; 0 = constant "
+                "speed. Speed changes are quasi-steady (no Omega' terms).", low=0.0, high=1000.0)
+        declare("runup_start_s", 0.0, "Run-up: sim time in s at which the ramp starts.", low=0.0, high=big)
+        declare("runup_duration_s", 0.0, "Run-up: ramp duration in s (0 = a speed step).", low=0.0, high=big)
+        declare("damper_law", "", "Lag damper law of every blade; empty = as in the rotor description.",
+                choices=["", "linear", "saturated"])
+        declare("cl_ratio", 1.0, "Saturated damper: zero-rate slope C_L as a fraction of the linear C_d "
+                "(dimensionless).", low=0.0, high=1.0)
+        for name, what in (("stiffness_aging", "lag stiffness dK"), ("damping_aging", "lag damper dC")):
+            declare(name, ["const:0"], f"Aging of the {what} (relative, dimensionless), one profile string per blade "
+                    "or one for all: 'const:0.05', 'drift:start=10,rate=0.001' (start s, rate 1/s), "
+                    "'step:t=30,value=-1' (t s); times are sim time.", live=True)
+        declare("force_std_n", 200.0, "Band-limited random hub force: standard deviation per axis in N (0 = off).",
+                live=True, low=0.0, high=big)
+        declare("force_cutoff_hz", 20.0, "Band-limited random hub force: Butterworth low-pass cutoff in Hz "
+                "(below rate_hz / 2).", live=True, low=0.01, high=1e5)
+        declare("kick_amplitude_n", 0.0, "Periodic hub kicks: amplitude in N (0 = off).", live=True, low=0.0, high=big)
+        declare("kick_period_s", 5.0, "Periodic hub kicks: period in s (first kick after one period).", live=True,
+                low=1e-3, high=big)
+        declare("kick_duration_s", 0.02, "Periodic hub kicks: duration of each kick in s (at most the period).",
+                live=True, low=1e-6, high=big)
+        declare("kick_direction_rad", math.pi / 4, "Periodic hub kicks: direction in rad from the hub x axis.",
+                live=True, low=-2 * math.pi, high=2 * math.pi)
+        for channel in CHANNELS:
+            unit = NOISE_UNITS[channel].replace("_s2", "/s^2").replace("_s", "/s")
+            declare(noise_parameter(channel), NOISE_DEFAULTS[channel],
+                    f"Measurement noise on {channel.replace('_', ' ')}: standard deviation in {unit} (0 = none).",
+                    live=True, low=0.0, high=big)
+        declare("initial_lag_rad", 0.01, "Initial lag angle of blade 1 in rad (the others start at rest).",
+                low=-0.5, high=0.5)
+        declare("seed", 0, "Seed of the random hub force and the measurement noise.", low=0, high=2**31 - 1)
+        declare("duration_s", 0.0, "Sim time in s after which the node exits cleanly; 0 = run until stopped.",
+                low=0.0, high=big)
+        declare("rate_hz", 1000.0, "Rotor-state samples per sim second (Hz); the integration step is 1 / rate_hz.",
+                low=1.0, high=1e5)
+        declare("truth_rate_hz", 10.0, "Sim-truth messages per sim second (Hz), at most rate_hz.", low=0.01, high=1e5)
+        declare("substeps", 1, "RK4 steps per sample interval.", low=1, high=100)
+        declare("real_time", True, "true: publish in real time (wall timer); false: as fast as possible (or paced by "
+                "time_scale), publishing /clock.")
+        declare("wait_for_subscribers", 0, "Publish nothing until /gr/rotor_state has this many subscribers "
+                "(so that a bag recorder or test gets the first sample); the run starts then.", low=0, high=1000)
+        declare("time_scale", 0.0, "With real_time false: pace at this multiple of real time; 0 = unpaced "
+                "(dimensionless).", low=0.0, high=1e4)
+
+    def _values(self, name):
+        return self.get_parameter(name).value
+
+    def _excitation_settings(self, changes: dict) -> ExcitationSettings:
+        return ExcitationSettings(**{field: float(changes.get(name, self._values(name)))
+                                     for name, field in EXCITATION_FIELDS.items()})
+
+    def _noise_std(self, changes: dict) -> dict[str, float]:
+        return {c: float(changes.get(noise_parameter(c), self._values(noise_parameter(c)))) for c in CHANNELS}
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        """Validate live changes with the core and apply them all, or none (with the reason)."""
+        changes = {p.name: p.value for p in params}
+        n = self.sim.rotor.n_blades
+        try:
+            aging = {name: parse_blade_profiles(changes[name], n, name) for name in AGING_PARAMETERS if name in changes}
+            excitation = None
+            if any(name in changes for name in EXCITATION_FIELDS):
+                excitation = self._excitation_settings(changes)
+                excitation.validate(self.rate_hz)
+            # noise levels need no check beyond their descriptors' ranges (finite, >= 0)
+            noise = self._noise_std(changes) if any(noise_parameter(c) in changes for c in CHANNELS) else None
+        except ValueError as exc:  # AgingProfileError, ExcitationError
+            self.get_logger().warning(f"rejected parameter change: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.sim.set_aging(aging.get("stiffness_aging"), aging.get("damping_aging"))
+        if excitation is not None:
+            self.sim.excitation.configure(excitation)
+        if noise is not None:
+            self.sim.set_noise_std(noise)
+        if aging:
+            self._next_truth = self.sim.time  # publish the new truth with the next batch
+        return SetParametersResult(successful=True)
+
+    # --- stepping and publishing ------------------------------------------------------------
+
+    def _tick(self):
+        if self.finished.done():
+            return
+        if self._wait_for_subscribers:
+            if self.state_pub.get_subscription_count() < self._wait_for_subscribers:
+                return
+            self._wait_for_subscribers = 0
+            self._wall_start = time.monotonic()
+            if self.real_time:
+                self._epoch_ns = self.get_clock().now().nanoseconds
+        done = round(self.sim.time * self.rate_hz)
+        if self.time_scale > 0.0:
+            due = math.floor((time.monotonic() - self._wall_start) * self.time_scale * self.rate_hz) + 1
+            self._warn_if_behind(due - done)
+            count = min(due - done, self._max_batch)
+        else:
+            count = self._batch
+        if self.total_samples is not None:
+            count = min(count, self.total_samples - done)
+        if count > 0:
+            try:
+                self._publish(self.sim.step(count))
+            except Exception:
+                if self.context.ok():
+                    raise
+                return  # shut down (SIGINT) in the middle of a batch: nothing left to do
+        if self.total_samples is not None and done + count >= self.total_samples:
+            self._publish_truth()
+            self.finished.set_result(True)
+
+    def _warn_if_behind(self, backlog: int):
+        if backlog <= self._max_batch:
+            self._behind_since = None
+        elif self._behind_since is None:
+            self._behind_since = self.sim.time
+            self.get_logger().warning(f"falling behind: {backlog / self.rate_hz:.2f} s of samples due; "
+                                      "lower rate_hz or substeps (or use real_time:=false)")
+
+    def _stamp_ns(self, t: float) -> int:
+        return self._epoch_ns + round(t * 1e9)
+
+    def _publish(self, samples):
+        n = self.sim.rotor.n_dof
+        measured = samples.measured
+        stamps = [self._stamp_ns(t) for t in samples.time.tolist()]
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=_stamp(stamps[-1])))
+        for i, (stamp, azimuth, omega) in enumerate(zip(stamps, samples.azimuth.tolist(), samples.omega.tolist())):
+            row = measured[i]
+            msg = RotorState()
+            msg.header.stamp = _stamp(stamp)
+            msg.header.frame_id = "rotor_hub"
+            msg.azimuth, msg.omega = azimuth, omega
+            msg.hub_displacement, msg.hub_velocity, msg.hub_acceleration = row[0:2], row[n:n + 2], row[2 * n:2 * n + 2]
+            msg.lag_angle = array.array("d", row[2:n].tobytes())
+            msg.lag_rate = array.array("d", row[n + 2:2 * n].tobytes())
+            msg.lag_acceleration = array.array("d", row[2 * n + 2:].tobytes())
+            self.state_pub.publish(msg)
+        if self.sim.time >= self._next_truth:
+            self._publish_truth()
+
+    def _publish_truth(self):
+        truth = self.sim.truth()
+        msg = SimTruth()
+        msg.header.stamp = _stamp(self._stamp_ns(truth.time))
+        msg.header.frame_id = "rotor_hub"
+        msg.preset = self.sim.rotor.name
+        msg.omega = truth.omega
+        msg.stiffness_deviation = array.array("d", truth.stiffness_deviation.tobytes())
+        msg.damping_deviation = array.array("d", truth.damping_deviation.tobytes())
+        msg.damper_law = list(truth.damper_law)
+        msg.damper_slope = array.array("d", truth.damper_slope.tobytes())
+        self.truth_pub.publish(msg)
+        self._next_truth = truth.time + 1.0 / self.truth_rate_hz
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimNode()
+        rclpy.spin_until_future_complete(node, node.finished)
+        if node.finished.done():  # duration reached: let reliable subscribers catch up before exiting
+            node.state_pub.wait_for_all_acked(Duration(seconds=5.0))
+            node.get_logger().info(f"finished after {node.sim.time:g} s of sim time")
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:  # invalid start-up parameters (rotor description, aging, rates ...)
+        rclpy.logging.get_logger("gr_sim").error(str(exc))
+        return 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
