@@ -1,0 +1,154 @@
+"""Stability maps: the largest characteristic multiplier over a grid of rotor speed x parameter
+deviation, by the batched switched Floquet approximation (spec 02, section 2.2), written as CSV
+and drawn as a PNG with the stability boundary ``|mu| = 1``.
+
+A deviation ``delta`` is applied to every blade in ``blades`` at once (``None``: all blades, the
+symmetric deviation; ``(3,)``: blade 4 alone), relative to the given (possibly aged) rotor, as in
+:class:`grstab.lft.UncertainLTP`.
+"""
+from __future__ import annotations
+
+import pathlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from .floquet import max_multiplier, rotor_period, switched_monodromy
+from .lft import UncertainLTP
+from .model import Rotor
+
+# Matrices per batched call (the expm stack is chunked again inside switched_monodromy); this
+# only bounds the closed-loop stack built per group of speeds.
+_MATRICES_PER_GROUP = 16384
+
+
+@dataclass(frozen=True)
+class StabilityMap:
+    """``max_multiplier[i, j]``: largest multiplier modulus at ``omega[i]`` (rad/s) and deviation
+    ``delta[j]`` of ``uncertain`` on ``blades`` (0-based, ``None``: all), switched Floquet with
+    ``n_h`` sub-intervals per period."""
+
+    rotor_name: str
+    omega: np.ndarray
+    delta: np.ndarray
+    max_multiplier: np.ndarray
+    uncertain: str
+    blades: tuple[int, ...] | None
+    n_h: int
+
+    @property
+    def stable(self) -> np.ndarray:
+        """Boolean (n_omega, n_delta): every multiplier inside the unit circle."""
+        return self.max_multiplier < 1.0
+
+
+def stability_map(rotor: Rotor, omegas, deltas, uncertain: str = "stiffness", blades=None,
+                  n_h: int = 100) -> StabilityMap:
+    """Largest multiplier on the grid ``omegas`` (rad/s, shape (n_omega,)) x ``deltas`` (shape (n_delta,)).
+
+    ``uncertain``: ``"stiffness"`` or ``"damping"``; ``blades``: 0-based indices deviating together
+    (``None``: all). Each speed has its own period ``2 pi / omega``; all points are evaluated in
+    batched switched-monodromy calls.
+    """
+    omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+    deltas = np.atleast_1d(np.asarray(deltas, dtype=float))
+    if omegas.ndim != 1 or deltas.ndim != 1 or omegas.size == 0 or deltas.size == 0:
+        raise ValueError("omegas, deltas: expected non-empty 1-D arrays")
+    if uncertain not in ("stiffness", "damping"):
+        raise ValueError(f"uncertain: expected 'stiffness' or 'damping', got {uncertain!r}")
+    periods = np.atleast_1d(rotor_period(omegas))
+    models = [UncertainLTP(rotor, w, uncertain, blades) for w in omegas]
+    psi = models[0].sample_azimuths(n_h)
+    delta_vectors = deltas[:, None] * np.ones(models[0].p)  # the same deviation on every chosen blade
+    per_group = max(1, _MATRICES_PER_GROUP // (deltas.size * n_h))
+    result = np.empty((omegas.size, deltas.size))
+    for start in range(0, omegas.size, per_group):
+        group = slice(start, start + per_group)
+        a_stack = np.stack([m.closed_loop(psi, delta_vectors) for m in models[group]])
+        steps = (periods[group] / n_h)[:, None]
+        result[group] = max_multiplier(switched_monodromy(a_stack, steps))
+    return StabilityMap(rotor_name=rotor.name, omega=omegas, delta=deltas, max_multiplier=result,
+                        uncertain=uncertain, blades=models[0].blades if blades is not None else None, n_h=int(n_h))
+
+
+def unstable_intervals(x, max_multiplier_values, tol: float = 0.0) -> list[tuple[float, float]]:
+    """Intervals of ``x`` (sorted, shape (m,)) where ``max|mu| > 1 + tol``, ends located by linear
+    interpolation between grid points (a grid end if unstable there).
+
+    ``tol`` matters for undamped (conservative) rotors, whose stable multipliers sit on the unit
+    circle: round-off then puts ``max|mu|`` at ``1 +- 1e-13``.
+    """
+    if not tol >= 0.0:
+        raise ValueError(f"tol: must be non-negative, got {tol}")
+    x = np.asarray(x, dtype=float)
+    excess = np.asarray(max_multiplier_values, dtype=float) - 1.0 - tol
+    if x.shape != excess.shape or x.ndim != 1:
+        raise ValueError(f"x, max_multiplier_values: expected equal 1-D shapes, got {x.shape}, {excess.shape}")
+
+    def crossing(i):  # between i and i + 1, where the sign of excess changes
+        return float(x[i] - excess[i] * (x[i + 1] - x[i]) / (excess[i + 1] - excess[i]))
+
+    intervals, start = [], (float(x[0]) if excess[0] > 0 else None)
+    for i in range(x.size - 1):
+        if excess[i] <= 0 < excess[i + 1]:
+            start = crossing(i)
+        elif excess[i] > 0 >= excess[i + 1]:
+            intervals.append((start, crossing(i)))
+            start = None
+    if start is not None:
+        intervals.append((start, float(x[-1])))
+    return intervals
+
+
+def _blades_label(smap: StabilityMap) -> str:
+    return "all blades" if smap.blades is None else "blade " + ",".join(str(k + 1) for k in smap.blades)
+
+
+def write_csv(smap: StabilityMap, path) -> pathlib.Path:
+    """One row per grid point: ``omega_rad_s, delta, max_multiplier`` (long format, with a header)."""
+    path = pathlib.Path(path)
+    omega, delta = np.meshgrid(smap.omega, smap.delta, indexing="ij")
+    table = np.column_stack([omega.ravel(), delta.ravel(), smap.max_multiplier.ravel()])
+    header = "omega_rad_s,delta,max_multiplier"
+    np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.10g")
+    return path
+
+
+def plot(smap: StabilityMap, path) -> pathlib.Path:
+    """PNG of ``max|mu|`` over the grid with the ``|mu| = 1`` boundary (a line plot when one axis
+    has a single value)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.colors
+    import matplotlib.pyplot as plt
+
+    path = pathlib.Path(path)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    title = f"{smap.rotor_name}: largest multiplier, {smap.uncertain} deviation of {_blades_label(smap)} (n_h = {smap.n_h})"
+    if smap.omega.size > 1 and smap.delta.size > 1:
+        straddles = smap.max_multiplier.min() < 1.0 < smap.max_multiplier.max()
+        # Diverging colours centred on |mu| = 1: blue stable, red unstable.
+        norm = matplotlib.colors.TwoSlopeNorm(vcenter=1.0) if straddles else None
+        mesh = ax.pcolormesh(smap.omega, 100.0 * smap.delta, smap.max_multiplier.T, shading="auto",
+                             cmap="RdBu_r", norm=norm)
+        fig.colorbar(mesh, ax=ax, label="max |mu|")
+        if straddles:
+            ax.contour(smap.omega, 100.0 * smap.delta, smap.max_multiplier.T, levels=[1.0], colors="black", linewidths=2)
+            ax.plot([], [], color="black", label="stability boundary |mu| = 1")
+            ax.legend(loc="best")
+        ax.set_xlabel("rotor speed Omega (rad/s)")
+        ax.set_ylabel(f"{smap.uncertain} deviation (%)")
+    else:
+        along_omega = smap.omega.size > 1
+        x = smap.omega if along_omega else 100.0 * smap.delta
+        ax.plot(x, smap.max_multiplier.ravel(), label="max |mu|")
+        ax.axhline(1.0, color="red", linestyle="--", label="stability boundary |mu| = 1")
+        ax.set_xlabel("rotor speed Omega (rad/s)" if along_omega else f"{smap.uncertain} deviation (%)")
+        ax.set_ylabel("max |mu|")
+        ax.legend(loc="best")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
