@@ -1,0 +1,245 @@
+"""Reading rosbag2-layout MCAP bags: topics, QoS, counts, and messages decoded from the stored schemas.
+
+No rclpy is needed: messages are decoded with ``mcap_ros2``'s decoder from the ``ros2msg`` schema each
+file stores, so a bag stays readable without the packages that recorded it. Every file is read
+through its summary index (chunk CRCs checked); a bag that cannot be read (not a bag, truncated,
+corrupt, unknown schema, missing topic) raises :class:`~grstab.bag.errors.BagError` with a one-line
+message, never a hang.
+"""
+from __future__ import annotations
+
+import heapq
+import os
+import pathlib
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+from mcap.reader import SeekingReader
+from mcap.records import Channel, Schema
+from mcap_ros2.decoder import DecoderFactory
+
+from . import metadata
+from .errors import BagError
+from .qos import parse_profiles
+from .schemas import SCHEMA_ENCODING
+
+MESSAGE_ENCODING = "cdr"
+
+
+@dataclass(frozen=True)
+class BagMessage:
+    """One message of a bag, in log-time order."""
+
+    topic: str
+    log_time_ns: int
+    publish_time_ns: int
+    data: bytes
+    """The serialized (CDR) bytes as recorded."""
+    message: Any
+    """The decoded message (attributes named like the .msg fields), or None when not decoded."""
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}".rstrip(": ")
+
+
+class McapSource:
+    """One .mcap file of a bag, opened through its summary (BagError when it has none or is not a
+    ROS 2 MCAP file). Used by :class:`BagReader` and by :mod:`grstab.bag.recover`."""
+
+    def __init__(self, path: pathlib.Path) -> None:
+        self.path = path
+        try:
+            self._stream = open(path, "rb")
+        except FileNotFoundError:
+            raise BagError(f"bag file {path} does not exist") from None
+        try:
+            self._reader = SeekingReader(self._stream, validate_crcs=True)
+            header = self._reader.get_header()
+            summary = self._reader.get_summary()
+        except Exception as exc:  # noqa: BLE001 - any failure to parse untrusted bytes is a bad file
+            self.close()
+            raise BagError(f"{path} is not a complete MCAP file ({_one_line(exc)}); if a recording was "
+                           f"killed, `python -m grstab.bag recover {path.parent}` restores it") from None
+        if header.profile != "ros2":
+            self.close()
+            raise BagError(f"{path} is an MCAP file of profile {header.profile!r}, not a ROS 2 bag ('ros2')")
+        if summary is None or summary.statistics is None:
+            self.close()
+            raise BagError(f"{path} has no summary (unfinished recording?); "
+                           f"`python -m grstab.bag recover {path.parent}` restores it")
+        self.summary = summary
+        self.statistics = summary.statistics
+        self.channels: dict[str, Channel] = {}
+        for channel in summary.channels.values():
+            schema = summary.schemas.get(channel.schema_id)
+            if channel.message_encoding != MESSAGE_ENCODING or schema is None or schema.encoding != SCHEMA_ENCODING:
+                self.close()
+                raise BagError(f"{path}: topic {channel.topic} is not '{MESSAGE_ENCODING}' with a "
+                               f"'{SCHEMA_ENCODING}' schema (encoding {channel.message_encoding!r}, schema "
+                               f"{schema.encoding if schema else None!r})")
+            if channel.topic in self.channels:
+                self.close()
+                raise BagError(f"{path}: topic {channel.topic} has more than one channel")
+            self.channels[channel.topic] = channel
+        self._decoders: dict[int, Callable[[bytes], Any]] = {}
+
+    def schema_of(self, topic: str) -> Schema:
+        return self.summary.schemas[self.channels[topic].schema_id]
+
+    def count(self, topic: str) -> int:
+        return self.statistics.channel_message_counts.get(self.channels[topic].id, 0)
+
+    def decoder(self, topic: str) -> Callable[[bytes], Any]:
+        """The decoder of a topic's schema, built on first use (BagError when the schema is bad)."""
+        channel = self.channels[topic]
+        decoder = self._decoders.get(channel.schema_id)
+        if decoder is None:
+            schema = self.schema_of(topic)
+            try:
+                decoder = DecoderFactory().decoder_for(channel.message_encoding, schema)
+            except Exception as exc:  # noqa: BLE001 - the schema text is untrusted input
+                raise BagError(f"{self.path}: the schema of {schema.name} (topic {topic}) cannot be "
+                               f"parsed ({_one_line(exc)})") from None
+            self._decoders[channel.schema_id] = decoder
+        return decoder
+
+    def messages(self, topics: list[str], decode: bool) -> Iterator[BagMessage]:
+        wanted = [t for t in topics if t in self.channels]
+        if not wanted:
+            return
+        decoders = {t: self.decoder(t) for t in wanted} if decode else {}
+        iterator = self._reader.iter_messages(topics=wanted, log_time_order=True)
+        while True:
+            try:
+                _, channel, record = next(iterator)
+            except StopIteration:
+                return
+            except Exception as exc:  # noqa: BLE001 - corrupt chunks surface as many exception types
+                raise BagError(f"{self.path} is corrupt ({_one_line(exc)})") from None
+            message = None
+            if decode:
+                try:
+                    message = decoders[channel.topic](record.data)
+                except Exception as exc:  # noqa: BLE001 - bytes that do not match the schema
+                    raise BagError(f"{self.path}: a message on {channel.topic} at log time {record.log_time} "
+                                   f"does not decode with its schema {self.schema_of(channel.topic).name} "
+                                   f"({_one_line(exc)})") from None
+            yield BagMessage(channel.topic, record.log_time, record.publish_time, bytes(record.data), message)
+
+    def close(self) -> None:
+        self._stream.close()
+
+
+class BagReader:
+    """A bag opened for reading: a rosbag2 directory (with metadata.yaml) or a single .mcap file.
+
+    ``topics`` maps each topic name to its :class:`~grstab.bag.metadata.TopicInfo` (type, offered
+    QoS, type hash, message count); :meth:`messages` yields the messages in log-time order.
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = pathlib.Path(path)
+        if self.path.is_dir():
+            info = metadata.read(self.path)
+            if info["storage_identifier"] != metadata.STORAGE_IDENTIFIER:
+                raise BagError(f"{self.path} uses storage {info['storage_identifier']!r}; only "
+                               f"{metadata.STORAGE_IDENTIFIER!r} bags are supported")
+            files = [self.path / pathlib.PurePath(p).name for p in info["relative_file_paths"]]
+            listed = {t.name: t for t in metadata.topics_of(info)}
+        elif self.path.is_file():
+            files, listed = [self.path], None
+        else:
+            raise BagError(f"{self.path} does not exist")
+        self._sources: list[McapSource] = []
+        try:
+            for file in files:
+                self._sources.append(McapSource(file))
+            self.topics = self._topics(listed)
+        except BaseException:
+            self.close()
+            raise
+
+    def _topics(self, listed: dict[str, metadata.TopicInfo] | None) -> dict[str, metadata.TopicInfo]:
+        """Topics of the files' summaries, checked against metadata.yaml when there is one."""
+        found: dict[str, metadata.TopicInfo] = {}
+        for source in self._sources:
+            for name, channel in source.channels.items():
+                schema = source.schema_of(name)
+                count = source.count(name) + (found[name].message_count if name in found else 0)
+                try:
+                    qos = parse_profiles(channel.metadata.get("offered_qos_profiles"))
+                except ValueError as exc:
+                    raise BagError(f"{source.path}: topic {name}: {exc}") from None
+                if name in found and found[name].type != schema.name:
+                    raise BagError(f"topic {name} changes type between files ({found[name].type}, {schema.name})")
+                found[name] = metadata.TopicInfo(name, schema.name, qos, channel.metadata.get("topic_type_hash", ""),
+                                                 channel.message_encoding, count)
+        if listed is None:
+            return found
+        for name, topic in listed.items():
+            if name not in found:
+                raise BagError(f"{self.path}: metadata.yaml lists topic {name}, which no bag file has")
+            actual = found[name]
+            if (topic.type, topic.message_count) != (actual.type, actual.message_count):
+                raise BagError(f"{self.path}: metadata.yaml says {name} has {topic.message_count} messages of "
+                               f"{topic.type}, the bag files hold {actual.message_count} of {actual.type}")
+        unlisted = sorted(set(found) - set(listed))
+        if unlisted:
+            raise BagError(f"{self.path}: topics {', '.join(unlisted)} are in the bag files but not in metadata.yaml")
+        return listed
+
+    @property
+    def files(self) -> list[pathlib.Path]:
+        return [s.path for s in self._sources]
+
+    @property
+    def message_count(self) -> int:
+        return sum(t.message_count for t in self.topics.values())
+
+    @property
+    def start_ns(self) -> int | None:
+        """Log time of the first message (None for an empty bag)."""
+        times = [s.statistics.message_start_time for s in self._sources if s.statistics.message_count]
+        return min(times) if times else None
+
+    @property
+    def end_ns(self) -> int | None:
+        """Log time of the last message (None for an empty bag)."""
+        times = [s.statistics.message_end_time for s in self._sources if s.statistics.message_count]
+        return max(times) if times else None
+
+    def schema(self, topic: str) -> str:
+        """The stored ros2msg schema text of a topic."""
+        self._require([topic])
+        source = next(s for s in self._sources if topic in s.channels)
+        return source.schema_of(topic).data.decode("utf-8", errors="replace")
+
+    def messages(self, topics: Iterable[str] | str | None = None, *, decode: bool = True) -> Iterator[BagMessage]:
+        """Messages of ``topics`` (default: all) in log-time order; decoded unless ``decode`` is False.
+
+        BagError when a requested topic is not in the bag (checked before anything is yielded) or
+        when the bag turns out to be corrupt while reading.
+        """
+        names = list(self.topics) if topics is None else [topics] if isinstance(topics, str) else list(topics)
+        self._require(names)
+        streams = [s.messages(names, decode) for s in self._sources]
+        return heapq.merge(*streams, key=lambda m: m.log_time_ns)
+
+    def _require(self, names: list[str]) -> None:
+        missing = [n for n in names if n not in self.topics]
+        if missing:
+            raise BagError(f"{self.path} has no topic {', '.join(missing)} (it has: {', '.join(self.topics) or 'none'})")
+
+    def close(self) -> None:
+        for source in self._sources:
+            source.close()
+        self._sources = []
+
+    def __enter__(self) -> "BagReader":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
