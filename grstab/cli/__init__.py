@@ -11,6 +11,7 @@ import importlib
 import sys
 
 SUBCOMMAND_MODULES = [
+    "floquet", "lift_check", "map",
 ]
 
 

@@ -29,11 +29,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 
 import numpy as np
 
 from ..model import Rotor
-from ..presets import PRESETS, load_rotor
+from ..presets import PRESETS, load_rotor, preset
 from . import CliError
 
 AGING_KEYS = {"dK": "stiffness_deviation", "dC": "damping_deviation"}
@@ -41,8 +42,11 @@ AGING_KEYS = {"dK": "stiffness_deviation", "dC": "damping_deviation"}
 
 def add_rotor_arguments(parser: argparse.ArgumentParser, omega: bool = True, aging: bool = True) -> None:
     """Add ``--preset``/``--rotor`` (mutually exclusive), and optionally ``--omega`` and ``--aging``."""
+    allow_negative_ranges(parser)
     source = parser.add_mutually_exclusive_group()
-    source.add_argument("--preset", choices=sorted(PRESETS), help="rotor parameter set (default: sanches2013)")
+    # No argparse ``choices``: an unknown preset is reported by load_rotor as one line.
+    source.add_argument("--preset", metavar="NAME", help=f"rotor parameter set, one of {', '.join(sorted(PRESETS))} "
+                                                        "(default: sanches2013)")
     source.add_argument("--rotor", metavar="YAML", help="rotor description file (see grstab.presets)")
     if omega:
         parser.add_argument("--omega", type=str, metavar="RAD_S",
@@ -51,6 +55,17 @@ def add_rotor_arguments(parser: argparse.ArgumentParser, omega: bool = True, agi
         parser.add_argument("--aging", action="append", default=[], metavar="dK=..,dC=..",
                             help="nominal aged state: relative per-blade deviations, e.g. dK=0,0,0,0.5 or "
                                  "dC=-1 (one value: every blade); repeatable")
+
+
+def allow_negative_ranges(parser: argparse.ArgumentParser) -> None:
+    """Let option values such as ``-0.2:0.2:41`` or ``-pi`` through as values.
+
+    argparse takes any token starting with ``-`` for an option unless it looks like a plain
+    negative number; widening the parser's negative-number pattern (a long-standing argparse
+    attribute) spares users the ``--delta-range=-0.2:0.2:41`` spelling. None of our options
+    starts with a digit, so nothing becomes ambiguous.
+    """
+    parser._negative_number_matcher = re.compile(r"^-(\d|\.\d|pi)[^=]*$")
 
 
 def add_json_argument(parser: argparse.ArgumentParser) -> None:
@@ -63,7 +78,8 @@ def add_blades_argument(parser: argparse.ArgumentParser, help_text: str = "blade
 
 def load_rotor_arg(args) -> Rotor:
     """The rotor named by ``--preset``/``--rotor`` with ``--aging`` applied (if the parser has it)."""
-    rotor = load_rotor(args.rotor if getattr(args, "rotor", None) else (getattr(args, "preset", None) or "sanches2013"))
+    path = getattr(args, "rotor", None)
+    rotor = load_rotor(path) if path else preset(getattr(args, "preset", None) or "sanches2013")
     aging = getattr(args, "aging", None)
     if aging:
         rotor = rotor.aged(**parse_aging(aging, rotor.n_blades))

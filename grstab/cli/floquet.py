@@ -1,0 +1,47 @@
+"""``grstab floquet``: characteristic multipliers and Floquet exponents of the rotor at one speed."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .. import floquet
+from .common import add_json_argument, add_rotor_arguments, emit, parse_float, rotor_from_args
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "floquet", help="multipliers, largest modulus and Floquet exponents (accurate integration)",
+        description="Monodromy of the rotor's LTP model over one period by adaptive integration (DOP853); "
+                    "prints the characteristic multipliers, the largest modulus and the Floquet exponents.")
+    add_rotor_arguments(parser)
+    parser.add_argument("--rtol", default="1e-10", help="integrator relative tolerance (default 1e-10)")
+    add_json_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    rotor, omega = rotor_from_args(args)
+    rtol = parse_float(args.rtol, "--rtol")
+    if not 0.0 < rtol < 1.0:
+        raise ValueError(f"--rtol: must be in (0, 1), got {rtol}")
+    start = time.perf_counter()
+    period = floquet.rotor_period(omega)
+    r = floquet.monodromy(rotor, omega, rtol=rtol)
+    mu = floquet.multipliers(r)
+    exponents = floquet.floquet_exponents(r, period)
+    seconds = time.perf_counter() - start
+    largest = float(np.abs(mu[0]))
+    payload = {
+        "rotor": rotor.name, "omega_rad_s": omega, "period_s": period, "rtol": rtol,
+        "max_multiplier": largest, "stable": largest < 1.0,
+        "multipliers": mu, "multiplier_moduli": np.abs(mu),
+        "floquet_exponents": exponents, "seconds": seconds,
+    }
+    lines = [f"{rotor.name} at Omega = {omega:.6g} rad/s (T = {period:.6g} s): "
+             f"max |mu| = {largest:.6f} ({'stable' if largest < 1.0 else 'UNSTABLE'})",
+             f"{'multiplier':>28}  {'|mu|':>9}  {'Re(log mu)/T (1/s)':>19}  {'Im(log mu)/T (rad/s)':>20}"]
+    for m, e in zip(mu, exponents):
+        lines.append(f"{m.real:+13.6f} {m.imag:+13.6f}j  {abs(m):9.6f}  {e.real:+19.6f}  {e.imag:+20.6f}")
+    emit(args, payload, "\n".join(lines))
+    return 0

@@ -1,0 +1,60 @@
+"""``grstab lift-check``: the discretisation error table of spec 2.3 (zoh/foh/Tustin x n_h)."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..lft import UncertainLTP
+from ..lifting import METHODS, discretisation_errors
+from .common import (add_blades_argument, add_json_argument, add_rotor_arguments, emit, parse_blades,
+                     parse_list, parse_range, rotor_from_args)
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "lift-check", help="discretisation error table (zoh/foh/Tustin x n_h) against the switched monodromy",
+        description="For each method and n_h, the largest error of max|mu| of prod_k A_dp(k, Delta) against the "
+                    "switched monodromy R_a(Delta) (n_h = --reference-nh) over the deviation sweep, relative to "
+                    "the nominal margin 1 - max|mu|, in percent. Spec 2.3 uses --blades 4.")
+    add_rotor_arguments(parser)
+    add_blades_argument(parser, "uncertain blades, 1-based, deviating together (default: all)")
+    parser.add_argument("--uncertain", default="stiffness", help="stiffness (default) or damping")
+    parser.add_argument("--methods", default=",".join(METHODS), help="comma-separated subset of zoh,foh,tustin")
+    parser.add_argument("--nh", default="10,30,100", help="comma-separated sub-interval counts (default 10,30,100)")
+    parser.add_argument("--reference-nh", type=int, default=100, help="n_h of the switched reference (default 100)")
+    parser.add_argument("--delta-range", default="-1:1:21", help="deviation sweep START:STOP:COUNT (default -1:1:21)")
+    add_json_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    rotor, omega = rotor_from_args(args)
+    methods = parse_list(args.methods, str, "--methods", allowed=METHODS)
+    n_hs = parse_list(args.nh, int, "--nh")
+    if min(n_hs) < 1 or args.reference_nh < 1:
+        raise ValueError("--nh/--reference-nh: sub-interval counts must be positive")
+    if args.uncertain not in ("stiffness", "damping"):
+        raise ValueError(f"--uncertain: expected stiffness or damping, got {args.uncertain!r}")
+    sweep = parse_range(args.delta_range, "--delta-range")
+    start = time.perf_counter()
+    ltp = UncertainLTP(rotor, omega, args.uncertain, parse_blades(args.blades, rotor.n_blades))
+    table = discretisation_errors(ltp, sweep[:, None] * np.ones(ltp.p), methods, n_hs, args.reference_nh)
+    seconds = time.perf_counter() - start
+    blades_1 = [k + 1 for k in ltp.blades]
+    payload = {
+        "rotor": rotor.name, "omega_rad_s": omega, "uncertain": args.uncertain, "blades": blades_1,
+        "deltas": sweep, "reference_n_h": table.reference_n_h, "nominal_margin": table.nominal_margin,
+        "methods": list(table.methods), "n_h": list(table.n_h),
+        "error_percent": {m: dict(zip(map(str, table.n_h), row)) for m, row in zip(table.methods, table.error_percent)},
+        "seconds": seconds,
+    }
+    lines = [f"{rotor.name} at Omega = {omega:.6g} rad/s, {args.uncertain} of blade(s) {blades_1} from "
+             f"{sweep[0]:g} to {sweep[-1]:g} ({sweep.size} values); error of max|mu| against R_a (n_h = "
+             f"{table.reference_n_h}) relative to the margin {table.nominal_margin:.5f}, percent",
+             "| method | " + " | ".join(f"n_h = {c}" for c in table.n_h) + " |",
+             "|---|" + "---|" * len(table.n_h)]
+    for method, row in zip(table.methods, table.error_percent):
+        lines.append(f"| {method} | " + " | ".join(f"{e:.3g}" for e in row) + " |")
+    emit(args, payload, "\n".join(lines))
+    return 0
