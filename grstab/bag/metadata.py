@@ -217,6 +217,22 @@ def _kind_name(kind: type | tuple[type, ...]) -> str:
     return " or ".join(names.get(k, k.__name__) for k in kinds)
 
 
+def _check_qos(c: _Checker, profile: Any, where: str) -> None:
+    """A version-9 QoS mapping: every key rosbag2 reads, then the values (policy names, ranges)."""
+    before = len(c.problems)
+    for key in ("history", "depth", "reliability", "durability", "liveliness"):
+        c.get(profile, key, where)
+    for key in ("deadline", "lifespan", "liveliness_lease_duration"):
+        c.nested_int(profile, key, "sec", where)
+        c.nested_int(profile, key, "nsec", where)
+    c.get(profile, "avoid_ros_namespace_conventions", where, bool)
+    if len(c.problems) == before:
+        try:
+            QosProfile.from_dict(profile)
+        except ValueError as exc:
+            c.problems.append(f"{where}: {exc}")
+
+
 def validate(doc: Any) -> list[str]:
     """Problems of a parsed metadata.yaml document (empty list: rosbag2 can parse it).
 
@@ -253,10 +269,12 @@ def validate(doc: Any) -> list[str]:
             c.get(meta, key, at, str)
         if version >= 7:
             c.get(meta, "type_description_hash", at, str)
-        if version >= 4:
-            qos = c.get(meta, "offered_qos_profiles", at, list if version >= 9 else str)
+        if version >= 9:
+            for j, profile in enumerate(c.get(meta, "offered_qos_profiles", at, list) or []):
+                _check_qos(c, profile, f"{at}.offered_qos_profiles[{j}]")
+        elif version >= 4:
             try:
-                parse_profiles(qos)
+                parse_profiles(c.get(meta, "offered_qos_profiles", at, str))
             except ValueError as exc:
                 c.problems.append(f"{at}.offered_qos_profiles: {exc}")
     paths = c.get(info, "relative_file_paths", where, list) or []

@@ -8,7 +8,9 @@ message, never a hang.
 """
 from __future__ import annotations
 
+import contextlib
 import heapq
+import io
 import os
 import pathlib
 from collections.abc import Callable, Iterable, Iterator
@@ -98,8 +100,9 @@ class McapSource:
         decoder = self._decoders.get(channel.schema_id)
         if decoder is None:
             schema = self.schema_of(topic)
-            try:
-                decoder = DecoderFactory().decoder_for(channel.message_encoding, schema)
+            try:  # the vendored .msg parser prints its complaints to stderr: keep them out of ours
+                with contextlib.redirect_stderr(io.StringIO()):
+                    decoder = DecoderFactory().decoder_for(channel.message_encoding, schema)
             except Exception as exc:  # noqa: BLE001 - the schema text is untrusted input
                 raise BagError(f"{self.path}: the schema of {schema.name} (topic {topic}) cannot be "
                                f"parsed ({_one_line(exc)})") from None
