@@ -1,0 +1,221 @@
+"""Health levels of the monitor (REP-107 style): pure logic, no ROS.
+
+Levels are the ``diagnostic_msgs/DiagnosticStatus`` bytes: ``OK = 0``, ``WARN = 1``,
+``ERROR = 2``, ``STALE = 3``. Three kinds of status come out, each a :class:`Status`:
+
+``gr_monitor: stability`` (the overall stability level)
+    STALE  no accepted rotor-state sample for ``stale_timeout_s``, or no estimate yet (warming up);
+    ERROR  the converged largest LCE > ``lce_error`` (1/s); or a margin check says the identified
+           rotor is already unstable (``floquet_max_multiplier_nominal >= 1``); or the smallest
+           margin < ``margin_error``;
+    WARN   the smallest margin < ``margin_warn``; or the converged largest LCE > ``-lce_warn``
+           (approaching 0); or the LCE reads a limit cycle;
+    OK     otherwise.
+``gr_monitor: blade N`` (1-based)
+    A deviation is *significant* when ``|d| > blade_sigma * std``. ERROR: a significant stiffness
+    or damping deviation with ``|d| >= blade_deviation_error``; WARN: one with
+    ``|d| >= blade_deviation_warn``; OK otherwise; STALE before any identification data.
+``gr_monitor: input``
+    STALE  no message at all for ``stale_timeout_s``;
+    ERROR  messages arrive but none was accepted for ``stale_timeout_s``;
+    WARN   a sample was rejected or a gap / time reset occurred within the last ``input_hold_s``
+           of data time;
+    OK     otherwise.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Mapping, Sequence
+
+import numpy as np
+
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
+_SEVERITY = {OK: 0, STALE: 1, WARN: 2, ERROR: 3}  # how levels combine: the most severe wins
+
+STABILITY = "gr_monitor: stability"
+INPUT = "gr_monitor: input"
+
+
+def blade_status_name(blade: int) -> str:
+    """Status name of the 0-based ``blade`` ("gr_monitor: blade 1" for blade 0)."""
+    return f"gr_monitor: blade {blade + 1}"
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Level thresholds; margins and deviations are relative (0.05 = 5 %), LCEs in 1/s, times in s."""
+
+    margin_warn: float = 0.05
+    margin_error: float = 0.02
+    lce_warn: float = 0.05
+    lce_error: float = 0.05
+    blade_deviation_warn: float = 0.1
+    blade_deviation_error: float = 0.5
+    blade_sigma: float = 3.0
+    stale_timeout_s: float = 2.0
+    input_hold_s: float = 10.0
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{f.name}: must be a finite number >= 0, got {value!r}")
+        if self.margin_error > self.margin_warn:
+            raise ValueError(f"margin_error: must not exceed margin_warn ({self.margin_warn}), got {self.margin_error}")
+        if self.blade_deviation_error < self.blade_deviation_warn:
+            raise ValueError("blade_deviation_error: must be at least blade_deviation_warn "
+                             f"({self.blade_deviation_warn}), got {self.blade_deviation_error}")
+        if self.stale_timeout_s <= 0.0:
+            raise ValueError(f"stale_timeout_s: must be positive, got {self.stale_timeout_s}")
+
+
+@dataclass(frozen=True)
+class Status:
+    """One status: ``name``, ``level`` (OK/WARN/ERROR/STALE), one-line ``message`` and key/values."""
+
+    name: str
+    level: int
+    message: str
+    values: tuple[tuple[str, str], ...] = ()
+
+
+def combine(levels: Sequence[int]) -> int:
+    """The most severe level (ERROR > WARN > STALE > OK); OK for none."""
+    return max(levels, key=_SEVERITY.__getitem__, default=OK)
+
+
+def _fmt(value: float, spec: str = ".4g") -> str:
+    return "nan" if value is None or not np.isfinite(value) else format(float(value), spec)
+
+
+def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th: Thresholds) -> Status:
+    """The overall stability status.
+
+    ``lce``: the latest window estimate (``exponents``, ``converged``, ``regime``) or None;
+    ``margins``: uncertain set name -> latest margin result (``margin``,
+    ``floquet_max_multiplier_nominal``), possibly empty; ``valid_age_s``: seconds since the last
+    accepted sample (``inf`` if none yet).
+    """
+    values = [("valid_sample_age_s", _fmt(valid_age_s, ".3f"))]
+    if valid_age_s > th.stale_timeout_s:
+        return Status(STABILITY, STALE, f"no valid rotor state for {_fmt(valid_age_s, '.1f')} s", tuple(values))
+    findings: list[tuple[int, str]] = []
+    converged = lce is not None and lce.converged
+    if lce is not None and lce.sample_count > 0:
+        largest = float(lce.exponents[0])
+        values += [("largest_lce_1_s", _fmt(largest)), ("lce_regime", lce.regime),
+                   ("lce_converged", str(bool(lce.converged))), ("lce_window_s", _fmt(lce.window_s, ".3f"))]
+    if converged:
+        if largest > th.lce_error:
+            findings.append((ERROR, f"largest LCE {largest:+.3g} 1/s > {th.lce_error:g}: unstable"))
+        elif lce.regime == "limit_cycle":
+            findings.append((WARN, f"limit cycle: largest LCE {largest:+.3g} 1/s is within tolerance of 0"))
+        elif largest > -th.lce_warn:
+            findings.append((WARN, f"largest LCE {largest:+.3g} 1/s is approaching 0 (> -{th.lce_warn:g})"))
+    for name, result in sorted(margins.items()):
+        values += [(f"margin_{name}", _fmt(result.margin)),
+                   (f"max_multiplier_{name}", _fmt(result.floquet_max_multiplier_nominal, ".6f"))]
+        if result.floquet_max_multiplier_nominal >= 1.0:
+            findings.append((ERROR, f"identified rotor unstable: |multiplier| "
+                                    f"{result.floquet_max_multiplier_nominal:.4f} >= 1"))
+        elif result.margin < th.margin_error:
+            findings.append((ERROR, f"{name} margin {result.margin:.1%} < {th.margin_error:.1%}"))
+        elif result.margin < th.margin_warn:
+            findings.append((WARN, f"{name} margin {result.margin:.1%} < {th.margin_warn:.1%}"))
+    if not converged and not margins:
+        return Status(STABILITY, STALE, "warming up: no converged LCE and no margin yet", tuple(values))
+    level = combine([lvl for lvl, _ in findings])
+    if findings:
+        message = "; ".join(text for lvl, text in findings if lvl == level)
+    else:
+        parts = []
+        if converged:
+            parts.append(f"largest LCE {largest:+.3g} 1/s")
+        if margins:
+            name, smallest = min(margins.items(), key=lambda item: item[1].margin)
+            parts.append(f"margin {smallest.margin:.1%} ({name})")
+        message = "stable: " + ", ".join(parts)
+    if not converged:
+        message += " (LCE window not converged)"
+    if not margins:
+        message += " (no margin yet)"
+    return Status(STABILITY, level, message, tuple(values))
+
+
+def worst_blade(health, th: Thresholds) -> int:
+    """1-based index of the blade whose significant deviation is largest relative to its
+    uncertainty among those beyond ``blade_deviation_warn``; 0 when none stands out."""
+    z, flagged = _significance(health, th)
+    if not flagged.any():
+        return 0
+    return int(np.argmax(np.where(flagged, z, -np.inf))) + 1
+
+
+def _significance(health, th: Thresholds):
+    dev = np.stack([health.stiffness_deviation, health.damping_deviation])  # (2, N)
+    std = np.stack([health.stiffness_std, health.damping_std])
+    significant = np.abs(dev) > th.blade_sigma * std
+    flagged = significant & (np.abs(dev) >= th.blade_deviation_warn)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.where(std > 0, np.abs(dev) / std, np.where(dev != 0, np.inf, 0.0))
+    return np.max(np.where(flagged, z, 0.0), axis=0), flagged.any(axis=0)
+
+
+def blade_statuses(health, n_blades: int, th: Thresholds) -> list[Status]:
+    """One status per blade from the latest identification result (None: no data yet)."""
+    if health is None or health.sample_count == 0:
+        return [Status(blade_status_name(k), STALE, "no identification data yet") for k in range(n_blades)]
+    statuses = []
+    worst = worst_blade(health, th)
+    for k in range(n_blades):
+        findings = []
+        for label, dev, std in (("stiffness", health.stiffness_deviation[k], health.stiffness_std[k]),
+                                ("damping", health.damping_deviation[k], health.damping_std[k])):
+            if abs(dev) <= th.blade_sigma * std:
+                continue
+            text = f"{label} {dev:+.1%} (±{std:.1%})"
+            if abs(dev) >= th.blade_deviation_error:
+                findings.append((ERROR, text + (": damper lost" if label == "damping" and dev <= -0.9 else "")))
+            elif abs(dev) >= th.blade_deviation_warn:
+                findings.append((WARN, text))
+        level = combine([lvl for lvl, _ in findings])
+        drifting = [text for lvl, text in findings if lvl != OK]
+        message = (f"blade {k + 1} drifting: " + ", ".join(drifting)) if drifting else \
+            f"blade {k + 1} nominal within {th.blade_sigma:g} sigma or {th.blade_deviation_warn:.0%}"
+        if worst == k + 1:
+            message += " (worst blade)"
+        values = (("stiffness_deviation", _fmt(health.stiffness_deviation[k])),
+                  ("stiffness_std", _fmt(health.stiffness_std[k])),
+                  ("damping_deviation", _fmt(health.damping_deviation[k])),
+                  ("damping_std", _fmt(health.damping_std[k])),
+                  ("window_s", _fmt(health.window_s, ".3f")),
+                  ("sample_count", str(health.sample_count)))
+        statuses.append(Status(blade_status_name(k), level, message, values))
+    return statuses
+
+
+def input_status(stats, message_age_s: float, valid_age_s: float, th: Thresholds) -> Status:
+    """The input status from the ingest counters ``stats`` (``accepted``, ``rejected`` mapping
+    reason -> count, ``gaps``, ``last_gap_s``, ``time_resets``, ``rate_hz``,
+    ``fault_age_s``: data time since the last rejection/gap/reset, ``last_fault``)."""
+    values = [("accepted", str(stats.accepted)),
+              ("rate_hz", _fmt(stats.rate_hz, ".1f")),
+              ("gaps", str(stats.gaps)),
+              ("last_gap_s", _fmt(stats.last_gap_s, ".3f")),
+              ("time_resets", str(stats.time_resets))]
+    values += [(f"rejected_{reason}", str(count)) for reason, count in sorted(stats.rejected.items())]
+    values.append(("message_age_s", _fmt(message_age_s, ".3f")))
+    total_rejected = sum(stats.rejected.values())
+    if message_age_s > th.stale_timeout_s:
+        level, message = STALE, f"no rotor-state message for {_fmt(message_age_s, '.1f')} s"
+    elif valid_age_s > th.stale_timeout_s:
+        level, message = ERROR, (f"messages arrive but none accepted for {_fmt(valid_age_s, '.1f')} s "
+                                 f"(last fault: {stats.last_fault})")
+    elif stats.fault_age_s <= th.input_hold_s:
+        level, message = WARN, (f"{stats.last_fault} {_fmt(stats.fault_age_s, '.1f')} s ago; "
+                                f"{total_rejected} rejected, {stats.gaps} gaps in total")
+    else:
+        level, message = OK, f"{_fmt(stats.rate_hz, '.0f')} Hz, {total_rejected} rejected, {stats.gaps} gaps in total"
+    return Status(INPUT, level, message, tuple(values))

@@ -1,0 +1,715 @@
+"""The monitor pipeline: ingest validation, online identification, sliding-window LCE, μ scheduling.
+
+Shared by the ROS node ``gr_monitor_node`` (which only converts messages) and offline analysis
+(``grstab analyze-bag``, the tests, the benchmark). Everything runs on *data time* (sample
+stamps), so an offline run over recorded data gives the same reports as the node did online.
+
+Flow per accepted sample (see ``docs/gr_monitor.md``):
+
+1. **Ingest**: each sample is validated in order. Rejected, with a counter per reason
+   (:data:`REJECT_REASONS`): arrays whose lengths do not match the rotor (``wrong_length``), any
+   non-finite value (``not_finite``), a magnitude above :data:`MAX_ABS_VALUE` (``implausible``),
+   ``Omega`` outside ``[omega_min_fraction, omega_max_fraction] * omega_nominal``
+   (``omega_out_of_range``), a stamp not later than the last accepted one
+   (``stamp_not_increasing``: out-of-order samples are dropped, there is no reorder buffer).
+   ``reset_after_samples`` consecutive backwards stamps that increase among themselves are a
+   **time reset** (a restarted simulator, a looped bag): all state is cleared and the stream is
+   followed from there. A step longer than ``gap_s`` between accepted samples is a **gap**: the
+   LCE window is emptied (its basis kept) and refills; the identification keeps its window (the
+   blade equations hold sample by sample, so data on both sides of a gap stay valid; a gap
+   longer than ``id_window_s`` empties it by itself).
+2. **Identification** (:class:`grstab.identify.SlidingWindowIdentifier`) of every accepted sample.
+3. **LCE** (:class:`grstab.lce.SlidingWindowLCE`): every ``lce_decimation``-th accepted sample
+   pushes the model Jacobian (:func:`grstab.model.jacobian`) at the identified rotor, the measured
+   state, azimuth and speed; the identified rotor is refreshed at every report.
+4. **Reports** every ``1 / lce_rate_hz`` s of data time (the first sample at or past each
+   multiple of the period): the LCE window estimate and the blade health.
+5. **μ margin** every ``margin_period_s`` s of data time: the identified rotor and the current
+   Omega go to ``margin_executor`` (stiffness and damping deviations of every blade whose nominal
+   value is nonzero, one job); a check that comes due while the previous one still runs is
+   skipped and counted. The executor is injected: a single-worker process pool in the node, a
+   :class:`SynchronousExecutor` offline (deterministic: the check runs at the data time it is due).
+"""
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import math
+import signal
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import diagnostics
+from .diagnostics import Status, Thresholds
+from .identify import IdentificationResult, SlidingWindowIdentifier
+from .lce import METHODS as LCE_METHODS
+from .lce import SlidingWindowLCE, WindowEstimate
+from .model import Rotor, jacobian
+
+REJECT_REASONS = ("wrong_length", "not_finite", "implausible", "omega_out_of_range", "stamp_not_increasing")
+MAX_ABS_VALUE = 1e6  # largest plausible magnitude of any sample value (rad, m, their rates), SI
+DISCRETIZATIONS = ("foh", "zoh", "tustin")
+TIME_EPS = 1e-9  # s: stamps this close to a report time count as on it (float rounding of k * period)
+STAGE_CAPACITY = 4096  # samples staged between process() calls before they are processed anyway
+
+
+# --- parameters ------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One monitor parameter: default, unit, valid range (or choices) and description.
+
+    ``read_only`` parameters shape the pipeline's buffers and are fixed at start; the others
+    can change at run time.
+    """
+
+    name: str
+    default: object
+    unit: str
+    description: str
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+
+    def check(self, value) -> None:
+        """Raise ValueError with the reason if ``value`` is not valid for this parameter."""
+        if self.choices:
+            if value not in self.choices:
+                raise ValueError(f"{self.name}: must be one of {list(self.choices)}, got {value!r}")
+            return
+        if isinstance(self.default, int) and not (isinstance(value, int) and not isinstance(value, bool)):
+            raise ValueError(f"{self.name}: must be an integer, got {value!r}")
+        if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+            raise ValueError(f"{self.name}: must be a finite number, got {value!r}")
+        if not self.low <= value <= self.high:
+            unit = f" {self.unit}" if self.unit != "-" else ""
+            raise ValueError(f"{self.name}: must be in [{self.low:g}, {self.high:g}]{unit}, got {value!r}")
+
+
+_TH = Thresholds()
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("sample_rate_hz", 1000.0, "Hz", "expected rotor-state rate; sizes the LCE ring buffer",
+                  10.0, 100000.0, read_only=True),
+    ParameterSpec("window_s", 10.0, "s", "LCE sliding window length W (several rotor periods)",
+                  0.5, 600.0, read_only=True),
+    ParameterSpec("lce_exponents", 4, "-", "number of leading exponents computed (economy QR), at most 2(N+2)",
+                  1, 64, read_only=True),
+    ParameterSpec("lce_method", "cn", "-", "one-step propagator of the QR method", choices=LCE_METHODS,
+                  read_only=True),
+    ParameterSpec("lce_decimation", 2, "-", "push every k-th accepted sample to the LCE (QR step = k samples)",
+                  1, 100, read_only=True),
+    ParameterSpec("lce_pair_tol", 0.02, "1/s", "exponents closer than this are reported pair-averaged",
+                  0.0, 10.0, read_only=True),
+    ParameterSpec("lce_zero_tol", 0.01, "1/s", "|largest LCE| at most this reads as a limit cycle",
+                  0.0, 10.0, read_only=True),
+    ParameterSpec("lce_convergence_tol", 0.01, "1/s",
+                  "largest change of the largest LCE over the last quarter of a full window to call it converged",
+                  0.0, 10.0, read_only=True),
+    ParameterSpec("lce_rate_hz", 10.0, "Hz", "LCE and blade-health reports per second of data time",
+                  0.1, 100.0),
+    ParameterSpec("id_window_s", 10.0, "s", "identification sliding window (data time)", 0.5, 600.0,
+                  read_only=True),
+    ParameterSpec("id_prior_std", 1.0, "-", "1-sigma width of the zero-mean prior on each relative deviation",
+                  0.01, 100.0, read_only=True),
+    ParameterSpec("margin_period_s", 10.0, "s", "data time between mu margin checks (0: no checks)",
+                  0.0, 3600.0),
+    ParameterSpec("n_h", 30, "-", "lifting: sub-intervals per rotor period", 4, 400),
+    ParameterSpec("discretization", "foh", "-", "lifting: discretisation of each sub-interval",
+                  choices=DISCRETIZATIONS),
+    ParameterSpec("gap_s", 0.05, "s", "a step between accepted samples longer than this is a gap",
+                  0.0005, 60.0),
+    ParameterSpec("omega_min_fraction", 0.2, "-", "lowest plausible Omega as a fraction of the nominal speed",
+                  0.0, 10.0),
+    ParameterSpec("omega_max_fraction", 2.0, "-", "highest plausible Omega as a fraction of the nominal speed",
+                  0.0, 10.0),
+    ParameterSpec("reset_after_samples", 200, "-",
+                  "consecutive backwards (self-consistent) stamps taken as a time reset", 1, 1000000),
+    ParameterSpec("margin_warn", _TH.margin_warn, "-", "WARN when the smallest mu margin is below this",
+                  0.0, 10.0),
+    ParameterSpec("margin_error", _TH.margin_error, "-", "ERROR when the smallest mu margin is below this",
+                  0.0, 10.0),
+    ParameterSpec("lce_warn", _TH.lce_warn, "1/s", "WARN when the converged largest LCE exceeds -lce_warn",
+                  0.0, 100.0),
+    ParameterSpec("lce_error", _TH.lce_error, "1/s", "ERROR when the converged largest LCE exceeds +lce_error",
+                  0.0, 100.0),
+    ParameterSpec("blade_deviation_warn", _TH.blade_deviation_warn, "-",
+                  "blade WARN at a significant relative deviation of at least this", 0.0, 10.0),
+    ParameterSpec("blade_deviation_error", _TH.blade_deviation_error, "-",
+                  "blade ERROR at a significant relative deviation of at least this", 0.0, 10.0),
+    ParameterSpec("blade_sigma", _TH.blade_sigma, "-",
+                  "a deviation is significant beyond this many standard deviations", 0.0, 100.0),
+    ParameterSpec("stale_timeout_s", _TH.stale_timeout_s, "s", "STALE after this long without input",
+                  0.01, 3600.0),
+    ParameterSpec("input_hold_s", _TH.input_hold_s, "s",
+                  "input WARN holds this long (data time) after a rejection, gap or time reset", 0.0, 3600.0),
+)
+PARAMETER_SPECS = {spec.name: spec for spec in PARAMETERS}
+THRESHOLD_NAMES = tuple(f.name for f in dataclasses.fields(Thresholds))
+
+
+def _default(name):
+    return PARAMETER_SPECS[name].default
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """Pipeline settings (see :data:`PARAMETERS` for units, ranges and meaning)."""
+
+    sample_rate_hz: float = _default("sample_rate_hz")
+    window_s: float = _default("window_s")
+    lce_exponents: int = _default("lce_exponents")
+    lce_method: str = _default("lce_method")
+    lce_decimation: int = _default("lce_decimation")
+    lce_pair_tol: float = _default("lce_pair_tol")
+    lce_zero_tol: float = _default("lce_zero_tol")
+    lce_convergence_tol: float = _default("lce_convergence_tol")
+    lce_rate_hz: float = _default("lce_rate_hz")
+    id_window_s: float = _default("id_window_s")
+    id_prior_std: float = _default("id_prior_std")
+    margin_period_s: float = _default("margin_period_s")
+    n_h: int = _default("n_h")
+    discretization: str = _default("discretization")
+    gap_s: float = _default("gap_s")
+    omega_min_fraction: float = _default("omega_min_fraction")
+    omega_max_fraction: float = _default("omega_max_fraction")
+    reset_after_samples: int = _default("reset_after_samples")
+    thresholds: Thresholds = field(default_factory=Thresholds)
+
+    def __post_init__(self):
+        for spec in PARAMETERS:
+            if spec.name not in THRESHOLD_NAMES:
+                spec.check(getattr(self, spec.name))
+        if self.omega_min_fraction >= self.omega_max_fraction:
+            raise ValueError(f"omega_min_fraction: must be below omega_max_fraction ({self.omega_max_fraction}), "
+                             f"got {self.omega_min_fraction}")
+        steps = self.window_steps
+        if steps < 4:
+            raise ValueError(f"window_s: {self.window_s} s holds only {steps} LCE steps at {self.sample_rate_hz} Hz "
+                             f"and lce_decimation {self.lce_decimation}; need at least 4")
+
+    @property
+    def window_steps(self) -> int:
+        """LCE ring-buffer length in QR steps."""
+        return int(round(self.window_s * self.sample_rate_hz / self.lce_decimation))
+
+    @classmethod
+    def from_parameters(cls, values: dict) -> "MonitorConfig":
+        """Build from a flat name -> value mapping (missing names take their defaults); raises
+        ValueError naming the first invalid parameter."""
+        unknown = sorted(set(values) - set(PARAMETER_SPECS))
+        if unknown:
+            raise ValueError(f"{unknown[0]}: unknown monitor parameter")
+        for name, value in values.items():
+            PARAMETER_SPECS[name].check(value)
+        flat = {f.name: getattr(cls(), f.name) for f in dataclasses.fields(cls) if f.name != "thresholds"}
+        flat.update({k: v for k, v in values.items() if k not in THRESHOLD_NAMES})
+        th = {k: values.get(k, getattr(Thresholds(), k)) for k in THRESHOLD_NAMES}
+        return cls(**flat, thresholds=Thresholds(**{k: float(v) for k, v in th.items()}))
+
+    def parameters(self) -> dict:
+        """The flat name -> value mapping (inverse of :meth:`from_parameters`)."""
+        flat = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "thresholds"}
+        flat.update(dataclasses.asdict(self.thresholds))
+        return flat
+
+
+def parameters_markdown() -> str:
+    """The parameter table of ``docs/gr_monitor.md`` (``python -m grstab.pipeline``)."""
+    rows = ["| parameter | default | unit | range | run time | meaning |", "|---|---|---|---|---|---|"]
+    for s in PARAMETERS:
+        valid = " / ".join(s.choices) if s.choices else f"[{s.low:g}, {s.high:g}]"
+        rows.append(f"| `{s.name}` | {s.default} | {s.unit} | {valid} | {'no' if s.read_only else 'yes'} | "
+                    f"{s.description} |")
+    return "\n".join(rows)
+
+
+# --- margin jobs -----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class MarginRequest:
+    """What one margin check needs (picklable, sent to the worker process).
+
+    ``sets``: (uncertain, 0-based blades) pairs, e.g. ``(("stiffness", (0, 1, 2, 3)), ...)``.
+    """
+
+    rotor: Rotor
+    omega: float
+    sets: tuple[tuple[str, tuple[int, ...]], ...]
+    n_h: int
+    method: str
+
+
+def compute_margins(request: MarginRequest) -> list:
+    """Run :func:`grstab.margin.mu_margin` for each uncertain set; returns the results in order."""
+    from .margin import mu_margin  # heavy; imported in the worker
+
+    return [mu_margin(request.rotor, request.omega, uncertain=uncertain, blades=list(blades),
+                      n_h=request.n_h, method=request.method)
+            for uncertain, blades in request.sets]
+
+
+def margin_worker_init() -> None:
+    """Initializer of the margin worker process: ignore Ctrl-C (the parent shuts the worker down)
+    and import the μ code once, so the first check is not slowed by imports."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from . import margin  # noqa: F401
+
+
+class SynchronousExecutor:
+    """A ``concurrent.futures``-like executor that runs each job at once, in the caller's thread
+    (offline analysis: checks happen exactly at the data time they are due)."""
+
+    def submit(self, fn, *args) -> concurrent.futures.Future:
+        future = concurrent.futures.Future()
+        try:
+            future.set_result(fn(*args))
+        except Exception as exc:  # delivered through the future, like a pool would
+            future.set_exception(exc)
+        return future
+
+
+# --- reports ---------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class LceReport:
+    """A sliding-window LCE reading; ``stamp`` (s): newest sample in the window."""
+
+    stamp: float
+    estimate: WindowEstimate
+
+
+@dataclass(frozen=True)
+class HealthReport:
+    """Identified blade health; ``stamp`` (s): newest sample used; ``worst_blade`` 1-based, 0: none."""
+
+    stamp: float
+    result: IdentificationResult
+    worst_blade: int
+
+
+@dataclass(frozen=True)
+class MarginReport:
+    """One μ margin result; ``stamp`` (s): newest sample the nominal was identified from;
+    ``blades`` 0-based; ``nominal_*_deviation`` (N,) the identified deviations used as nominal."""
+
+    stamp: float
+    uncertain: str
+    blades: tuple[int, ...]
+    result: object  # grstab.margin.MarginResult
+    omega: float
+    n_h: int
+    discretization: str
+    nominal_stiffness_deviation: np.ndarray
+    nominal_damping_deviation: np.ndarray
+
+
+@dataclass(frozen=True)
+class EventReport:
+    """A stream event: ``kind`` ``"gap"`` (``value``: its length in s), ``"time_reset"``
+    (``value``: the backwards jump in s) or ``"lce_failure"`` (``detail``: the error)."""
+
+    stamp: float
+    kind: str
+    value: float
+    detail: str = ""
+
+
+@dataclass(frozen=True)
+class InputStats:
+    """Ingest counters; ``rate_hz`` of accepted samples (recent); ``fault_age_s`` data time since
+    the last rejection, gap or reset (inf: none)."""
+
+    accepted: int
+    rejected: dict
+    gaps: int
+    last_gap_s: float
+    time_resets: int
+    rate_hz: float
+    fault_age_s: float
+    last_fault: str
+
+
+@dataclass(frozen=True)
+class SampleBatch:
+    """``m`` rotor-state samples as arrays: ``stamps`` (m,) s, ``azimuth`` (m,) rad, ``omega``
+    (m,) rad/s, ``q, qd, qdd`` (m, N+2): ``[x, y, phi_1..phi_N]`` in m and rad and their rates."""
+
+    stamps: np.ndarray
+    azimuth: np.ndarray
+    omega: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+    def __len__(self) -> int:
+        return self.stamps.shape[0]
+
+    @classmethod
+    def from_measured(cls, stamps, azimuth, omega, measured) -> "SampleBatch":
+        """From a measurement matrix ``measured`` (m, 3 (N+2)) ``[q, q', q'']`` (the layout of
+        :class:`grstab.simulate.SimulatorSamples`)."""
+        measured = np.asarray(measured, dtype=float)
+        n = measured.shape[1] // 3
+        return cls(np.asarray(stamps, dtype=float), np.asarray(azimuth, dtype=float), np.asarray(omega, dtype=float),
+                   measured[:, :n], measured[:, n:2 * n], measured[:, 2 * n:])
+
+    def take(self, index) -> "SampleBatch":
+        return SampleBatch(*(getattr(self, f.name)[index] for f in dataclasses.fields(self)))
+
+
+# --- the pipeline ----------------------------------------------------------------------------
+
+class MonitorPipeline:
+    """Ingest, identification, LCE and margin scheduling for one rotor (see the module docstring).
+
+    ``margin_executor``: anything with ``submit(fn, *args) -> Future``; default
+    :class:`SynchronousExecutor`.
+    """
+
+    def __init__(self, rotor: Rotor, config: MonitorConfig = MonitorConfig(), margin_executor=None):
+        if not rotor.omega_nominal > 0.0:
+            raise ValueError(f"rotor: omega_nominal must be positive to judge plausible speeds, got {rotor.omega_nominal}")
+        if config.lce_exponents > rotor.n_states:
+            raise ValueError(f"lce_exponents: at most {rotor.n_states} for a {rotor.n_blades}-blade rotor, "
+                             f"got {config.lce_exponents}")
+        self.rotor = rotor
+        self.config = config
+        self.executor = margin_executor if margin_executor is not None else SynchronousExecutor()
+        n_dof = rotor.n_dof
+        self._stage = {name: np.empty((STAGE_CAPACITY,) + shape) for name, shape in
+                       (("stamps", ()), ("azimuth", ()), ("omega", ()), ("q", (n_dof,)), ("qd", (n_dof,)),
+                        ("qdd", (n_dof,)))}
+        self._staged = 0
+        self._out: list = []  # reports not yet handed out, in time order
+        self.rejected = dict.fromkeys(REJECT_REASONS, 0)
+        self.accepted = 0
+        self.gaps = 0
+        self.last_gap_s = 0.0
+        self.time_resets = 0
+        self.margin_skipped = 0
+        self.margin_failures = 0
+        self.margin_checks = 0
+        self.last_margin_error = ""
+        self._last_fault_stamp = -math.inf
+        self._fault_pending = False
+        self._last_fault = "none"
+        self._rate_hz = math.nan
+        self._back_run = 0
+        self._back_last = -math.inf
+        self._margin_future = None
+        self._margin_meta = None
+        self._generation = 0  # bumped by a time reset: checks started before it are discarded
+        self._last_omega = math.nan
+        self._clear_stream()
+
+    # -- state ------------------------------------------------------------------------------
+
+    def _clear_stream(self) -> None:
+        """Forget the stream (start, time reset): identification, LCE, schedules."""
+        cfg = self.config
+        self._generation += 1
+        self.identifier = SlidingWindowIdentifier(self.rotor, cfg.id_window_s, cfg.id_prior_std)
+        self.lce = SlidingWindowLCE(self.rotor.n_states, cfg.lce_exponents, cfg.window_steps, method=cfg.lce_method,
+                                    pair_tol=cfg.lce_pair_tol, zero_tol=cfg.lce_zero_tol,
+                                    convergence_tol=cfg.lce_convergence_tol, gap_factor=1e12)
+        self.identified: IdentificationResult = self.identifier.estimate()
+        self.latest_lce: WindowEstimate | None = None
+        self.latest_margins = {}
+        self._last_stamp = -math.inf
+        self._segment_count = 0  # accepted samples since the last gap/reset
+        self._lce_last_stamp = math.nan
+        self._next_report = -math.inf
+        self._next_margin = math.nan
+
+    def reconfigure(self, config: MonitorConfig) -> None:
+        """Apply new run-time settings; the read-only ones (buffer shapes) must not change."""
+        for spec in PARAMETERS:
+            if spec.read_only and config.parameters()[spec.name] != self.config.parameters()[spec.name]:
+                raise ValueError(f"{spec.name}: read-only, fixed at start")
+        if config.margin_period_s != self.config.margin_period_s and math.isfinite(self._next_margin):
+            self._next_margin = self._last_stamp + config.margin_period_s
+        self.config = config
+
+    # -- ingest -----------------------------------------------------------------------------
+
+    def append(self, stamp, azimuth, omega, lag_angle, lag_rate, lag_acceleration, hub_displacement,
+               hub_velocity, hub_acceleration) -> bool:
+        """Stage one sample (message fields, SI units). Returns True when :meth:`process` is due
+        (a report time is reached or the stage is full)."""
+        n = self.rotor.n_blades
+        if not (len(lag_angle) == len(lag_rate) == len(lag_acceleration) == n
+                and len(hub_displacement) == len(hub_velocity) == len(hub_acceleration) == 2):
+            staged = self._stage["stamps"][:self._staged]
+            self._reject("wrong_length", 1, float(np.fmax(self._last_stamp, np.nanmax(staged, initial=-math.inf))))
+            return False
+        i = self._staged
+        st = self._stage
+        st["stamps"][i], st["azimuth"][i], st["omega"][i] = stamp, azimuth, omega
+        st["q"][i, :2], st["q"][i, 2:] = hub_displacement, lag_angle
+        st["qd"][i, :2], st["qd"][i, 2:] = hub_velocity, lag_rate
+        st["qdd"][i, :2], st["qdd"][i, 2:] = hub_acceleration, lag_acceleration
+        self._staged += 1
+        if self._staged == STAGE_CAPACITY:
+            self._flush()
+            return True
+        return bool(stamp >= self._next_report - TIME_EPS)
+
+    def process(self) -> list:
+        """Process the staged samples; returns the reports (LCE, health, margin, events) in time order."""
+        self._flush()
+        return self.poll()
+
+    def ingest(self, batch: SampleBatch) -> list:
+        """Validate and process a whole batch of samples (offline); returns the reports."""
+        self._flush()
+        for lo in range(0, len(batch), STAGE_CAPACITY):
+            self._run(batch.take(slice(lo, lo + STAGE_CAPACITY)))
+        return self.poll()
+
+    def poll(self) -> list:
+        """Hand out the reports so far, with those of a margin check that has finished."""
+        self._collect()
+        reports, self._out = self._out, []
+        return reports
+
+    def _flush(self) -> None:
+        if self._staged == 0:
+            return
+        batch = SampleBatch(**{name: arr[:self._staged].copy() for name, arr in self._stage.items()})
+        self._staged = 0
+        self._run(batch)
+
+    def _reject(self, reason: str, count: int, stamp: float) -> None:
+        self.rejected[reason] += count
+        self._fault(f"rejected {reason}", stamp)
+
+    def _fault(self, text: str, stamp: float) -> None:
+        """Remember the latest fault and its data time: the newest valid stamp when it happened
+        (before any valid sample: the next accepted one's, see :meth:`_run_accepted`)."""
+        self._last_fault = text
+        self._last_fault_stamp = stamp
+        self._fault_pending = stamp == -math.inf
+
+    def _validate(self, batch: SampleBatch) -> tuple[np.ndarray, list[int]]:
+        """Accepted sample indices (ascending) and the indices at which a time reset happens."""
+        values = np.column_stack([batch.stamps, batch.azimuth, batch.omega, batch.q, batch.qd, batch.qdd])
+        finite = np.all(np.isfinite(values), axis=1)
+        plausible = np.all(np.abs(np.where(np.isfinite(values), values, 0.0))[:, 1:] <= MAX_ABS_VALUE, axis=1)
+        w0 = self.rotor.omega_nominal
+        in_range = (batch.omega >= self.config.omega_min_fraction * w0) & (batch.omega <= self.config.omega_max_fraction * w0)
+        valid = finite & plausible & in_range
+        # newest valid stamp up to each sample: the data time a fault there is dated with
+        seen = np.maximum.accumulate(np.r_[self._last_stamp, np.where(valid, batch.stamps, -math.inf)])[1:]
+        faults = sorted((int(np.flatnonzero(bad)[-1]), reason, int(bad.sum())) for reason, bad in
+                        (("not_finite", ~finite), ("implausible", finite & ~plausible),
+                         ("omega_out_of_range", finite & plausible & ~in_range)) if bad.any())
+        for last, reason, count in faults:
+            self._reject(reason, count, float(seen[last]))
+        candidates = np.flatnonzero(valid)
+        stamps = batch.stamps[candidates]
+        if stamps.size == 0 or (stamps[0] > self._last_stamp and np.all(np.diff(stamps) > 0.0)):
+            self._back_run = 0
+            return candidates, []
+        accepted, resets, last = [], [], self._last_stamp
+        for i, t in zip(candidates, stamps):
+            if t > last:
+                accepted.append(i)
+                last, self._back_run = t, 0
+                continue
+            self._back_run = self._back_run + 1 if (self._back_run and t > self._back_last) else 1
+            self._back_last = t
+            if self._back_run >= self.config.reset_after_samples:
+                resets.append(i)
+                accepted.append(i)
+                last, self._back_run = t, 0
+            else:
+                self._reject("stamp_not_increasing", 1, last)
+        return np.asarray(accepted, dtype=int), resets
+
+    def _run(self, batch: SampleBatch) -> None:
+        accepted, resets = self._validate(batch)
+        reset_at = set(np.searchsorted(accepted, resets).tolist())
+        bounds = sorted(reset_at | {0, len(accepted)})
+        for lo, hi in zip(bounds[:-1], bounds[1:]):
+            part = batch.take(accepted[lo:hi])
+            if lo in reset_at:
+                self._time_reset(float(part.stamps[0]))
+            self._run_accepted(part)
+
+    def _time_reset(self, stamp: float) -> None:
+        jump = self._last_stamp - stamp
+        self.time_resets += 1
+        self._clear_stream()
+        self._fault(f"time reset ({jump:.3f} s back)", stamp)
+        self._out.append(EventReport(stamp, "time_reset", jump))
+
+    def _run_accepted(self, part: SampleBatch) -> None:
+        """Process accepted, strictly increasing samples: split at gaps and report times."""
+        m = len(part)
+        if m == 0:
+            return
+        prev = np.r_[self._last_stamp, part.stamps[:-1]]
+        dt = part.stamps - prev
+        gap_at = np.flatnonzero(dt > self.config.gap_s)
+        gap_at = gap_at[np.isfinite(prev[gap_at])]  # the very first sample is not a gap
+        ok = dt[np.isfinite(dt) & (dt <= self.config.gap_s)]
+        if ok.size:
+            self._rate_hz = 1.0 / float(np.mean(ok))
+        self.accepted += m
+        if self._fault_pending:
+            self._last_fault_stamp, self._fault_pending = float(part.stamps[0]), False
+        if not math.isfinite(self._next_report):
+            self._next_report = part.stamps[0]
+        if math.isnan(self._next_margin) and self.config.margin_period_s > 0.0:
+            self._next_margin = part.stamps[0] + self.config.margin_period_s
+        # chunk ends: gaps (before the gap sample) and the first sample at/after each report time
+        lo = 0
+        while lo < m:
+            if lo in gap_at:
+                self._gap(float(part.stamps[lo]), float(dt[lo]))
+            later_gaps = gap_at[gap_at > lo]
+            hi = int(later_gaps[0]) if later_gaps.size else m
+            due = np.flatnonzero(part.stamps[lo:hi] >= self._next_report - TIME_EPS)
+            report_here = due.size > 0
+            if report_here:
+                hi = lo + int(due[0]) + 1
+            self._consume(part.take(slice(lo, hi)))
+            if report_here:
+                self._report()
+            lo = hi
+
+    def _gap(self, stamp: float, length: float) -> None:
+        self.gaps += 1
+        self.last_gap_s = length
+        self._last_stamp = stamp
+        self._fault(f"gap of {length:.3f} s", stamp)
+        self.lce.reset()
+        self._segment_count = 0
+        self._lce_last_stamp = math.nan
+        self._out.append(EventReport(stamp, "gap", length))
+
+    def _consume(self, chunk: SampleBatch) -> None:
+        """Identification and LCE for accepted, gap-free samples."""
+        self.identifier.update(chunk.stamps, chunk.azimuth, chunk.omega, chunk.q, chunk.qd, chunk.qdd)
+        d = self.config.lce_decimation
+        index = np.arange(len(chunk))
+        pushed = index[(self._segment_count + index) % d == 0]
+        self._segment_count += len(chunk)
+        self._last_stamp = float(chunk.stamps[-1])
+        self._last_omega = float(chunk.omega[-1])
+        if pushed.size == 0:
+            return
+        stamps = chunk.stamps[pushed]
+        dts = np.diff(np.r_[self._lce_last_stamp, stamps])
+        self._lce_last_stamp = float(stamps[-1])
+        use = np.isfinite(dts)  # the first sample of a segment only starts it
+        if not use.any():
+            return
+        sel = pushed[use]
+        states = np.concatenate([chunk.q[sel], chunk.qd[sel]], axis=1)
+        try:
+            jac = jacobian(self.identified.rotor, states, chunk.azimuth[sel], chunk.omega[sel, None])
+            self.lce.push_many(jac, dts[use])
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            self._out.append(EventReport(self._last_stamp, "lce_failure", math.nan, str(exc)))
+            self._fault(f"LCE failure: {exc}", self._last_stamp)
+            self.lce.reset(restart_basis=True)
+            self._lce_last_stamp = math.nan
+
+    def _report(self) -> None:
+        stamp = self._last_stamp
+        period = 1.0 / self.config.lce_rate_hz
+        self._next_report = (math.floor(stamp / period + TIME_EPS) + 1) * period
+        self.identified = self.identifier.estimate()
+        estimate = self.lce.estimate()
+        if estimate.sample_count > 0:
+            self.latest_lce = estimate
+            self._out.append(LceReport(stamp, estimate))
+        self._out.append(HealthReport(stamp, self.identified,
+                                      diagnostics.worst_blade(self.identified, self.config.thresholds)))
+        if self.config.margin_period_s > 0.0 and stamp >= self._next_margin:
+            self._schedule_margin(stamp)
+        self._collect()
+
+    # -- margin -----------------------------------------------------------------------------
+
+    def margin_sets(self, rotor: Rotor) -> tuple[tuple[str, tuple[int, ...]], ...]:
+        """Uncertain sets of a check: every blade whose nominal value is nonzero (a zero
+        stiffness or damper slope cannot deviate relatively)."""
+        sets = []
+        for uncertain, values in (("stiffness", rotor.lag_stiffness), ("damping", rotor.lag_damping)):
+            blades = tuple(int(k) for k in np.flatnonzero(values > 0.0))
+            if blades:
+                sets.append((uncertain, blades))
+        return tuple(sets)
+
+    def _schedule_margin(self, stamp: float) -> None:
+        self._next_margin = stamp + self.config.margin_period_s
+        self._collect()
+        if self._margin_future is not None:
+            self.margin_skipped += 1
+            return
+        rotor = self.identified.rotor
+        request = MarginRequest(rotor, self._last_omega, self.margin_sets(rotor), self.config.n_h,
+                                self.config.discretization)
+        if not request.sets:
+            return
+        self.margin_checks += 1
+        self._margin_meta = (stamp, request, self.identified, self._generation)
+        self._margin_future = self.executor.submit(compute_margins, request)
+
+    def _collect(self) -> None:
+        """Take the result of a finished margin check (if any) into the reports."""
+        future = self._margin_future
+        if future is None or not future.done():
+            return
+        self._margin_future = None
+        stamp, request, identified, generation = self._margin_meta
+        try:
+            results = future.result()
+        except Exception as exc:  # the μ code failed on this rotor: count it, keep monitoring
+            self.margin_failures += 1
+            self.last_margin_error = f"{type(exc).__name__}: {exc}"
+            return
+        if generation != self._generation:  # started before a time reset: another stream's rotor
+            return
+        reports = [MarginReport(stamp, uncertain, blades, result, request.omega, request.n_h, request.method,
+                                identified.stiffness_deviation, identified.damping_deviation)
+                   for (uncertain, blades), result in zip(request.sets, results)]
+        self.latest_margins.update({r.uncertain: r for r in reports})
+        self._out += reports
+
+    @property
+    def margin_busy(self) -> bool:
+        return self._margin_future is not None and not self._margin_future.done()
+
+    # -- health -----------------------------------------------------------------------------
+
+    def input_stats(self) -> InputStats:
+        return InputStats(accepted=self.accepted, rejected=dict(self.rejected), gaps=self.gaps,
+                          last_gap_s=self.last_gap_s, time_resets=self.time_resets, rate_hz=self._rate_hz,
+                          fault_age_s=max(self._last_stamp - self._last_fault_stamp, 0.0), last_fault=self._last_fault)
+
+    def statuses(self, message_age_s: float = 0.0, valid_age_s: float = 0.0) -> list[Status]:
+        """The diagnostics statuses now: stability, one per blade, input. Ages in s (the node
+        measures them on the steady clock; offline they are 0)."""
+        th = self.config.thresholds
+        margins = {name: report.result for name, report in self.latest_margins.items()}
+        stability = diagnostics.stability_status(self.latest_lce, margins, valid_age_s, th)
+        extra = (("margin_checks", str(self.margin_checks)), ("margin_skipped", str(self.margin_skipped)),
+                 ("margin_failures", str(self.margin_failures)), ("margin_busy", str(self.margin_busy)))
+        if self.last_margin_error:
+            extra += (("last_margin_error", self.last_margin_error),)
+        for name, report in sorted(self.latest_margins.items()):
+            extra += ((f"margin_{name}_stamp", f"{report.stamp:.3f}"),
+                      (f"margin_{name}_compute_time_s", f"{report.result.seconds:.3f}"))
+        stability = dataclasses.replace(stability, values=stability.values + extra)
+        blades = diagnostics.blade_statuses(self.identified if self.identified.sample_count else None,
+                                            self.rotor.n_blades, th)
+        return [stability, *blades, diagnostics.input_status(self.input_stats(), message_age_s, valid_age_s, th)]
+
+
+if __name__ == "__main__":
+    print(parameters_markdown())

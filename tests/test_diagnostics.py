@@ -1,0 +1,134 @@
+"""Level logic of the monitor's diagnostics (pure, no ROS)."""
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from grstab.diagnostics import (ERROR, OK, STALE, WARN, Thresholds, blade_status_name, blade_statuses, combine,
+                                input_status, stability_status, worst_blade)
+
+TH = Thresholds()
+
+
+def lce(largest, converged=True, regime=None):
+    regime = regime or ("stable" if largest < -0.01 else "limit_cycle" if largest <= 0.01 else "unstable")
+    return SimpleNamespace(exponents=np.array([largest, largest, -0.4, -0.4]), converged=converged,
+                           regime=regime if converged else "unknown", sample_count=5000, window_s=10.0)
+
+
+def margin(value, multiplier=0.98):
+    return SimpleNamespace(margin=value, floquet_max_multiplier_nominal=multiplier)
+
+
+@pytest.mark.parametrize("estimate, margins, level, words", [
+    (lce(-0.09), {"stiffness": margin(0.6), "damping": margin(0.083)}, OK, "stable: largest LCE -0.09 1/s, margin 8.3% (damping)"),
+    (lce(-0.09), {"stiffness": margin(0.04)}, WARN, "stiffness margin 4.0%"),
+    (lce(-0.09), {"stiffness": margin(0.01)}, ERROR, "stiffness margin 1.0%"),
+    (lce(-0.09), {"stiffness": margin(0.3, multiplier=1.001)}, ERROR, "identified rotor unstable"),
+    (lce(-0.03), {"stiffness": margin(0.083)}, WARN, "approaching 0"),
+    (lce(0.002), {}, WARN, "limit cycle"),
+    (lce(0.2), {"stiffness": margin(0.083)}, ERROR, "unstable"),
+    (lce(0.2, converged=False), {"stiffness": margin(0.083)}, OK, "not converged"),
+    (lce(-0.09), {}, OK, "no margin yet"),
+    (lce(-0.09, converged=False), {}, STALE, "warming up"),
+    (None, {}, STALE, "warming up"),
+])
+def test_stability_levels(estimate, margins, level, words):
+    status = stability_status(estimate, margins, 0.0, TH)
+    assert status.level == level, status.message
+    assert words in status.message
+    assert status.name == "gr_monitor: stability"
+
+
+def test_error_wins_over_warn_and_message_keeps_the_worst_finding():
+    status = stability_status(lce(0.2), {"stiffness": margin(0.04)}, 0.0, TH)
+    assert status.level == ERROR and "unstable" in status.message and "margin" not in status.message
+
+
+def test_stale_when_input_stopped():
+    status = stability_status(lce(-0.09), {"stiffness": margin(0.083)}, 5.0, TH)
+    assert status.level == STALE and "5.0 s" in status.message
+
+
+def test_thresholds_are_applied_not_hard_coded():
+    th = Thresholds(margin_warn=0.1, margin_error=0.09, lce_warn=0.1)
+    assert stability_status(lce(-0.2), {"stiffness": margin(0.095)}, 0.0, th).level == WARN
+    assert stability_status(lce(-0.2), {"stiffness": margin(0.085)}, 0.0, th).level == ERROR
+    assert stability_status(lce(-0.09), {}, 0.0, th).level == WARN
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"margin_warn": -0.1}, "margin_warn"), ({"margin_error": 0.2}, "margin_error"),
+    ({"blade_deviation_error": 0.05}, "blade_deviation_error"), ({"stale_timeout_s": 0.0}, "stale_timeout_s"),
+    ({"lce_warn": math.nan}, "lce_warn"),
+])
+def test_invalid_thresholds_named(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        Thresholds(**kwargs)
+
+
+def health(dk, dc, std=0.01, count=5000):
+    dk, dc = np.asarray(dk, float), np.asarray(dc, float)
+    return SimpleNamespace(stiffness_deviation=dk, stiffness_std=np.full_like(dk, std), damping_deviation=dc,
+                           damping_std=np.full_like(dc, std), window_s=10.0, sample_count=count)
+
+
+def test_failed_damper_names_the_blade():
+    h = health([0.0, 0.01, 0.0, 0.0], [0.0, 0.0, -0.98, 0.02])
+    statuses = blade_statuses(h, 4, TH)
+    assert [s.level for s in statuses] == [OK, OK, ERROR, OK]
+    assert statuses[2].name == "gr_monitor: blade 3" and "damper lost" in statuses[2].message
+    assert "worst blade" in statuses[2].message
+    assert worst_blade(h, TH) == 3
+
+
+def test_symmetric_drift_warns_on_every_blade():
+    h = health([0.12, 0.12, 0.13, 0.12], [0.0] * 4)
+    statuses = blade_statuses(h, 4, TH)
+    assert all(s.level == WARN and "stiffness +1" in s.message for s in statuses)
+    assert worst_blade(h, TH) == 3
+
+
+def test_insignificant_or_small_deviations_are_ok():
+    # large but uncertain (within 3 sigma), and significant but small
+    assert worst_blade(health([0.2, 0, 0, 0], [0] * 4, std=0.1), TH) == 0
+    assert worst_blade(health([0.05, 0, 0, 0], [0] * 4, std=0.001), TH) == 0
+    assert all(s.level == OK for s in blade_statuses(health([0.05, 0, 0, 0], [0] * 4, std=0.001), 4, TH))
+
+
+def test_blades_stale_without_data():
+    statuses = blade_statuses(None, 3, TH)
+    assert [s.name for s in statuses] == [blade_status_name(k) for k in range(3)]
+    assert all(s.level == STALE for s in statuses)
+
+
+def stats(**changes):
+    base = dict(accepted=1000, rejected={"not_finite": 0, "wrong_length": 0}, gaps=0, last_gap_s=0.0,
+                time_resets=0, rate_hz=1000.0, fault_age_s=math.inf, last_fault="none")
+    base.update(changes)
+    return SimpleNamespace(**base)
+
+
+@pytest.mark.parametrize("s, message_age, valid_age, level, words", [
+    (stats(), 0.0, 0.0, OK, "1000 Hz"),
+    (stats(rejected={"not_finite": 3}, fault_age_s=1.0, last_fault="rejected not_finite"), 0.0, 0.0, WARN,
+     "rejected not_finite"),
+    (stats(rejected={"not_finite": 3}, fault_age_s=11.0, last_fault="rejected not_finite"), 0.0, 0.0, OK,
+     "3 rejected"),
+    (stats(gaps=1, last_gap_s=2.0, fault_age_s=0.5, last_fault="gap of 2.000 s"), 0.0, 0.0, WARN, "gap of 2.000 s"),
+    (stats(), 3.0, 3.0, STALE, "no rotor-state message"),
+    (stats(rejected={"wrong_length": 4000}, fault_age_s=0.0, last_fault="rejected wrong_length"), 0.0, 3.0, ERROR,
+     "none accepted"),
+])
+def test_input_levels(s, message_age, valid_age, level, words):
+    status = input_status(s, message_age, valid_age, TH)
+    assert status.level == level and words in status.message, status.message
+    assert dict(status.values)["accepted"] == "1000"
+
+
+def test_combine_severity_order():
+    assert combine([OK, STALE]) == STALE
+    assert combine([STALE, WARN]) == WARN
+    assert combine([WARN, ERROR, STALE]) == ERROR
+    assert combine([]) == OK

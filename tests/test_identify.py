@@ -1,0 +1,134 @@
+"""Online identification of blade hinge properties against the simulator's truth (no ROS)."""
+import numpy as np
+import pytest
+
+from grstab.aging import Constant, parse_profile
+from grstab.excitation import ExcitationSettings
+from grstab.identify import BladeEquations, SlidingWindowIdentifier
+from grstab.model import jacobian
+from grstab.presets import hammond1974, sanches2013
+from grstab.simulate import RotorSimulator
+
+NOISE = {"lag_angle": 1e-5, "lag_rate": 1e-4, "lag_acceleration": 1e-2,
+         "hub_displacement": 1e-6, "hub_velocity": 1e-5, "hub_acceleration": 1e-3}
+
+
+def simulate(rotor, seconds, dk=(0.0,), dc=(0.0,), noise=NOISE, force_std=2000.0, seed=3):
+    n = rotor.n_blades
+    profiles = lambda values: [v if hasattr(v, "value") else Constant(v) for v in np.broadcast_to(values, (n,))]
+    sim = RotorSimulator(rotor, 1e-3, stiffness_aging=profiles(dk), damping_aging=profiles(dc),
+                         excitation=ExcitationSettings(force_std=force_std), noise_std=noise, seed=seed)
+    return sim.step(int(round(seconds / 1e-3)))
+
+
+def identify(rotor, samples, window_s, chunk=100, **kwargs):
+    ident = SlidingWindowIdentifier(rotor, window_s, **kwargs)
+    n = rotor.n_dof
+    for lo in range(0, samples.time.size, chunk):
+        s = slice(lo, lo + chunk)
+        m = samples.measured[s]
+        ident.update(samples.time[s], samples.azimuth[s], samples.omega[s], m[:, :n], m[:, n:2 * n], m[:, 2 * n:])
+    return ident.estimate()
+
+
+def test_regression_is_exact_for_the_aged_rotor_on_noise_free_data():
+    """phi . theta = y must hold for the true deviations: the regression and the simulator's
+    model (an independent code path, AgedDynamics) agree to rounding."""
+    rotor = sanches2013()
+    theta = np.array([[0.1, -0.2, 0.0], [0.0, 0.0, 0.0], [-0.05, -1.0, 0.0], [0.3, 0.5, 0.0]])
+    samples = simulate(rotor, 1.0, dk=theta[:, 0], dc=theta[:, 1], noise={})
+    n = rotor.n_dof
+    m = samples.measured
+    phi, y = BladeEquations.of(rotor).regression(samples.azimuth, samples.omega, m[:, :n], m[:, n:2 * n], m[:, 2 * n:])
+    lhs = np.einsum("mki,ki->mk", phi, theta)
+    assert np.max(np.abs(lhs - y)) < 1e-9 * np.max(np.abs(y))
+
+
+def test_saturated_regression_is_exact_for_scaled_c_l_and_chi_bar():
+    rotor = hammond1974().with_damper("saturated", cl_ratio=0.5)
+    dc = np.array([0.0, -0.3, 0.2, 0.0])
+    samples = simulate(rotor, 1.0, dc=dc, noise={}, force_std=20000.0)
+    n = rotor.n_dof
+    m = samples.measured
+    phi, y = BladeEquations.of(rotor).regression(samples.azimuth, samples.omega, m[:, :n], m[:, n:2 * n], m[:, 2 * n:])
+    theta = np.stack([np.zeros(4), dc, dc], axis=1)  # aging scales C_L and chi_bar alike
+    assert np.max(np.abs(np.einsum("mki,ki->mk", phi, theta) - y)) < 1e-9 * np.max(np.abs(y))
+
+
+def test_dissimilar_aging_identified_within_uncertainty():
+    rotor = sanches2013()
+    dk, dc = np.array([0.08, 0.0, -0.05, 0.0]), np.array([0.0, -0.4, 0.0, -1.0])
+    result = identify(rotor, simulate(rotor, 6.0, dk, dc), window_s=5.0)
+    for est, std, true in ((result.stiffness_deviation, result.stiffness_std, dk),
+                           (result.damping_deviation, result.damping_std, dc)):
+        assert np.all(std > 0) and np.all(std < 0.02)
+        # errors-in-variables bias is below 1 % at this noise: allow 5 sigma + 1 %
+        assert np.all(np.abs(est - true) < 5 * std + 0.01), (est, true, std)
+    assert result.sample_count == pytest.approx(5000, abs=300)
+    assert result.window_s == pytest.approx(5.0, abs=0.3)
+    np.testing.assert_allclose(result.rotor.lag_stiffness, rotor.lag_stiffness * (1 + result.stiffness_deviation))
+
+
+def test_window_forgets_data_before_a_step():
+    rotor = sanches2013()
+    step = parse_profile("step:t=2,value=-0.6")
+    samples = simulate(rotor, 6.0, dc=[0.0, step, 0.0, 0.0])
+    result = identify(rotor, samples, window_s=3.0)
+    assert result.damping_deviation[1] == pytest.approx(-0.6, abs=0.03)
+    assert np.all(np.abs(result.damping_deviation[[0, 2, 3]]) < 0.03)
+
+
+def test_saturated_damper_c_l_and_chi_bar_identified():
+    rotor = hammond1974().with_damper("saturated", cl_ratio=0.5)
+    dc = np.array([0.0, -0.3, 0.0, 0.0])
+    result = identify(rotor, simulate(rotor, 6.0, dc=dc, force_std=20000.0, noise={"lag_acceleration": 1e-3}),
+                      window_s=5.0)
+    assert np.all(np.abs(result.damping_deviation - dc) < 0.03), result.damping_deviation
+    assert np.all(np.abs(result.chi_bar_deviation - dc) < 0.05), result.chi_bar_deviation
+    # hammond1974 has no lag spring: nothing to identify, the prior is reported
+    assert np.all(result.stiffness_deviation == 0.0) and np.all(result.stiffness_std == 1.0)
+
+
+def test_zero_c_l_reports_the_chi_bar_deviation():
+    rotor = hammond1974().with_damper("saturated", cl_ratio=0.0)
+    dc = np.array([0.0, 0.0, -0.5, 0.0])
+    result = identify(rotor, simulate(rotor, 4.0, dc=dc, force_std=20000.0, noise={}), window_s=3.0)
+    np.testing.assert_allclose(result.damping_deviation, dc, atol=1e-6)
+    np.testing.assert_array_equal(result.damping_deviation, result.chi_bar_deviation)
+
+
+def test_no_excitation_gives_the_prior():
+    rotor = sanches2013()
+    result = identify(rotor, simulate(rotor, 1.0, force_std=0.0, noise={}), window_s=1.0, prior_std=0.7)
+    np.testing.assert_array_equal(result.stiffness_deviation, 0.0)
+    np.testing.assert_array_equal(result.damping_std, 0.7)
+
+
+def test_empty_identifier_and_reset():
+    rotor = sanches2013()
+    ident = SlidingWindowIdentifier(rotor, 2.0)
+    empty = ident.estimate()
+    assert empty.sample_count == 0 and np.all(empty.stiffness_std == 1.0)
+    samples = simulate(rotor, 0.5)
+    n = rotor.n_dof
+    m = samples.measured
+    ident.update(samples.time, samples.azimuth, samples.omega, m[:, :n], m[:, n:2 * n], m[:, 2 * n:])
+    assert ident.sample_count == 500
+    ident.reset()
+    assert ident.estimate().sample_count == 0
+
+
+@pytest.mark.parametrize("field, value", [("window_s", 0.0), ("prior_std", -1.0)])
+def test_invalid_settings_named(field, value):
+    with pytest.raises(ValueError, match=field):
+        SlidingWindowIdentifier(sanches2013(), **{"window_s": 1.0, field: value})
+
+
+def test_jacobian_broadcasts_one_speed_per_sample():
+    """The pipeline evaluates the model with one Omega per sample (shape (m, 1))."""
+    rotor = sanches2013()
+    rng = np.random.default_rng(0)
+    states, psi, omega = rng.normal(size=(5, 12)) * 1e-3, rng.uniform(0, 6, 5), rng.uniform(28, 34, 5)
+    stacked = jacobian(rotor, states, psi, omega[:, None])
+    for i in range(5):
+        np.testing.assert_array_equal(stacked[i], jacobian(rotor, states[i], psi[i], omega[i]))

@@ -1,0 +1,254 @@
+"""The monitor pipeline without ROS: input validation, gaps, time resets, LCE, margin scheduling."""
+import concurrent.futures
+import dataclasses
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from grstab import diagnostics
+from grstab.excitation import ExcitationSettings
+from grstab.floquet import floquet_exponents, monodromy
+from grstab.pipeline import (PARAMETERS, EventReport, HealthReport, LceReport, MarginReport, MonitorConfig,
+                             MonitorPipeline, SampleBatch, parameters_markdown)
+from grstab.presets import sanches2013
+from grstab.simulate import RotorSimulator
+
+ROTOR = sanches2013()
+SMALL = MonitorConfig(window_s=3.0, id_window_s=2.0, lce_convergence_tol=0.03, margin_period_s=0.0)
+
+
+@pytest.fixture(scope="module")
+def stream():
+    """8 s of the nominal rotor, excited, with light measurement noise."""
+    sim = RotorSimulator(ROTOR, 1e-3, excitation=ExcitationSettings(force_std=2000.0),
+                         noise_std={"lag_acceleration": 1e-2, "lag_rate": 1e-4}, seed=7)
+    s = sim.step(8000)
+    return SampleBatch.from_measured(s.time, s.azimuth, s.omega, s.measured)
+
+
+def of(reports, kind):
+    return [r for r in reports if isinstance(r, kind)]
+
+
+def with_values(batch, index, **fields):
+    """A copy of ``batch`` with the given fields overwritten at ``index``."""
+    arrays = {f.name: getattr(batch, f.name).copy() for f in dataclasses.fields(batch)}
+    for name, value in fields.items():
+        arrays[name][index] = value
+    return SampleBatch(**arrays)
+
+
+def append_all(pipe, batch, lag_angle=None):
+    reports = []
+    n = ROTOR.n_dof
+    for i in range(len(batch)):
+        due = pipe.append(batch.stamps[i], batch.azimuth[i], batch.omega[i],
+                          batch.q[i, 2:] if lag_angle is None or i not in lag_angle else lag_angle[i],
+                          batch.qd[i, 2:], batch.qdd[i, 2:], batch.q[i, :2], batch.qd[i, :2], batch.qdd[i, :2])
+        if due:
+            reports += pipe.process()
+    assert n == 6
+    return reports + pipe.process()
+
+
+def level(pipe, name):
+    return next(s for s in pipe.statuses() if s.name == name).level
+
+
+def test_clean_stream_reports_on_the_data_time_grid(stream):
+    pipe = MonitorPipeline(ROTOR, SMALL)
+    reports = pipe.ingest(stream)
+    assert pipe.accepted == len(stream) and sum(pipe.rejected.values()) == 0 and pipe.gaps == 0
+    health = of(reports, HealthReport)
+    stamps = np.array([r.stamp for r in health])
+    # the first sample, then the first sample at or after each 0.1 s
+    assert stamps[0] == 0.0 and np.allclose(np.diff(stamps), 0.1, atol=1.5e-3)
+    lce = of(reports, LceReport)
+    assert lce[-1].estimate.converged and lce[-1].estimate.window_s == pytest.approx(3.0, abs=0.01)
+    assert level(pipe, diagnostics.INPUT) == diagnostics.OK
+
+
+def test_append_path_equals_batch_path(stream):
+    part = stream.take(slice(0, 3000))
+    batch = MonitorPipeline(ROTOR, SMALL).ingest(part)
+    appended = append_all(MonitorPipeline(ROTOR, SMALL), part)
+    assert [type(r) for r in batch] == [type(r) for r in appended]
+    for a, b in zip(of(batch, LceReport), of(appended, LceReport)):
+        assert a.stamp == b.stamp
+        np.testing.assert_allclose(a.estimate.exponents, b.estimate.exponents, rtol=1e-12)
+
+
+def test_lce_matches_floquet_exponents():
+    """Nominal sanches2013 at 10 pi: the largest window LCE is the largest real part of the Floquet
+    exponents. (The lower ones of a 10 s window scatter by several 0.01 1/s: the 4-fold
+    degenerate pair at -0.47 is not resolved by pair averaging; the largest settles once the
+    window starts after the basis has aligned, about 8 s.)"""
+    sim = RotorSimulator(ROTOR, 1e-3, excitation=ExcitationSettings(force_std=2000.0), seed=11)
+    s = sim.step(22000)
+    pipe = MonitorPipeline(ROTOR, MonitorConfig(margin_period_s=0.0, lce_decimation=1))
+    est = of(pipe.ingest(SampleBatch.from_measured(s.time, s.azimuth, s.omega, s.measured)), LceReport)[-1].estimate
+    omega = ROTOR.omega_nominal
+    reference = np.max(floquet_exponents(monodromy(ROTOR, omega), 2 * np.pi / omega).real)
+    assert est.converged and est.regime == "stable"
+    assert est.exponents[0] == pytest.approx(reference, abs=0.003)
+
+
+@pytest.mark.parametrize("field, value, reason", [
+    ("omega", np.nan, "not_finite"), ("stamps", np.inf, "not_finite"), ("qdd", np.nan, "not_finite"),
+    ("q", 1e9, "implausible"), ("omega", 0.0, "omega_out_of_range"), ("omega", 500.0, "omega_out_of_range"),
+])
+def test_bad_samples_rejected_by_reason_and_recovery(stream, field, value, reason):
+    bad = np.arange(1000, 1020)
+    batch = with_values(stream.take(slice(0, 6000)), bad, **{field: value})
+    pipe = MonitorPipeline(ROTOR, dataclasses.replace(SMALL, thresholds=diagnostics.Thresholds(input_hold_s=2.0)))
+    pipe.ingest(batch.take(slice(0, 1500)))
+    assert pipe.rejected[reason] == 20 and sum(pipe.rejected.values()) == 20
+    assert level(pipe, diagnostics.INPUT) == diagnostics.WARN
+    assert reason in next(s for s in pipe.statuses() if s.name == diagnostics.INPUT).message
+    reports = pipe.ingest(batch.take(slice(1500, 6000)))
+    assert pipe.accepted == 6000 - 20
+    assert level(pipe, diagnostics.INPUT) == diagnostics.OK  # 4.5 s of good data > input_hold_s
+    assert of(reports, LceReport)[-1].estimate.converged
+
+
+def test_wrong_array_lengths_rejected(stream):
+    part = stream.take(slice(0, 4000))
+    pipe = MonitorPipeline(ROTOR, SMALL)
+    reports = append_all(pipe, part, lag_angle={i: part.q[i, 2:5] for i in range(100, 110)})
+    assert pipe.rejected["wrong_length"] == 10 and pipe.accepted == 3990
+    assert of(reports, LceReport)[-1].estimate.sample_count == pipe.config.window_steps  # the window is full
+
+
+def test_two_second_gap_restarts_the_lce_window(stream):
+    keep = (stream.stamps < 2.5) | (stream.stamps >= 4.5)
+    pipe = MonitorPipeline(ROTOR, dataclasses.replace(SMALL, id_window_s=4.0))
+    reports = pipe.ingest(stream.take(keep))
+    gaps = of(reports, EventReport)
+    assert len(gaps) == 1 and gaps[0].kind == "gap" and gaps[0].value == pytest.approx(2.001, abs=1e-6)
+    assert pipe.gaps == 1 and pipe.last_gap_s == pytest.approx(2.001, abs=1e-6)
+    assert sum(pipe.rejected.values()) == 0
+    lce = of(reports, LceReport)
+    just_after = [r for r in lce if 4.5 < r.stamp < 5.0]
+    assert just_after and all(r.estimate.sample_count < 260 and not r.estimate.converged for r in just_after)
+    assert lce[-1].estimate.converged  # refilled by t = 7.5 s
+    # the identification keeps data from both sides of the gap: at 5 s its window spans it
+    health = next(r.result for r in of(reports, HealthReport) if r.stamp >= 5.0)
+    assert health.window_s > 3.8 and health.sample_count > 1500
+
+
+def test_single_backwards_stamp_dropped(stream):
+    batch = with_values(stream.take(slice(0, 3000)), 1500, stamps=1.2)
+    pipe = MonitorPipeline(ROTOR, SMALL)
+    pipe.ingest(batch)
+    assert pipe.rejected["stamp_not_increasing"] == 1 and pipe.time_resets == 0 and pipe.accepted == 2999
+    dup = with_values(stream.take(slice(3000, 3010)), 0, stamps=stream.stamps[2999])
+    pipe.ingest(dup)
+    assert pipe.rejected["stamp_not_increasing"] == 2
+
+
+def test_time_jumping_back_for_good_is_a_time_reset(stream):
+    """The stream restarts 4 s earlier (a restarted simulator): after reset_after_samples
+    rejected samples the pipeline follows the new time line."""
+    first, again = stream.take(slice(0, 6000)), stream.take(slice(2000, 8000))
+    restarted = SampleBatch(*(np.concatenate([getattr(first, f.name), getattr(again, f.name)])
+                              for f in dataclasses.fields(SampleBatch)))
+    pipe = MonitorPipeline(ROTOR, dataclasses.replace(SMALL, reset_after_samples=50))
+    reports = pipe.ingest(restarted)
+    assert pipe.time_resets == 1 and pipe.rejected["stamp_not_increasing"] == 49
+    event = next(r for r in reports if isinstance(r, EventReport))
+    assert event.kind == "time_reset" and event.value == pytest.approx(first.stamps[-1] - again.stamps[49])
+    lce = of(reports, LceReport)
+    assert lce[-1].stamp == pytest.approx(again.stamps[-1], abs=0.1)
+    assert lce[-1].estimate.sample_count == pipe.config.window_steps
+    assert of(reports, HealthReport)[-1].result.window_s <= 2.0 + 0.11  # only data of the new time line
+
+
+class FakeExecutor:
+    """Records margin requests; futures complete when the test says so."""
+
+    def __init__(self):
+        self.requests, self.futures = [], []
+
+    def submit(self, fn, request):
+        self.requests.append(request)
+        self.futures.append(concurrent.futures.Future())
+        return self.futures[-1]
+
+
+def fake_result(value, multiplier=0.98):
+    return SimpleNamespace(margin=value, floquet_max_multiplier_nominal=multiplier, seconds=1.5)
+
+
+def test_margin_checks_every_period_never_two_at_once(stream):
+    executor = FakeExecutor()
+    pipe = MonitorPipeline(ROTOR, dataclasses.replace(SMALL, margin_period_s=1.0), margin_executor=executor)
+    pipe.ingest(stream.take(slice(0, 1100)))
+    assert len(executor.requests) == 1
+    request = executor.requests[0]
+    assert [name for name, _ in request.sets] == ["stiffness", "damping"]
+    assert request.sets[0][1] == (0, 1, 2, 3) and request.n_h == 30 and request.method == "foh"
+    assert request.omega == pytest.approx(ROTOR.omega_nominal)
+    pipe.ingest(stream.take(slice(1100, 3050)))  # two more periods pass while the check runs
+    assert len(executor.requests) == 1 and pipe.margin_skipped == 2 and pipe.margin_busy
+    executor.futures[0].set_result([fake_result(0.083), fake_result(0.7)])
+    reports = pipe.poll()
+    margins = of(reports, MarginReport)
+    assert [m.uncertain for m in margins] == ["stiffness", "damping"]
+    assert margins[0].stamp == pytest.approx(1.0, abs=1e-3)  # the data the nominal came from
+    assert margins[0].nominal_stiffness_deviation.shape == (4,)
+    pipe.ingest(stream.take(slice(3050, 4100)))
+    assert len(executor.requests) == 2
+    executor.futures[1].set_exception(RuntimeError("mu failed"))
+    pipe.poll()
+    assert pipe.margin_failures == 1 and "mu failed" in pipe.last_margin_error
+    stability = pipe.statuses()[0]
+    assert dict(stability.values)["margin_failures"] == "1"
+    assert "margin 8.3% (stiffness)" in stability.message  # the last good result stays
+
+
+def test_margin_levels_reach_the_stability_status(stream):
+    executor = FakeExecutor()
+    pipe = MonitorPipeline(ROTOR, dataclasses.replace(SMALL, margin_period_s=1.0), margin_executor=executor)
+    pipe.ingest(stream.take(slice(0, 2500)))
+    executor.futures[0].set_result([fake_result(0.03), fake_result(0.7)])
+    pipe.poll()
+    assert level(pipe, diagnostics.STABILITY) == diagnostics.WARN
+    pipe.ingest(stream.take(slice(2500, 3500)))
+    executor.futures[1].set_result([fake_result(0.01), fake_result(0.7)])
+    pipe.poll()
+    assert level(pipe, diagnostics.STABILITY) == diagnostics.ERROR
+
+
+def test_margin_sets_skip_zero_nominals():
+    from grstab.presets import hammond1974
+    pipe = MonitorPipeline(hammond1974().with_damper("saturated", cl_ratio=0.0), SMALL)
+    assert pipe.margin_sets(pipe.rotor) == ()
+    pipe = MonitorPipeline(hammond1974(), SMALL)
+    assert pipe.margin_sets(pipe.rotor) == (("damping", (0, 1, 2, 3)),)
+
+
+@pytest.mark.parametrize("values, field", [
+    ({"window_s": 0.1}, "window_s"), ({"n_h": 2.5}, "n_h"), ({"discretization": "euler"}, "discretization"),
+    ({"margin_warn": 0.01, "margin_error": 0.02}, "margin_error"), ({"omega_min_fraction": 3.0}, "omega_min_fraction"),
+    ({"lce_rate_hz": math.nan}, "lce_rate_hz"), ({"bogus": 1}, "bogus"),
+])
+def test_invalid_config_named(values, field):
+    with pytest.raises(ValueError, match=field):
+        MonitorConfig.from_parameters(values)
+
+
+def test_config_round_trip_and_read_only():
+    config = MonitorConfig.from_parameters({"margin_warn": 0.06, "n_h": 40})
+    assert config.thresholds.margin_warn == 0.06 and config.n_h == 40
+    assert MonitorConfig.from_parameters(config.parameters()) == config
+    assert {s.name for s in PARAMETERS} == set(config.parameters())
+    pipe = MonitorPipeline(ROTOR, config)
+    pipe.reconfigure(dataclasses.replace(config, n_h=20))
+    assert pipe.config.n_h == 20
+    with pytest.raises(ValueError, match="window_s: read-only"):
+        pipe.reconfigure(dataclasses.replace(config, window_s=5.0))
+    with pytest.raises(ValueError, match="lce_exponents"):
+        MonitorPipeline(ROTOR, MonitorConfig(lce_exponents=13))
+    assert "| `margin_period_s` | 10.0 | s |" in parameters_markdown()
