@@ -6,7 +6,7 @@ The monodromy matrix ``R = Phi(T, 0)`` is computed two ways:
   over one period (the reference);
 - :func:`switched_monodromy`: the switched approximation ``R_a = prod_{k = n_h-1 .. 0} expm(A_k h)``
   with ``A`` held constant on each sub-interval, batched over any leading dimensions (many
-  parameter points at once) with a numpy scaling-and-squaring Pade exponential on stacks
+  parameter points at once) with a numpy scaling-and-squaring Taylor exponential on stacks
   (:func:`expm_stack`).
 
 The characteristic multipliers are the eigenvalues of ``R``; the system is exponentially stable
@@ -15,6 +15,7 @@ Lyapunov exponents of the linear system.
 """
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
@@ -22,25 +23,27 @@ from scipy.integrate import solve_ivp
 
 from .model import Rotor, state_matrix
 
-# Pade(13) coefficients and the 1-norm bound below which it is accurate to double precision
-# without scaling (Higham 2005, "The scaling and squaring method for the matrix exponential
-# revisited", Table 2.3).
-_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
-           129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
-           40840800.0, 960960.0, 16380.0, 182.0, 1.0)
-_THETA13 = 5.371920351148152
+# Taylor polynomial of degree 12, applied where ||x||_1 <= theta: there the truncation error
+# ||x||^13 / 13! is below the unit roundoff 2^-53.
+_TAYLOR_DEGREE = 12
+_TAYLOR = tuple(1.0 / math.factorial(k) for k in range(_TAYLOR_DEGREE + 1))
+_TAYLOR_THETA = (math.factorial(_TAYLOR_DEGREE + 1) * 2.0**-53) ** (1.0 / (_TAYLOR_DEGREE + 1))  # 0.336
 
-# Matrices per batched chunk: bounds the temporaries of expm_stack (about a dozen n x n arrays
-# per matrix) to a few tens of MB for 12 x 12 blocks.
-_CHUNK_MATRICES = 8192
+# Matrices per batched chunk in switched_monodromy (and grstab.lifting.closed_loop_product): small
+# enough that the temporaries of the Taylor evaluation stay in cache (for 12 x 12 blocks a
+# chunk of 256 is ~0.3 MB per array; 256 to 1024 ran alike, 8192 about 2x slower for n_h = 100), large
+# enough to amortise the per-call overhead of numpy.
+BATCH_CHUNK_MATRICES = 256
 
 
 def expm_stack(a) -> np.ndarray:
     """Matrix exponential of every matrix of a stack ``a`` (shape ``(..., n, n)``, real or complex).
 
-    Scaling and squaring with the degree-13 Pade approximant, the scaling chosen per matrix from
-    its 1-norm (the algorithm of ``scipy.linalg.expm`` without the lower-degree shortcuts), all in
-    batched numpy so that thousands of small exponentials cost a few array operations.
+    Scaling and squaring with a degree-12 Taylor polynomial: each matrix is scaled by ``2^-s`` (``s``
+    per matrix, from its 1-norm) into the range where the polynomial is exact to the unit roundoff,
+    the polynomial is evaluated by Paterson-Stockmeyer (5 matrix products), then squared ``s`` times.
+    Only batched matrix products: numpy's batched ``solve``, which a Pade approximant needs, costs
+    more than the whole Taylor evaluation for 12 x 12 blocks (bench/bench_floquet_grid.py).
     """
     a = np.asarray(a)
     if a.ndim < 2 or a.shape[-1] != a.shape[-2]:
@@ -50,19 +53,22 @@ def expm_stack(a) -> np.ndarray:
     if a.ndim == 2:
         return expm_stack(a[None])[0]
     norm1 = np.abs(a).sum(axis=-2).max(axis=-1)
-    squarings = np.maximum(0, np.ceil(np.log2(np.maximum(norm1, 1e-300) / _THETA13))).astype(int)
+    squarings = np.maximum(0, np.ceil(np.log2(np.maximum(norm1, 1e-300) / _TAYLOR_THETA))).astype(int)
     x = a / np.ldexp(1.0, squarings)[..., None, None]
-    b = _PADE13
-    eye = np.broadcast_to(np.eye(a.shape[-1], dtype=x.dtype), x.shape)
+    c, diag = _TAYLOR, np.arange(a.shape[-1])
     x2 = x @ x
+    x3 = x2 @ x
     x4 = x2 @ x2
-    x6 = x4 @ x2
-    u = x @ (x6 @ (b[13] * x6 + b[11] * x4 + b[9] * x2) + b[7] * x6 + b[5] * x4 + b[3] * x2 + b[1] * eye)
-    v = x6 @ (b[12] * x6 + b[10] * x4 + b[8] * x2) + b[6] * x6 + b[4] * x4 + b[2] * x2 + b[0] * eye
-    r = np.linalg.solve(v - u, v + u)
+
+    def block(j):  # c[4j] I + c[4j+1] x + c[4j+2] x^2 + c[4j+3] x^3
+        out = c[4 * j + 1] * x + c[4 * j + 2] * x2 + c[4 * j + 3] * x3
+        out[..., diag, diag] += c[4 * j]
+        return out
+
+    r = block(0) + x4 @ (block(1) + x4 @ (block(2) + c[12] * x4))
     for i in range(int(squarings.max(initial=0))):
         todo = squarings > i
-        r = np.where(todo[..., None, None], r @ r, r) if not todo.all() else r @ r
+        r = r @ r if todo.all() else np.where(todo[..., None, None], r @ r, r)
     return r
 
 
@@ -105,7 +111,7 @@ def switched_monodromy(a_stack, h) -> np.ndarray:
     flat_a = a_stack.reshape((-1, n_h, n, n))
     flat_h = h.reshape(-1)
     out = np.empty((flat_a.shape[0], n, n))
-    per_chunk = max(1, _CHUNK_MATRICES // n_h)
+    per_chunk = max(1, BATCH_CHUNK_MATRICES // n_h)
     for start in range(0, flat_a.shape[0], per_chunk):
         part = slice(start, start + per_chunk)
         out[part] = ordered_product(expm_stack(flat_a[part] * flat_h[part, None, None, None]))

@@ -125,10 +125,8 @@ class UncertainLTP:
         ``delta``: shape ``(p,)`` or batched ``(..., p)``; returns ``delta.shape[:-1] + psi.shape + (n, n)``.
         """
         delta = self._check_delta(delta)
-        psi = np.asarray(psi, dtype=float)
         a, b, c, _ = self.matrices(psi)
-        scale = delta.reshape(delta.shape[:-1] + (1,) * psi.ndim + (1, self.p))
-        return a + (b * scale) @ c
+        return _close(a, b, c, delta)
 
     def perturbed_rotor(self, delta) -> Rotor:
         """The rotor rebuilt with the parameters of ``delta`` (shape ``(p,)``) applied (``Rotor.aged``)."""
@@ -149,8 +147,17 @@ class UncertainLTP:
     def switched_monodromy(self, delta, n_h: int) -> np.ndarray:
         """Switched monodromy ``R_a(Delta)`` with ``A_p`` held at the start of each of ``n_h``
         sub-intervals; ``delta`` (..., p) -> (..., n, n)."""
-        a_stack = self.closed_loop(self.sample_azimuths(n_h), delta)
-        return floquet.switched_monodromy(a_stack, self.period / n_h)
+        delta = self._check_delta(delta)
+        a, b, c, _ = self.matrices(self.sample_azimuths(n_h))
+        h = self.period / n_h
+        flat = delta.reshape(-1, self.p)
+        out = np.empty((flat.shape[0], self.n, self.n))
+        # A_p chunk by chunk: the whole (points, n_h, n, n) stack can take gigabytes.
+        per_chunk = max(1, floquet.BATCH_CHUNK_MATRICES // int(n_h))
+        for start in range(0, flat.shape[0], per_chunk):
+            part = slice(start, start + per_chunk)
+            out[part] = floquet.switched_monodromy(_close(a, b, c, flat[part]), h)
+        return out.reshape(delta.shape[:-1] + (self.n, self.n))
 
     def monodromy(self, delta, rtol: float = 1e-10) -> np.ndarray:
         """Monodromy ``R(Delta)`` by accurate integration of the closed loop (any real ``delta``, also
@@ -168,3 +175,11 @@ class UncertainLTP:
         if not np.all(np.isfinite(delta)):
             raise ValueError("delta: values must be finite")
         return delta
+
+
+def _close(a, b, c, delta) -> np.ndarray:
+    """``a + b diag(delta) c`` for stacks ``a`` (S..., n, n), ``b`` (S..., n, p), ``c`` (S..., p, n) and
+    ``delta`` (Q..., p); shape ``Q... + S... + (n, n)``."""
+    stack_dims = a.ndim - 2
+    scale = delta.reshape(delta.shape[:-1] + (1,) * stack_dims + (1, delta.shape[-1]))
+    return a + (b * scale) @ c

@@ -22,11 +22,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .floquet import expm_stack, max_multiplier, ordered_product
+from .floquet import BATCH_CHUNK_MATRICES, expm_stack, max_multiplier, ordered_product
 from .lft import UncertainLTP
 
 METHODS = ("zoh", "foh", "tustin")
-_CHUNK_MATRICES = 8192
 
 
 @dataclass(frozen=True)
@@ -132,7 +131,7 @@ def closed_loop_product(disc: DiscreteLTP, delta) -> np.ndarray:
     flat = delta.reshape(-1, 1, disc.p)  # (q, 1 interval axis, p)
     out = np.empty((flat.shape[0], n, n))
     has_feedthrough = np.any(disc.dd)
-    per_chunk = max(1, _CHUNK_MATRICES // disc.n_h)
+    per_chunk = max(1, BATCH_CHUNK_MATRICES // disc.n_h)
     for start in range(0, flat.shape[0], per_chunk):
         d_chunk = flat[start:start + per_chunk, :, None, :]  # (q, 1, 1, p): scales columns
         feedback = disc.cd
