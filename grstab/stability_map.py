@@ -13,14 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .floquet import max_multiplier, rotor_period, switched_monodromy
+from .floquet import max_multiplier
 from .lft import UncertainLTP
 from .model import Rotor
-
-# Matrices per batched call (the expm stack is chunked again inside switched_monodromy); this
-# only bounds the closed-loop stack built per group of speeds.
-_MATRICES_PER_GROUP = 16384
-
 
 @dataclass(frozen=True)
 class StabilityMap:
@@ -47,8 +42,8 @@ def stability_map(rotor: Rotor, omegas, deltas, uncertain: str = "stiffness", bl
     """Largest multiplier on the grid ``omegas`` (rad/s, shape (n_omega,)) x ``deltas`` (shape (n_delta,)).
 
     ``uncertain``: ``"stiffness"`` or ``"damping"``; ``blades``: 0-based indices deviating together
-    (``None``: all). Each speed has its own period ``2 pi / omega``; all points are evaluated in
-    batched switched-monodromy calls.
+    (``None``: all). Each speed has its own period ``2 pi / omega``; all deviations of one speed are
+    evaluated in one batched switched-monodromy call (:meth:`UncertainLTP.switched_monodromy`).
     """
     omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
     deltas = np.atleast_1d(np.asarray(deltas, dtype=float))
@@ -56,17 +51,9 @@ def stability_map(rotor: Rotor, omegas, deltas, uncertain: str = "stiffness", bl
         raise ValueError("omegas, deltas: expected non-empty 1-D arrays")
     if uncertain not in ("stiffness", "damping"):
         raise ValueError(f"uncertain: expected 'stiffness' or 'damping', got {uncertain!r}")
-    periods = np.atleast_1d(rotor_period(omegas))
     models = [UncertainLTP(rotor, w, uncertain, blades) for w in omegas]
-    psi = models[0].sample_azimuths(n_h)
     delta_vectors = deltas[:, None] * np.ones(models[0].p)  # the same deviation on every chosen blade
-    per_group = max(1, _MATRICES_PER_GROUP // (deltas.size * n_h))
-    result = np.empty((omegas.size, deltas.size))
-    for start in range(0, omegas.size, per_group):
-        group = slice(start, start + per_group)
-        a_stack = np.stack([m.closed_loop(psi, delta_vectors) for m in models[group]])
-        steps = (periods[group] / n_h)[:, None]
-        result[group] = max_multiplier(switched_monodromy(a_stack, steps))
+    result = np.stack([max_multiplier(m.switched_monodromy(delta_vectors, n_h)) for m in models])
     return StabilityMap(rotor_name=rotor.name, omega=omegas, delta=deltas, max_multiplier=result,
                         uncertain=uncertain, blades=models[0].blades if blades is not None else None, n_h=int(n_h))
 
