@@ -11,7 +11,7 @@ import importlib
 import sys
 
 SUBCOMMAND_MODULES = [
-    "floquet", "lift_check", "map",
+    "floquet", "lift_check", "map", "lce",
 ]
 
 

@@ -1,0 +1,150 @@
+"""``grstab lce``: Lyapunov exponents along a simulated trajectory of the nonlinear rotor model."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .. import floquet, lce
+from . import CliError
+from .common import add_json_argument, add_rotor_arguments, emit, parse_float, rotor_from_args
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "lce", help="Lyapunov exponents (discrete QR) along a simulated trajectory; Floquet comparison if linear",
+        description="Simulates the nonlinear rotor model (RK4) from a small lag perturbation of blade 1, "
+                    "computes the Lyapunov spectrum along it with the model Jacobian (discrete QR method, "
+                    "pair-averaged), and for an all-linear rotor compares it with log|mu_i|/T of the "
+                    "Floquet multipliers. Exponent indices in the output are 0-based (paired_with: -1 = unpaired).")
+    add_rotor_arguments(parser)
+    parser.add_argument("--damper", choices=("linear", "saturated"),
+                        help="give every blade this damper law (default: the rotor's own)")
+    parser.add_argument("--cl-ratio", metavar="R",
+                        help="saturated damper: zero-rate slope C_L as a fraction of the linear C_d, 0..1 (required)")
+    parser.add_argument("--remove-damper", metavar="K", help="remove blade K's damper (1-based)")
+    parser.add_argument("--duration", default="30", metavar="S", help="averaging time in s (default 30)")
+    parser.add_argument("--transient", default="30", metavar="S",
+                        help="time simulated first and not averaged, in s (default 30): the motion settles and "
+                             "the basis aligns")
+    parser.add_argument("--steps-per-rev", default="128", metavar="N", help="time steps per rotor revolution (default 128)")
+    parser.add_argument("--perturbation", default="0.01", metavar="DEG",
+                        help="initial lag angle of blade 1 in degrees (default 0.01)")
+    parser.add_argument("--exponents", metavar="Q", help="number of leading exponents (economy QR; default all)")
+    parser.add_argument("--method", choices=lce.METHODS, default="cn", help="step propagator (default cn)")
+    parser.add_argument("--pair-tol", default=str(lce.DEFAULT_PAIR_TOL), metavar="1/S",
+                        help=f"exponents closer than this are pair-averaged (default {lce.DEFAULT_PAIR_TOL})")
+    parser.add_argument("--zero-tol", default="0.01", metavar="1/S",
+                        help="|largest exponent| up to this reads as a limit cycle (default 0.01)")
+    add_json_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def _positive(text, option) -> float:
+    value = parse_float(text, option)
+    if not value > 0.0:
+        raise CliError(f"{option}: must be positive, got {value}")
+    return value
+
+
+def _integer(text, option, low, high) -> int:
+    try:
+        value = int(str(text))
+    except ValueError:
+        raise CliError(f"{option}: expected an integer, got {text!r}") from None
+    if not low <= value <= high:
+        raise CliError(f"{option}: must be within {low}..{high}, got {value}")
+    return value
+
+
+def configured_rotor(args):
+    """The rotor of ``--preset/--rotor/--aging`` with ``--damper/--cl-ratio/--remove-damper``."""
+    rotor, omega = rotor_from_args(args)
+    if args.damper == "saturated":
+        if args.cl_ratio is None:
+            raise CliError("--cl-ratio: required with --damper saturated (C_L / C_d, 0..1)")
+        ratio = parse_float(args.cl_ratio, "--cl-ratio")
+        if not 0.0 <= ratio <= 1.0:
+            raise CliError(f"--cl-ratio: must be within 0..1, got {ratio}")
+        rotor = rotor.with_damper("saturated", ratio)
+    elif args.cl_ratio is not None:
+        raise CliError("--cl-ratio: only meaningful with --damper saturated")
+    elif args.damper == "linear":
+        rotor = rotor.with_damper("linear")
+    removed = None
+    if args.remove_damper is not None:
+        removed = _integer(args.remove_damper, "--remove-damper", 1, rotor.n_blades)
+        loss = np.zeros(rotor.n_blades)
+        loss[removed - 1] = -1.0
+        rotor = rotor.aged(damping_deviation=loss)
+    return rotor, omega, removed
+
+
+def run(args) -> int:
+    rotor, omega, removed = configured_rotor(args)
+    duration, transient = _positive(args.duration, "--duration"), parse_float(args.transient, "--transient")
+    if transient < 0.0:
+        raise CliError(f"--transient: must be >= 0, got {transient}")
+    steps = _integer(args.steps_per_rev, "--steps-per-rev", 8, 100000)
+    q = None if args.exponents is None else _integer(args.exponents, "--exponents", 1, rotor.n_states)
+    pair_tol, zero_tol = parse_float(args.pair_tol, "--pair-tol"), parse_float(args.zero_tol, "--zero-tol")
+    if pair_tol < 0.0 or zero_tol < 0.0:
+        raise CliError("--pair-tol, --zero-tol: must be >= 0")
+    period = 2.0 * np.pi / omega
+    dt = period / steps
+    if duration < 4 * dt:
+        raise CliError(f"--duration: {duration} s is shorter than 4 time steps ({dt:.3g} s each)")
+    state0 = np.zeros(rotor.n_states)
+    state0[2] = np.deg2rad(parse_float(args.perturbation, "--perturbation"))
+
+    start = time.perf_counter()
+    run_ = lce.rotor_lce(rotor, state0, duration, dt, q, omega=omega, transient=transient, method=args.method,
+                         pair_tol=pair_tol, history=True)
+    seconds = time.perf_counter() - start
+    result = run_.lce
+    # convergence as in the monitor: the change of the largest exponent over the last quarter
+    quarter = result.history[(3 * result.steps) // 4 - 1]
+    early, _, _ = lce.pair_average(quarter, pair_tol)
+    change = float(abs(result.exponents[0] - early[0]))
+    averaged_part = run_.states[-result.steps - 1:]
+    lag_amplitude_deg = np.rad2deg(np.abs(averaged_part[:, 2:rotor.n_dof]).max(axis=0))
+    largest = float(result.exponents[0])
+    regime = "unstable" if largest > zero_tol else "stable" if largest < -zero_tol else "limit_cycle"
+
+    payload = {
+        "rotor": rotor.name, "omega_rad_s": omega, "period_s": period, "damper_law": list(rotor.damper_law),
+        "lag_damping_n_m_s_rad": rotor.lag_damping, "removed_damper_blade": removed,
+        "duration_s": result.time, "transient_s": transient, "dt_s": dt, "steps": result.steps,
+        "method": result.method, "exponents": result.exponents, "raw_exponents": result.raw_exponents,
+        "paired_with": result.paired_with, "pair_tol": pair_tol,
+        "largest": largest, "regime": regime, "zero_tol": zero_tol,
+        "convergence_change": change, "lag_amplitude_deg": lag_amplitude_deg,
+        "floquet": None, "seconds": seconds,
+    }
+    linear = all(law == "linear" for law in rotor.damper_law)
+    if linear:
+        reference = np.sort(np.log(np.abs(floquet.multipliers(floquet.monodromy(rotor, omega)))) / period)[::-1]
+        reference = reference[:result.exponents.shape[0]]
+        payload["floquet"] = {"log_abs_multiplier_over_period": reference,
+                              "difference": result.exponents - reference,
+                              "max_abs_difference": float(np.abs(result.exponents - reference).max())}
+
+    lines = [f"{rotor.name} at Omega = {omega:.6g} rad/s, dampers {', '.join(rotor.damper_law)}"
+             + (f", blade {removed} damper removed" if removed else "")
+             + f"; averaged over {result.time:.4g} s after {transient:.4g} s ({result.steps} steps, {result.method})",
+             f"largest exponent {largest:+.5f} 1/s -> {regime} (|lambda_1| <= {zero_tol:g} reads as a limit cycle); "
+             f"change over the last quarter {change:.2g} 1/s",
+             f"lag amplitude over the average (deg): {', '.join(f'{a:.4g}' for a in lag_amplitude_deg)}",
+             f"{'#':>3} {'exponent (1/s)':>15} {'raw':>11} {'paired with':>11}"
+             + (f" {'log|mu|/T':>11} {'difference':>11}" if linear else "")]
+    for i, (e, r, p) in enumerate(zip(result.exponents, result.raw_exponents, result.paired_with)):
+        row = f"{i:>3} {e:+15.5f} {r:+11.5f} {('-' if p < 0 else str(p)):>11}"
+        if linear:
+            ref = payload["floquet"]["log_abs_multiplier_over_period"][i]
+            row += f" {ref:+11.5f} {e - ref:+11.2e}"
+        lines.append(row)
+    if not linear:
+        lines.append("(nonlinear dampers: no Floquet comparison; the equilibrium's Floquet exponents are those of "
+                     "the linear rotor with C = C_L)")
+    emit(args, payload, "\n".join(lines))
+    return 0
