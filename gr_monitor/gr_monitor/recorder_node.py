@@ -1,0 +1,219 @@
+"""gr_recorder_node: records topics into a rosbag2-layout MCAP bag, like ``ros2 bag record``.
+
+A thin ROS 2 adapter around :class:`grstab.bag.BagWriter` (layout, schemas, QoS metadata, splitting,
+flushing and recovery all live in the ``grstab`` core; see docs/bags.md). The bag is
+``<output_dir>/<bag_name>`` and is never overwritten: the node refuses to start when it exists.
+
+Topics: every name in ``topics`` is subscribed as soon as a publisher of it shows up in the graph
+(polled every ``discovery_period_s``), so topics that appear later are recorded too. Messages are
+taken **raw** (the CDR bytes as received, exactly what rosbag2 stores) and logged at the node
+clock's time of receipt (sim time with ``use_sim_time:=true``); the publisher's source timestamp is
+kept as the publish time.
+
+QoS: the subscription is matched to the publishers' offers the way rosbag2 adapts its request:
+**reliable** when every publisher offers reliable (else best effort), **transient_local** when every
+publisher offers it (so latched messages such as ``/gr/sim/truth`` are recorded even when they were
+published before the recorder started; else volatile), keep_last ``queue_depth``. The offered
+profiles themselves are stored in the bag.
+
+Crash safety: a chunk is written out once its oldest message is ``flush_interval_s`` old (checked
+on every message and every 0.1 s), so a SIGKILL loses at most ``flush_interval_s`` + 0.1 s of
+messages; ``python -m grstab.bag recover BAG`` makes the rest readable. SIGINT and SIGTERM finalise
+the bag (summary, metadata.yaml) and exit with code 0. A disk or permission error stops the
+recording with the error logged and exit code 1 (everything flushed before it is recoverable).
+"""
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import functools
+import importlib
+import pathlib
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from grstab.bag import BagError, BagWriter, QosProfile, message_definition
+from grstab.bag.schemas import split_type_name
+from grstab.bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S
+
+DEFAULT_TOPICS = ["/gr/rotor_state", "/gr/sim/truth", "/gr/stability/lce", "/gr/stability/margin",
+                  "/gr/blade_health", "/diagnostics"]
+FLUSH_CHECK_PERIOD_S = 0.1
+"""How often the open chunk's age is checked when no message arrives (adds to the crash loss bound)."""
+
+
+def offered_profile(qos: QoSProfile) -> QosProfile:
+    """An rclpy QoS profile (as the graph reports a publisher's offer) in the bag's representation."""
+    return QosProfile(history=qos.history.name.lower(), depth=qos.depth, reliability=qos.reliability.name.lower(),
+                      durability=qos.durability.name.lower(), deadline_ns=qos.deadline.nanoseconds,
+                      lifespan_ns=qos.lifespan.nanoseconds, liveliness=qos.liveliness.name.lower(),
+                      liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
+                      avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
+
+
+def request_profile(offered: list[QosProfile], depth: int) -> QoSProfile:
+    """The subscription QoS that connects to every offer (rosbag2's adapt_request_to_offers)."""
+    reliable = all(p.reliability == "reliable" for p in offered)
+    latched = all(p.durability == "transient_local" for p in offered)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def message_class(type_name: str):
+    """The generated Python class of ``pkg/msg/Type``."""
+    package, namespace, name = split_type_name(type_name)
+    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
+
+
+class RecorderNode(Node):
+    """Records the configured topics into one bag (see the module docstring)."""
+
+    def __init__(self):
+        super().__init__("gr_recorder")
+        self._declare_parameters()
+        p = self._value
+        name = p("bag_name") or datetime.datetime.now().strftime("grstab_%Y_%m_%d-%H_%M_%S")
+        if pathlib.PurePath(name).name != name:
+            raise ValueError(f"bag_name: must be a plain directory name, got {name!r}")
+        self.wanted = list(dict.fromkeys(p("topics")))
+        if not self.wanted or not all(t.startswith("/") for t in self.wanted):
+            raise ValueError(f"topics: must be a non-empty list of absolute topic names, got {self.wanted}")
+        self.writer = BagWriter(pathlib.Path(p("output_dir")) / name, compression=p("compression"),
+                                chunk_size=p("chunk_size_bytes"), flush_interval_s=p("flush_interval_s"),
+                                max_file_size=p("max_file_size_bytes"), max_file_duration_s=p("max_file_duration_s"))
+        self._queue_depth = p("queue_depth")
+        self._recording: dict[str, object] = {}
+        self._skipped: set[str] = set()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_timer(p("discovery_period_s"), self._discover)
+        self.create_timer(FLUSH_CHECK_PERIOD_S, self._flush_if_due)
+        self.get_logger().info(f"recording {', '.join(self.wanted)} into {self.writer.path}")
+        self._discover()
+
+    # --- parameters -------------------------------------------------------------------------
+
+    def _declare_parameters(self):
+        def declare(name, default, description, *, live=False, low=None, high=None):
+            descriptor = ParameterDescriptor(description=description + ("" if live else " Read-only (set at start)."),
+                                             read_only=not live)
+            if isinstance(default, int) and not isinstance(default, bool):
+                descriptor.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
+            elif isinstance(default, float):
+                descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+            self.declare_parameter(name, default, descriptor)
+
+        declare("output_dir", ".", "Directory in which the bag directory is created.")
+        declare("bag_name", "", "Name of the bag directory (and prefix of its .mcap files); empty = "
+                "grstab_<date>-<time>. An existing bag is never overwritten.")
+        declare("topics", DEFAULT_TOPICS, "Absolute names of the topics to record; each is subscribed when a "
+                "publisher of it appears.")
+        declare("compression", "zstd", f"Chunk compression: one of {', '.join(COMPRESSION)}.")
+        declare("chunk_size_bytes", DEFAULT_CHUNK_SIZE, "Uncompressed bytes per MCAP chunk.", low=1024, high=2**30)
+        declare("flush_interval_s", DEFAULT_FLUSH_INTERVAL_S, "A chunk is written out once its oldest message is this "
+                "old (s): the data lost to a SIGKILL is at most this + 0.1 s.", live=True, low=0.01, high=3600.0)
+        declare("max_file_size_bytes", 0, "Start a new .mcap file when the current one reaches this size in bytes "
+                "(0 = never).", low=0, high=2**62)
+        declare("max_file_duration_s", 0.0, "Start a new .mcap file when the current one spans this much log time "
+                "in s (0 = never).", low=0.0, high=1e7)
+        declare("queue_depth", 1000, "keep_last depth of the recording subscriptions (messages).", low=1, high=100000)
+        declare("discovery_period_s", 0.5, "How often the graph is polled for publishers of topics not yet "
+                "recorded (s).", low=0.01, high=60.0)
+
+    def _value(self, name):
+        return self.get_parameter(name).value
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        """Only flush_interval_s may change while recording (its range is checked by the descriptor)."""
+        for param in params:
+            if param.name == "flush_interval_s":
+                self.writer.flush_interval_ns = int(param.value * 1e9)
+        return SetParametersResult(successful=True)
+
+    # --- recording --------------------------------------------------------------------------
+
+    def _discover(self):
+        """Subscribe to every wanted topic that has publishers now."""
+        types = dict(self.get_topic_names_and_types())
+        for topic in self.wanted:
+            if topic in self._recording or topic in self._skipped or topic not in types:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue  # only subscribers so far: their QoS says nothing about what will be offered
+            if len(types[topic]) != 1:
+                self._skip(topic, f"it has more than one type ({', '.join(types[topic])})")
+                continue
+            self._subscribe(topic, types[topic][0], publishers)
+
+    def _subscribe(self, topic, type_name, publishers):
+        try:
+            cls = message_class(type_name)
+            definition = message_definition(type_name)
+        except (BagError, ImportError, AttributeError) as exc:
+            self._skip(topic, f"its type {type_name} is not available ({exc})")
+            return
+        offered_hash = str(publishers[0].topic_type_hash)
+        if offered_hash.startswith("RIHS01_") and offered_hash != definition.type_hash:
+            self.get_logger().warning(f"{topic}: the publisher's type hash {offered_hash} differs from the installed "
+                                      f"{type_name} ({definition.type_hash}); recording the publisher's")
+            definition = dataclasses.replace(definition, type_hash=offered_hash)
+        offered = [offered_profile(info.qos_profile) for info in publishers]
+        self.writer.add_topic(topic, type_name, offered_qos_profiles=offered, definition=definition)
+        qos = request_profile(offered, self._queue_depth)
+        self._recording[topic] = self.create_subscription(
+            cls, topic, functools.partial(self._on_message, topic), qos, raw=True)
+        self.get_logger().info(f"recording {topic} ({type_name}, {qos.reliability.name.lower()}, "
+                               f"{qos.durability.name.lower()})")
+
+    def _skip(self, topic, reason):
+        self._skipped.add(topic)
+        self.get_logger().error(f"not recording {topic}: {reason}")
+
+    def _on_message(self, topic, data, info):
+        self.writer.write(topic, data, self.get_clock().now().nanoseconds, info.get("source_timestamp"))
+
+    def _flush_if_due(self):
+        self.writer.flush_if_due(self.get_clock().now().nanoseconds)
+
+    def finish(self) -> str:
+        """Finalise the bag; returns what it holds, to be logged."""
+        self.writer.close()
+        counts = ", ".join(f"{t.name} {t.message_count}" for t in self.writer.topics.values()) or "no topics"
+        return f"bag {self.writer.path} finished: {counts}"
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    # Not the node's logger: after SIGINT/SIGTERM the context is shut down and rosout is gone.
+    logger = rclpy.logging.get_logger("gr_recorder")
+    node = None
+    code = 0
+    try:
+        node = RecorderNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, OSError, ParameterException) as exc:
+        # bad parameters (BagError too), an existing bag, a disk or permission error
+        logger.error(str(exc))
+        code = 1
+    finally:
+        if node is not None:
+            try:
+                summary = node.finish()
+            except (ValueError, OSError) as exc:
+                summary, code = str(exc), 1
+            node.destroy_node()
+            (logger.info if code == 0 else logger.error)(summary)
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
