@@ -240,3 +240,27 @@ def test_killed_writer_loses_at_most_the_open_chunk(tmp_path):
 
 def test_sample_messages_cover_every_topic():
     assert {t for t, _, _ in sample_messages(1.0)} == set(TOPICS)
+
+
+def test_write_message_serializes_what_rclpy_reads(tmp_path):
+    from gr_stability_msgs.msg import RotorState
+    from rclpy.serialization import deserialize_message
+
+    ros_msg = RotorState(azimuth=1.25, omega=31.0, lag_angle=[0.1, 0.2, 0.3], lag_rate=[1.0, 2.0, 3.0],
+                         lag_acceleration=[-1.0, 0.0, 1.0], hub_displacement=[0.01, 0.02])
+    ros_msg.header.frame_id = "rotor_hub"
+    ros_msg.header.stamp.sec = 7
+    with BagWriter(tmp_path / "m") as writer:
+        writer.add_topic("/gr/rotor_state", ROTOR_STATE)
+        writer.write_message("/gr/rotor_state", ros_msg, START_NS)
+        writer.write_message("/gr/rotor_state", rotor_state(3), START_NS + 1)
+        with pytest.raises(BagError, match="cannot serialize"):
+            writer.write_message("/gr/rotor_state", {**rotor_state(4), "omega": "fast"}, START_NS + 2)
+        incomplete = {k: v for k, v in rotor_state(4).items() if k != "lag_rate"}
+        with pytest.raises(BagError, match="has no field 'lag_rate'"):
+            writer.write_message("/gr/rotor_state", incomplete, START_NS + 2)
+    with BagReader(tmp_path / "m") as reader:
+        first, second = reader.messages(decode=True)
+    assert deserialize_message(first.data, RotorState) == ros_msg  # rclpy's own CDR decoder agrees
+    assert second.data == encoder(ROTOR_STATE)(rotor_state(3))
+    assert second.message.lag_angle == rotor_state(3)["lag_angle"]

@@ -22,9 +22,12 @@ import errno
 import importlib.metadata
 import os
 import pathlib
-from collections.abc import Iterable, Iterator, Mapping
+import struct
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from typing import Any
 
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+from mcap_ros2._dynamic import serialize_dynamic
 
 from . import metadata
 from .errors import BagError
@@ -50,6 +53,37 @@ def _to_os_error(exc: OSError, action: str, path: pathlib.Path) -> OSError:
 
 def _mcap_file_name(bag_dir: pathlib.Path, index: int) -> str:
     return f"{bag_dir.name}_{index}.mcap"
+
+
+class _Fields:
+    """A message as the CDR encoder reads it: field by name (key or attribute), arrays as lists.
+
+    Generated ROS messages hold numpy or ``array.array`` arrays, which the encoder does not take; a
+    missing field is an error (the encoder itself would silently write a default).
+    """
+
+    __slots__ = ("_message",)
+
+    def __init__(self, message: Any) -> None:
+        self._message = message
+
+    def __getitem__(self, name: str) -> Any:
+        message = self._message
+        if isinstance(message, Mapping) and name in message:
+            return _encodable(message[name])
+        if not isinstance(message, Mapping) and hasattr(message, name):
+            return _encodable(getattr(message, name))
+        raise BagError(f"the message ({type(message).__name__}) has no field {name!r}")
+
+
+def _encodable(value: Any) -> Any:
+    if value is None or isinstance(value, (str, bytes, bool, int, float)):
+        return value
+    if hasattr(value, "tolist"):  # numpy arrays and scalars, array.array
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [_encodable(v) for v in value]
+    return _Fields(value)
 
 
 class _McapFile:
@@ -146,6 +180,7 @@ class BagWriter:
         self._custom_data = dict(custom_data or {})
         self._topics: dict[str, metadata.TopicInfo] = {}
         self._definitions: dict[str, MessageDefinition] = {}
+        self._encoders: dict[str, Callable[[Any], bytes]] = {}
         self._counts: dict[str, int] = {}
         self._files: list[metadata.FileInfo] = []
         self._closed = False
@@ -204,6 +239,26 @@ class BagWriter:
                            log_time_ns if publish_time_ns is None else publish_time_ns, sequence)
             self._counts[topic] += 1
             self._flush_if_due(log_time_ns)
+
+    def write_message(self, topic: str, message: Any, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        """Serialize ``message`` with the topic's schema and append it (see :meth:`write`).
+
+        ``message`` is anything with the .msg field names as keys or attributes: a dict, a message
+        decoded by :class:`~grstab.bag.BagReader`, or a generated ROS message. The CDR encoder is
+        mcap_ros2's, built from the schema text stored for the topic.
+        """
+        if topic not in self._topics:
+            raise BagError(f"topic {topic!r} was not added to the bag")
+        encode = self._encoders.get(topic)
+        if encode is None:
+            definition = self._definitions[topic]
+            encode = serialize_dynamic(definition.type_name, definition.text)[definition.type_name]
+            self._encoders[topic] = encode
+        try:
+            data = encode(_Fields(message))
+        except (AttributeError, KeyError, TypeError, ValueError, struct.error) as exc:
+            raise BagError(f"cannot serialize a message for {topic} as {self._topics[topic].type}: {exc}") from None
+        self.write(topic, data, log_time_ns, publish_time_ns)
 
     def flush_if_due(self, now_ns: int) -> bool:
         """Write the open chunk out if its oldest message is ``flush_interval_s`` older than ``now_ns``."""
