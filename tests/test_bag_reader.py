@@ -7,8 +7,7 @@ import sys
 import pytest
 import yaml
 
-from bag_samples import (LCE, ROTOR_STATE, START_NS, TOPICS, as_plain, encoder, header, rotor_state,
-                         write_sample)
+from bag_samples import LCE, ROTOR_STATE, START_NS, TOPICS, as_plain, encoder, rotor_state, write_sample
 from grstab.bag import BagError, BagReader, BagWriter, MessageDefinition, message_definition
 
 
@@ -203,8 +202,3 @@ def test_cli_prints_one_line_and_exits_2(tmp_path, sample_bag):
     done = subprocess.run([sys.executable, "-m", "grstab.bag", "info", str(sample_bag[0])],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and "/gr/rotor_state" in done.stdout and "200" in done.stdout
-
-
-def test_header_helper_is_monotonic():
-    stamps = [header(i)["stamp"] for i in range(300)]
-    assert [s["sec"] * 10**9 + s["nanosec"] for s in stamps] == sorted(s["sec"] * 10**9 + s["nanosec"] for s in stamps)

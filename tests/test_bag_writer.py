@@ -1,5 +1,6 @@
 """BagWriter: the rosbag2 MCAP layout, checked with the mcap library and rosbags; splits; flushing;
 refusing to overwrite; OS errors naming the file; crash recovery."""
+import json
 import os
 import subprocess
 import sys
@@ -7,15 +8,15 @@ import textwrap
 
 import pytest
 import yaml
+from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
-from mcap.records import Chunk
+from mcap.records import Message
 from mcap.stream_reader import StreamReader
 from rosbags.rosbag2 import Reader as Rosbag2Reader
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.msg import get_types_from_msg
 
-from bag_samples import (ROTOR_STATE, START_NS, TOPICS, as_plain, encoder, rosbags_read, rotor_state,
-                         sample_messages, write_sample)
+from bag_samples import ROTOR_STATE, START_NS, TOPICS, as_plain, encoder, rosbags_read, rotor_state, write_sample
 from grstab.bag import BagError, BagReader, BagWriter, message_definition, recover
 from grstab.bag.qos import parse_profiles
 
@@ -121,9 +122,9 @@ def _on_disk_messages(path):
     with open(path, "rb") as f:
         try:
             for record in StreamReader(f).records:
-                if hasattr(record, "log_time") and hasattr(record, "channel_id"):
+                if isinstance(record, Message):
                     times.append(record.log_time)
-        except Exception:  # the file has no footer yet: the stream ends after the last chunk
+        except EndOfFile:  # no footer yet: the stream ends after the last complete chunk
             pass
     return times
 
@@ -177,11 +178,11 @@ def test_misuse_is_a_bag_error(tmp_path):
 
 
 CHILD = textwrap.dedent("""
-    import os, resource, signal, sys
+    import json, os, resource, signal, sys
     sys.path.insert(0, {tests!r})
     from bag_samples import ROTOR_STATE, START_NS, encoder, rotor_state
     from grstab.bag import BagWriter
-    writer = BagWriter({bag!r}, chunk_size=4096, flush_interval_s=0.05)
+    writer = BagWriter({bag!r}, chunk_size=4096, flush_interval_s=0.05, **json.loads(sys.argv[2]))
     writer.add_topic("/gr/rotor_state", ROTOR_STATE)
     encode = encoder(ROTOR_STATE)
     mode = sys.argv[1]
@@ -195,17 +196,18 @@ CHILD = textwrap.dedent("""
             print(exc)
             print(i)
             sys.exit(3)
-        if mode == "kill" and i == 1000:
+        if mode.startswith("kill") and i == 1000:
             print(i)
             sys.stdout.flush()
             os.kill(os.getpid(), signal.SIGKILL)
 """)
 
 
-def _child(tmp_path, mode):
+def _child(tmp_path, mode, **writer_kwargs):
     bag = tmp_path / mode
     code = CHILD.format(tests=os.path.dirname(__file__), bag=str(bag))
-    done = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True, timeout=120)
+    done = subprocess.run([sys.executable, "-c", code, mode, json.dumps(writer_kwargs)], capture_output=True,
+                          text=True, timeout=120)
     return bag, done
 
 
@@ -238,8 +240,25 @@ def test_killed_writer_loses_at_most_the_open_chunk(tmp_path):
     assert rosbags_read(bag)["/gr/rotor_state"]["count"] == len(times)
 
 
-def test_sample_messages_cover_every_topic():
-    assert {t for t, _, _ in sample_messages(1.0)} == set(TOPICS)
+def test_recover_keeps_finished_split_files_and_custom_data(tmp_path):
+    bag, done = _child(tmp_path, "kill_split", max_file_duration_s=3.0, custom_data={"scenario": "drift"})
+    assert done.returncode == -9
+    report = recover(bag)
+    assert [(r.path.name, r.rewritten) for r in report] == [
+        ("kill_split_0.mcap", False), ("kill_split_1.mcap", False), ("kill_split_2.mcap", False),
+        ("kill_split_3.mcap", True)]
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["custom_data"] == {"scenario": "drift"}
+    assert info["message_count"] == sum(r.message_count for r in report) >= 996
+
+
+def test_reindexing_a_finished_bag_reproduces_its_metadata(tmp_path):
+    bag = tmp_path / "r"
+    with BagWriter(bag, max_file_duration_s=0.6, custom_data={"k": "v"}) as writer:
+        write_sample(writer)
+    original = (bag / "metadata.yaml").read_text()
+    assert not any(r.rewritten for r in recover(bag))
+    assert yaml.safe_load((bag / "metadata.yaml").read_text()) == yaml.safe_load(original)
 
 
 def test_write_message_serializes_what_rclpy_reads(tmp_path):

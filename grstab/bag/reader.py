@@ -17,6 +17,7 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
+import yaml
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Schema
 from mcap_ros2.decoder import DecoderFactory
@@ -131,6 +132,17 @@ class McapSource:
                                    f"does not decode with its schema {self.schema_of(channel.topic).name} "
                                    f"({_one_line(exc)})") from None
             yield BagMessage(channel.topic, record.log_time, record.publish_time, bytes(record.data), message)
+
+    def stored_metadata(self) -> dict[str, Any] | None:
+        """The bag metadata stored in the file's ``rosbag2`` metadata record (None when absent or unreadable)."""
+        try:
+            for record in self._reader.iter_metadata():
+                if record.name == "rosbag2" and "serialized_metadata" in record.metadata:
+                    stored = yaml.safe_load(record.metadata["serialized_metadata"])
+                    return stored if isinstance(stored, dict) else None
+        except Exception:  # noqa: BLE001 - optional information from untrusted bytes
+            return None
+        return None
 
     def close(self) -> None:
         self._stream.close()

@@ -68,17 +68,23 @@ def recover(bag_dir: str | os.PathLike) -> list[FileRecovery]:
             report.append(FileRecovery(path, dropped is not None, source.statistics.message_count, dropped or 0))
         finally:
             source.close()
-    metadata.write(bag_dir, reindex(bag_dir, files))
+    metadata.write(bag_dir, reindex(files))
     return report
 
 
-def reindex(bag_dir: pathlib.Path, files: list[pathlib.Path]) -> dict:
-    """The metadata.yaml mapping of a bag made of the finished ``files``."""
+def reindex(files: list[pathlib.Path]) -> dict:
+    """The metadata.yaml mapping of a bag made of the finished ``files`` (``custom_data`` from the last
+    file whose rosbag2 metadata record has some)."""
     topics: dict[str, metadata.TopicInfo] = {}
     infos = []
+    custom_data = None
     for path in files:
         source = McapSource(path)
         try:
+            stored = (source.stored_metadata() or {}).get("custom_data")
+            if isinstance(stored, dict) and stored and all(
+                    isinstance(k, str) and isinstance(v, str) for k, v in stored.items()):
+                custom_data = stored
             stats = source.statistics
             infos.append(metadata.FileInfo(path.name, stats.message_count,
                                            stats.message_start_time if stats.message_count else metadata.NO_MESSAGES_START_NS,
@@ -93,7 +99,7 @@ def reindex(bag_dir: pathlib.Path, files: list[pathlib.Path]) -> dict:
             raise BagError(f"{path}: {exc}") from None
         finally:
             source.close()
-    return metadata.build(topics.values(), infos)
+    return metadata.build(topics.values(), infos, custom_data)
 
 
 def _rebuild(path: pathlib.Path) -> int:
