@@ -1,6 +1,6 @@
 """Brute-force Floquet grid throughput: batched switched monodromies against a naive per-point loop.
 
-    python bench/bench_floquet_grid.py [--points 1000] [--naive-points 5] [--repeat 5] [--nh 100]
+    python bench/bench_floquet_grid.py [--points 1000] [--naive-points 5] [--repeat 5] [--nh 100] [--chunk 256]
 
 sanches2013 at Omega = 10 pi, the four blade stiffnesses deviating independently (a 4-D grid, as
 in the 2013 brute-force estimate: 20 points per parameter, 20^4 = 160000 points, estimated at
@@ -12,16 +12,18 @@ time is extrapolated from the median batched rate.
 """
 from __future__ import annotations
 
-import argparse
+from machine import machine_info  # first: it fixes the BLAS thread count before numpy loads
+
+import argparse  # noqa: E402
 import time
 
 import numpy as np
 import scipy.linalg
 
+from grstab import floquet
 from grstab.floquet import max_multiplier
 from grstab.lft import UncertainLTP
 from grstab.presets import sanches2013
-from machine import machine_info
 
 GRID_2013_POINTS, GRID_2013_ESTIMATE_S = 20**4, 2e5
 
@@ -51,7 +53,10 @@ def main() -> None:
     parser.add_argument("--naive-points", type=int, default=5, help="points per naive block")
     parser.add_argument("--repeat", type=int, default=5, help="timed blocks of each")
     parser.add_argument("--nh", type=int, default=100)
+    parser.add_argument("--chunk", type=int, default=floquet.BATCH_CHUNK_MATRICES,
+                        help="matrices per batched chunk (grstab.floquet.BATCH_CHUNK_MATRICES)")
     args = parser.parse_args()
+    floquet.BATCH_CHUNK_MATRICES = args.chunk
     ltp = UncertainLTP(sanches2013(), 10 * np.pi)
     deltas = np.random.default_rng(0).uniform(-0.2, 0.2, size=(args.points, ltp.p))
     common = deltas[:args.naive_points]
@@ -62,7 +67,7 @@ def main() -> None:
 
     print(machine_info())
     print(f"sanches2013, Omega = 10 pi, 4 independent blade stiffnesses, switched n_h = {args.nh}, "
-          f"{args.repeat} timed blocks each\n")
+          f"{args.repeat} timed blocks each, chunks of {args.chunk} matrices\n")
     print("| evaluation | points per block | best monodromies/s | median monodromies/s |")
     print("|---|---|---|---|")
     print(f"| batched (grstab.floquet) | {args.points} | {batched[0]:,.0f} | {batched[1]:,.0f} |")

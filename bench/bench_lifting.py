@@ -10,7 +10,9 @@ frequency-free mu lower bound evaluates).
 """
 from __future__ import annotations
 
-import argparse
+from machine import machine_info  # first: it fixes the BLAS thread count before numpy loads
+
+import argparse  # noqa: E402
 import time
 
 import numpy as np
@@ -18,7 +20,6 @@ import numpy as np
 from grstab.lft import UncertainLTP
 from grstab.lifting import closed_loop_product, discretize_ltp, lifted_lft
 from grstab.presets import sanches2013
-from machine import machine_info
 
 MATLAB_2013_S = {10: 0.39, 30: 1.98, 100: 17.7}
 

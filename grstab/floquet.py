@@ -29,10 +29,10 @@ _TAYLOR_DEGREE = 12
 _TAYLOR = tuple(1.0 / math.factorial(k) for k in range(_TAYLOR_DEGREE + 1))
 _TAYLOR_THETA = (math.factorial(_TAYLOR_DEGREE + 1) * 2.0**-53) ** (1.0 / (_TAYLOR_DEGREE + 1))  # 0.336
 
-# Matrices per batched chunk in switched_monodromy (and grstab.lifting.closed_loop_product): small
-# enough that the temporaries of the Taylor evaluation stay in cache (for 12 x 12 blocks a
-# chunk of 256 is ~0.3 MB per array; 256 to 1024 ran alike, 8192 about 2x slower for n_h = 100), large
-# enough to amortise the per-call overhead of numpy.
+# Matrices per batched chunk in switched_monodromy (and grstab.lifting.closed_loop_product): a few
+# hundred keep the temporaries of the Taylor evaluation in cache (0.3 MB per array for 256
+# blocks of 12 x 12) while amortising numpy's per-call overhead; the whole stack of a large grid
+# would take gigabytes. Measure with `python bench/bench_floquet_grid.py --chunk N`.
 BATCH_CHUNK_MATRICES = 256
 
 

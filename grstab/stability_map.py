@@ -63,7 +63,7 @@ def unstable_intervals(x, max_multiplier_values, tol: float = 0.0) -> list[tuple
     interpolation between grid points (a grid end if unstable there).
 
     ``tol`` matters for undamped (conservative) rotors, whose stable multipliers sit on the unit
-    circle: round-off then puts ``max|mu|`` at ``1 +- 1e-13``.
+    circle: round-off alone can put ``max|mu|`` slightly above 1.
     """
     if not tol >= 0.0:
         raise ValueError(f"tol: must be non-negative, got {tol}")

@@ -14,7 +14,7 @@ import pathlib
 
 import numpy as np
 
-from grstab.floquet import max_multiplier
+from grstab.floquet import floquet_exponents, max_multiplier
 from grstab.lft import UncertainLTP
 from grstab.presets import hammond1974
 from grstab.stability_map import stability_map, unstable_intervals
@@ -23,7 +23,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 # Conservative (undamped) rotors have their stable multipliers on the unit circle, where round-off
 # leaves max|mu| - 1 at about 1e-13: count a speed as unstable above this.
 TOLERANCE = 1e-9
-CHECK_SPEEDS = (1.0, 2.0, 5.0, 10.0, 40.0, 60.0)
+CHECK_SPEEDS = (0.1, 1.0, 2.0, 5.0, 10.0, 40.0, 60.0)  # those inside the scanned range
 
 
 def cases():
@@ -54,6 +54,11 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    rotor = hammond1974()
+    nu = np.sqrt(rotor.hinge_offset * rotor.static_moment[0] / rotor.inertia[0])
+    hub = np.sqrt(rotor.hub_stiffness / rotor.hub_mass)
+    print(f"lag frequency nu = sqrt(a S / J) = {nu:.4f} per rev; hub modes sqrt(K/M) = {hub[0]:.2f}, {hub[1]:.2f} "
+          f"rad/s; regressing lag (1 - nu) Omega meets them at Omega = {hub[0] / (1 - nu):.2f}, {hub[1] / (1 - nu):.2f} rad/s")
     fig, (ax_mu, ax_rate) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
     print(f"hammond1974, switched Floquet n_h = {args.nh}, Omega = {omegas[0]:g}..{omegas[-1]:g} rad/s "
           f"step {args.step:g}, unstable where max|mu| > 1 + {TOLERANCE:g}")
@@ -66,10 +71,14 @@ def main() -> None:
         print(f"- {label}: unstable for Omega in {text} rad/s; largest growth rate {growth.max():+.4f} 1/s "
               f"at {omegas[np.argmax(growth)]:.2f} rad/s")
         checks = []
-        for omega in CHECK_SPEEDS:  # accurate integration at a few speeds, independent of n_h
+        for omega in (w for w in CHECK_SPEEDS if omegas[0] <= w <= omegas[-1]):
+            # accurate integration, independent of n_h; the leading exponent's imaginary part is the
+            # growing mode's frequency in the rotating frame (modulo Omega)
             ltp = UncertainLTP(rotor, omega, "damping", blades)
-            checks.append(f"{omega:g}: {max_multiplier(ltp.monodromy(np.full(ltp.p, deviation))):.9f}")
-        print(f"  accurate max|mu| at Omega (rad/s) = {'; '.join(checks)}")
+            r = ltp.monodromy(np.full(ltp.p, deviation))
+            leading = floquet_exponents(r, ltp.period)[0]
+            checks.append(f"{omega:g}: {max_multiplier(r):.9f} ({abs(leading.imag):.3f} rad/s)")
+        print(f"  accurate max|mu| (|Im| of the leading exponent) at Omega = {'; '.join(checks)}")
         ax_mu.plot(omegas, largest, label=label)
         ax_rate.plot(omegas, growth, label=label)
     for ax in (ax_mu, ax_rate):
