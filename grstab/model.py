@@ -340,10 +340,11 @@ class AgedDynamics:
 
     This is not a second model: every coefficient is read off :func:`ltp_matrices` and
     :func:`damper_moment`, using how they depend on their arguments: the matrices are first
-    harmonics in ``psi`` (``X0 + Xs sin psi + Xc cos psi``) and polynomials of degree 2 in
-    ``omega``; ``K`` is linear in the lag stiffnesses; and :meth:`Rotor.aged` scales each damper
-    moment by ``1 + dC_k``. The constructor checks the result against :func:`accelerations` at a
-    test point and raises ``RuntimeError`` if the model no longer has that structure.
+    harmonics in ``psi`` (``X0 + Xs sin psi + Xc cos psi``), polynomials of degree 2 in ``omega``
+    and linear in the lag stiffnesses and linear damper coefficients; :meth:`Rotor.aged` scales
+    each saturated damper's moment by ``1 + dC_k``. The constructor checks the result against
+    :func:`accelerations` at a test point and raises ``RuntimeError`` if the model no longer has
+    that structure.
     """
 
     _TEST_TOLERANCE = 1e-9  # relative, for the constructor's check
@@ -352,26 +353,31 @@ class AgedDynamics:
         self.rotor = rotor
         n, nb = rotor.n_dof, rotor.n_blades
         psi3 = np.array([0.0, 0.5 * np.pi, np.pi])
+        # Linear dampers stay in G; saturated ones enter through damper_moment.
+        self._saturated = rotor.saturated.astype(float)
+        nonlinear = 2 + np.flatnonzero(rotor.saturated)
 
         def harmonics(x):  # x: (3 azimuths psi3, ...) -> (3 [const, sin, cos], ...)
             const = 0.5 * (x[0] + x[2])
             return np.stack([const, x[1] - const, 0.5 * (x[0] - x[2])])
 
+        def coupling(r, psi, omega):  # [K | G] (n, 2n) without the saturated dampers
+            _, damping, stiffness = ltp_matrices(r, psi, omega)
+            damping[..., nonlinear, nonlinear] = 0.0
+            return np.concatenate([stiffness, damping], axis=-1)
+
         mass, _, _ = ltp_matrices(rotor, psi3, 0.0)
         self._mass = harmonics(mass).reshape(3, n * n)  # [const, sin, cos] x (n n)
-        # [K | G] without the blade dampers (they enter through damper_moment), at omega = 0, 1, -1.
-        rows = []
-        for omega in (0.0, 1.0, -1.0):
-            _, damping, stiffness = ltp_matrices(rotor, psi3, omega)
-            damping[:, np.arange(2, n), np.arange(2, n)] = 0.0
-            rows.append(harmonics(np.concatenate([stiffness, damping], axis=-1)))
-        at0, plus, minus = rows
+        at0, plus, minus = (harmonics(coupling(rotor, psi3, omega)) for omega in (0.0, 1.0, -1.0))
         powers = np.stack([at0, 0.5 * (plus - minus), 0.5 * (plus + minus) - at0])  # (omega^0..2, 3, n, 2n)
         self._coupling = powers.reshape(9 * n, 2 * n)
-        # dK/dK_k times the nominal K_k: the stiffness-aging term is -sum_k dK_k (this[k] @ q).
-        unit = [ltp_matrices(rotor.replace(lag_stiffness=np.eye(nb)[k] if k < nb else np.zeros(nb)), 0.0, 0.0)[2]
-                for k in range(nb + 1)]
-        self._stiffness_aging = np.stack([unit[k] - unit[nb] for k in range(nb)]) * rotor.lag_stiffness[:, None, None]
+        # Aging: -[dK, dC] @ (self._aging @ state), from the change of [K | G] per unit K_k and C_k
+        # times the nominal values (zero for saturated dampers, scaled in accelerations()).
+        blank = rotor.replace(lag_stiffness=np.zeros(nb), lag_damping=np.zeros(nb))
+        base = coupling(blank, 0.0, 0.0)
+        unit = np.stack([coupling(blank.replace(lag_stiffness=e), 0.0, 0.0) - base for e in np.eye(nb)]
+                        + [coupling(blank.replace(lag_damping=e), 0.0, 0.0) - base for e in np.eye(nb)])
+        self._aging = unit * np.concatenate([rotor.lag_stiffness, rotor.lag_damping])[:, None, None]
         self._n = n
         self._check()
 
@@ -385,10 +391,10 @@ class AgedDynamics:
         n = self._n
         s, c = math.sin(psi), math.cos(psi)
         trig = np.array([1.0, s, c])
-        weights = np.concatenate([trig, omega * trig, omega * omega * trig])
-        rhs = -(weights @ (self._coupling @ state).reshape(9, n))
-        rhs -= stiffness_deviation @ (self._stiffness_aging @ state[:n])
-        rhs[2:] -= (1.0 + damping_deviation) * damper_moment(self.rotor, state[n + 2:])
+        weights = np.concatenate([trig, omega * trig, omega * omega * trig, stiffness_deviation, damping_deviation])
+        rhs = -(weights[:9] @ (self._coupling @ state).reshape(9, n) + weights[9:] @ (self._aging @ state))
+        if self._saturated.any():
+            rhs[2:] -= self._saturated * (1.0 + damping_deviation) * damper_moment(self.rotor, state[n + 2:])
         rhs[:2] += force
         # M(psi) is symmetric positive definite (validate() guarantees it): Cholesky solve.
         _, q_ddot, info = lapack.dposv((trig @ self._mass).reshape(n, n), rhs)

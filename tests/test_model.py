@@ -229,8 +229,15 @@ def test_jacobian_matches_finite_differences(rotor):
         assert np.allclose(jac, fd, rtol=1e-5, atol=1e-6 * np.abs(jac).max())
 
 
+def mixed_dampers():
+    """Blades 1 and 4 saturated, 2 and 3 linear."""
+    r = hammond1974()
+    return r.replace(name="mixed", damper_law=("saturated", "linear", "linear", "saturated"),
+                     lag_damping=r.lag_damping * [0.3, 1.0, 1.0, 0.0], damper_chi_bar=[1.2203e6, 0.0, 0.0, 1.2203e6])
+
+
 @pytest.mark.parametrize("rotor", [sanches2013(), hammond1974(), hammond1974().with_damper("saturated", cl_ratio=0.0),
-                                   dissimilar_sanches().with_damper("saturated", cl_ratio=0.5)],
+                                   dissimilar_sanches().with_damper("saturated", cl_ratio=0.5), mixed_dampers()],
                          ids=lambda r: r.name + "-" + r.damper_law[0])
 def test_aged_dynamics_equals_model_accelerations(rotor):
     fast = AgedDynamics(rotor)

@@ -10,7 +10,9 @@ Topics and QoS (chosen for what each consumer needs):
   **reliable, keep_last, depth = one sim second of samples** (``rate_hz``), volatile. The monitor
   identifies the rotor from consecutive samples and needs every one; samples are published in
   batches (one per timer tick), so a depth of a second absorbs a subscriber that falls behind
-  briefly without dropping or blocking.
+  briefly without dropping or blocking. A subscriber more than a second of samples behind loses
+  the oldest ones (keep_last); with ``real_time:=false`` and a slow consumer, pace the run with
+  ``time_scale`` so that the consumer keeps up.
 - ``/gr/sim/truth`` (gr_stability_msgs/SimTruth), ``truth_rate_hz``: **reliable, transient_local,
   depth 1**: a late joiner (plot, test, bag recorder) gets the current truth at once.
 - ``/clock`` (rosgraph_msgs/Clock), only with ``real_time:=false``: **best effort, keep_last 1,
@@ -22,7 +24,8 @@ is also what ``/clock`` carries (run other nodes with ``use_sim_time:=true``).
 
 Timing: in real time, a 100 Hz wall timer publishes every sample that became due since the last
 tick. With ``real_time:=false`` the node steps as fast as it can (``time_scale`` 0) or paces at
-``time_scale`` times real time, 10 ms of sim time per batch. ``duration_s > 0`` ends the run
+``time_scale`` times real time (unpaced: 50 ms of sim time per batch, one ``/clock`` message
+per batch). ``duration_s > 0`` ends the run
 after that much sim time: the node waits (up to 5 s) until reliable subscribers have acknowledged
 every sample, then exits with code 0. Ctrl-C (SIGINT) exits with code 0 as well.
 """
@@ -49,8 +52,10 @@ from grstab.excitation import ExcitationSettings
 from grstab.presets import load_rotor
 from grstab.simulate import CHANNELS, RotorSimulator, SpeedProfile
 
-# Real-time / paced tick (s of wall time) and the sim time stepped per tick when unpaced.
+# Real-time / paced tick, s of wall time.
 TICK_S = 0.01
+# Sim time stepped per tick when unpaced (longer batches cost less executor overhead per sample).
+UNPACED_BATCH_S = 0.05
 # At most this much sim time per tick, so that parameter services stay responsive when behind.
 MAX_BATCH_S = 0.25
 
@@ -110,7 +115,7 @@ class SimNode(Node):
         self.time_scale = 1.0 if self.real_time else p("time_scale")
         self.total_samples = round(p("duration_s") * self.rate_hz) if p("duration_s") > 0.0 else None
         self.finished = Future()
-        self._batch = max(1, round(TICK_S * self.rate_hz))
+        self._batch = max(1, round(UNPACED_BATCH_S * self.rate_hz))
         self._max_batch = max(1, round(MAX_BATCH_S * self.rate_hz))
         self._epoch_ns = self.get_clock().now().nanoseconds if self.real_time else 0
         self._next_truth = 0.0
