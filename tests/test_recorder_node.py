@@ -11,13 +11,13 @@ import time
 import pytest
 
 from bag_samples import rosbags_read, ts_verify
+from gr_monitor.recorder_node import FLUSH_CHECK_PERIOD_S
 from grstab.bag import BagReader, recover
 from grstab.bag.writer import DEFAULT_FLUSH_INTERVAL_S
 from ros_helpers import isolated_ros_env, start_node, stop_node, wait_until
 
 pytestmark = pytest.mark.dds
 
-FLUSH_CHECK_PERIOD_S = 0.1  # gr_monitor.recorder_node.FLUSH_CHECK_PERIOD_S (not importable without the workspace)
 DOCUMENTED_LOSS_S = DEFAULT_FLUSH_INTERVAL_S + FLUSH_CHECK_PERIOD_S  # docs/bags.md: worst case at defaults
 SCHEDULING_ALLOWANCE_S = 0.25  # executor and DDS latency on a loaded 2-core machine, not part of the bound
 

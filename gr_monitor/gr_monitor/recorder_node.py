@@ -116,7 +116,8 @@ class RecorderNode(Node):
         declare("compression", "zstd", f"Chunk compression: one of {', '.join(COMPRESSION)}.")
         declare("chunk_size_bytes", DEFAULT_CHUNK_SIZE, "Uncompressed bytes per MCAP chunk.", low=1024, high=2**30)
         declare("flush_interval_s", DEFAULT_FLUSH_INTERVAL_S, "A chunk is written out once its oldest message is this "
-                "old (s): the data lost to a SIGKILL is at most this + 0.1 s.", live=True, low=0.01, high=3600.0)
+                f"old (s): the data lost to a SIGKILL is at most this + {FLUSH_CHECK_PERIOD_S:g} s.", live=True,
+                low=0.01, high=3600.0)
         declare("max_file_size_bytes", 0, "Start a new .mcap file when the current one reaches this size in bytes "
                 "(0 = never).", low=0, high=2**62)
         declare("max_file_duration_s", 0.0, "Start a new .mcap file when the current one spans this much log time "
