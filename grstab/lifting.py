@@ -83,10 +83,12 @@ def discretize(a, b, c, d, h: float, method: str = "foh") -> DiscreteLTP:
     if a.ndim != 3 or a.shape[1] != a.shape[2]:
         raise ValueError(f"a: expected shape (m, n, n), got {a.shape}")
     m, n = a.shape[:2]
-    p = b.shape[-1] if b.ndim == 3 else -1
-    for name, x, shape in (("b", b, (m, n, p)), ("c", c, (m, p, n)), ("d", d, (m, p, p))):
-        if x.shape != shape or p < 1:
-            raise ValueError(f"{name}: expected shape {shape} to match a {a.shape}, got {x.shape}")
+    if b.ndim != 3 or b.shape[:2] != (m, n) or b.shape[2] < 1:
+        raise ValueError(f"b: expected shape ({m}, {n}, p >= 1) to match a {a.shape}, got {b.shape}")
+    p = b.shape[2]
+    for name, x, shape in (("c", c, (m, p, n)), ("d", d, (m, p, p))):
+        if x.shape != shape:
+            raise ValueError(f"{name}: expected shape {shape} to match a {a.shape} and b {b.shape}, got {x.shape}")
     eye = np.eye(n)
     if method == "zoh":
         aug = np.zeros((m, n + p, n + p))

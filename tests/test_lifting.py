@@ -137,6 +137,8 @@ def test_errors_name_the_argument(ltp):
         lifting.discretize(a, b, c, d, 0.0)
     with pytest.raises(ValueError, match=r"^c:"):
         lifting.discretize(a, b, c[:, :, :5], d, 0.05)
+    with pytest.raises(ValueError, match=r"^b:"):
+        lifting.discretize(a, b[0], c, d, 0.05)
     with pytest.raises(ValueError, match=r"^delta:"):
         lifting.closed_loop_product(disc, [0.1, 0.2])
     with pytest.raises(ValueError, match=r"^n_h:"):
