@@ -4,13 +4,14 @@ SHELL := /bin/bash
 VENV := .venv
 STAMP_VENV := $(VENV)/.grstab-setup
 STAMP_WS := ros2_ws/install/.grstab-built
+STAMP_NODE := tools/ts-verify/node_modules/.grstab-lock.sha256
 WS_SOURCES := $(shell find gr_stability_msgs gr_sim gr_monitor -type f -not -name '*.pyc' 2>/dev/null)
 RUN := . ros2_ws/env.sh &&
 PYTEST_ARGS ?=
 
 .PHONY: setup demo test bench clean
 
-setup: $(STAMP_WS)
+setup: $(STAMP_WS) $(STAMP_NODE)
 
 $(STAMP_VENV): requirements.txt requirements.lock pyproject.toml tools/setup_venv.sh tools/fix_ros_wheel_paths.py
 	tools/setup_venv.sh
@@ -18,6 +19,10 @@ $(STAMP_VENV): requirements.txt requirements.lock pyproject.toml tools/setup_ven
 
 $(STAMP_WS): $(STAMP_VENV) $(WS_SOURCES) tools/build_ws.sh
 	tools/build_ws.sh
+	touch $@
+
+$(STAMP_NODE): tools/ts-verify/package.json tools/ts-verify/package-lock.json tools/setup_node.sh
+	tools/setup_node.sh
 	touch $@
 
 demo: setup
@@ -30,4 +35,4 @@ bench: setup
 	$(RUN) python bench/run_all.py
 
 clean:
-	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log out
+	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log out tools/ts-verify/node_modules

@@ -1,0 +1,57 @@
+"""Run every benchmark in one go and write docs/performance.md from their outputs.
+
+    make bench                      # = python bench/run_all.py
+    python bench/run_all.py --only lifting,mu
+
+Each ``bench/bench_<topic>.py`` prints a markdown section (with the machine line) on stdout;
+this script runs them one after the other in one process tree on the same machine, so the ratios
+in each section are measured side by side, and collects them under one header that names the
+command, the date and the machine.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import pathlib
+import subprocess
+import sys
+
+from machine import machine_info
+
+BENCH = pathlib.Path(__file__).resolve().parent
+OUTPUT = BENCH.parent / "docs" / "performance.md"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", default="", help="comma-separated topics (bench_<topic>.py); default: all")
+    parser.add_argument("-o", "--output", type=pathlib.Path, default=OUTPUT)
+    args = parser.parse_args()
+    scripts = sorted(BENCH.glob("bench_*.py"))
+    if args.only:
+        wanted = set(args.only.split(","))
+        scripts = [s for s in scripts if s.stem.removeprefix("bench_") in wanted]
+    sections, failed = [], []
+    for script in scripts:
+        print(f"run_all: {script.name} ...", file=sys.stderr, flush=True)
+        proc = subprocess.run([sys.executable, str(script)], cwd=BENCH, capture_output=True, text=True)
+        if proc.returncode != 0:
+            failed.append(script.name)
+            sections.append(f"## {script.stem}\n\nFAILED (exit {proc.returncode}):\n\n```\n{proc.stderr[-2000:]}\n```\n")
+        else:
+            sections.append(proc.stdout.strip() + "\n")
+    header = (
+        "# Performance\n\n"
+        f"Produced by `make bench` (`python bench/run_all.py`) on {datetime.date.today().isoformat()}.\n"
+        f"{machine_info()}.\n\n"
+        "Every number below comes from that one run; each section names the script that measures it. "
+        "Timings on this 2-core machine vary with other load; ratios within a section were measured "
+        "side by side in the same run.\n\n"
+    )
+    args.output.write_text(header + "\n".join(sections))
+    print(f"run_all: wrote {args.output}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
