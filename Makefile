@@ -26,7 +26,7 @@ $(STAMP_NODE): tools/ts-verify/package.json tools/ts-verify/package-lock.json to
 	touch $@
 
 demo: setup
-	$(RUN) python -m grstab.demo
+	$(RUN) python tools/demo.py
 
 test: setup
 	$(RUN) python -m pytest $(PYTEST_ARGS)

@@ -107,9 +107,11 @@ def test_rate_and_contents(realtime_node):
     listener, proc, _ = realtime_node
     before = listener.count(listener.states)
     wall0 = listener.node.get_clock().now().nanoseconds
-    time.sleep(1.0)
+    time.sleep(3.0)
     rate = (listener.count(listener.states) - before) / ((listener.node.get_clock().now().nanoseconds - wall0) * 1e-9)
-    assert 700.0 < rate < 1300.0, f"{rate:.0f} samples per wall second in real time at rate_hz 1000"
+    # Real time at 1 kHz, published in batches per timer tick: over 3 s the count is within a
+    # batch or two of 3000 (wide bounds: the 2 cores are shared with the rest of the suite).
+    assert 800.0 < rate < 1200.0, f"{rate:.0f} samples per wall second in real time at rate_hz 1000"
     states = listener.snapshot(listener.states)
     stamps = np.array([stamp_ns(m) for m in states])
     assert np.all(np.abs(np.diff(stamps) - 1_000_000) <= 1), "samples 1 ms apart, none lost (reliable)"

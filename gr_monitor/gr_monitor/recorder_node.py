@@ -13,7 +13,9 @@ kept as the publish time.
 QoS: the subscription is matched to the publishers' offers the way rosbag2 adapts its request:
 **reliable** when every publisher offers reliable (else best effort), **transient_local** when every
 publisher offers it (so latched messages such as ``/gr/sim/truth`` are recorded even when they were
-published before the recorder started; else volatile), keep_last ``queue_depth``. The offered
+published before the recorder started; else volatile), keep_all when ``queue_depth`` is 0 (the
+default: nothing is dropped; a keep_all publisher such as ``/gr/rotor_state`` is slowed down
+rather than losing samples when the recorder falls behind), else keep_last ``queue_depth``. The offered
 profiles themselves are stored in the bag.
 
 Crash safety: a chunk is written out once its oldest message is ``flush_interval_s`` old (checked
@@ -60,7 +62,7 @@ def request_profile(offered: list[QosProfile], depth: int) -> QoSProfile:
     """The subscription QoS that connects to every offer (rosbag2's adapt_request_to_offers)."""
     reliable = all(p.reliability == "reliable" for p in offered)
     latched = all(p.durability == "transient_local" for p in offered)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL if depth == 0 else HistoryPolicy.KEEP_LAST, depth=max(depth, 1),
                       reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
@@ -122,7 +124,8 @@ class RecorderNode(Node):
                 "(0 = never).", low=0, high=2**62)
         declare("max_file_duration_s", 0.0, "Start a new .mcap file when the current one spans this much log time "
                 "in s (0 = never).", low=0.0, high=1e7)
-        declare("queue_depth", 1000, "keep_last depth of the recording subscriptions (messages).", low=1, high=100000)
+        declare("queue_depth", 0, "keep_last depth of the recording subscriptions (messages); 0 = keep_all "
+                "(lossless).", low=0, high=100000)
         declare("discovery_period_s", 0.5, "How often the graph is polled for publishers of topics not yet "
                 "recorded (s).", low=0.01, high=60.0)
 

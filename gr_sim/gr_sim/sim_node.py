@@ -7,12 +7,12 @@ docs/gr_sim.md.
 Topics and QoS (chosen for what each consumer needs):
 
 - ``/gr/rotor_state`` (gr_stability_msgs/RotorState), ``rate_hz`` samples per sim second:
-  **reliable, keep_last, depth = one sim second of samples** (``rate_hz``), volatile. The monitor
-  identifies the rotor from consecutive samples and needs every one; samples are published in
-  batches (one per timer tick), so a depth of a second absorbs a subscriber that falls behind
-  briefly without dropping or blocking. A subscriber more than a second of samples behind loses
-  the oldest ones (keep_last); with ``real_time:=false`` and a slow consumer, pace the run with
-  ``time_scale`` so that the consumer keeps up.
+  **reliable, keep_all**, volatile. The monitor identifies the rotor from consecutive samples
+  and needs every one, and so does a bag recorder: with keep_all the writer keeps each sample
+  until every reliable reader has acknowledged it, so a keep_all reader that falls behind (the
+  monitor, the recorder) slows the publisher down (back-pressure: the simulator falls behind its
+  pace, and says so) instead of losing samples. A reader that asks for keep_last (a dashboard)
+  acknowledges on receipt and never holds the simulator back; it may lose its oldest samples.
 - ``/gr/sim/truth`` (gr_stability_msgs/SimTruth), ``truth_rate_hz``: **reliable, transient_local,
   depth 1**: a late joiner (plot, test, bag recorder) gets the current truth at once.
 - ``/clock`` (rosgraph_msgs/Clock), only with ``real_time:=false``: **best effort, keep_last 1,
@@ -121,7 +121,7 @@ class SimNode(Node):
         self._next_truth = 0.0
         self._behind_since = None
 
-        state_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(1, round(self.rate_hz)),
+        state_qos = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                                reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
         truth_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -1,0 +1,57 @@
+"""The main job (``make demo``): the stiffness-drift scenario, recorded, summarised and plotted.
+
+sanches2013 at 10 pi rad/s; all four lag stiffnesses drift from 0 at +0.1 %/s from t = 10 s until
+past the true ground-resonance onset (about +8.3 %). Simulator, monitor and recorder run as
+separate ROS 2 processes (``tools/scenario.py``) in sim time, faster than real time. The bag
+goes to ``out/demo/<name>/``, the figure to ``out/demo/report.png``, and a short summary (margin
+over time, first WARN and ERROR against the true onset, identified aging) is printed.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import pathlib
+import sys
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+
+import scenario  # noqa: E402  (tools/scenario.py)
+
+from grstab import report  # noqa: E402
+
+OUT = pathlib.Path("out/demo")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--name", default=None, help="bag name (default: stiffness_drift_<date-time>)")
+    parser.add_argument("--time-scale", type=float, default=None, help="sim seconds per wall second")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    args = parser.parse_args(argv)
+    name = args.name or f"stiffness_drift_{datetime.datetime.now():%Y%m%d-%H%M%S}"
+    bag = OUT / name
+    try:
+        scenario.run("stiffness_drift", bag, domain_id=88, time_scale=args.time_scale)
+        series = report.read_series(bag)
+    except (OSError, RuntimeError, TimeoutError, ValueError) as exc:
+        print(f"demo: {exc}", file=sys.stderr)
+        return 1
+    summary = report.summarize(series)
+    figure = report.plot_report(series, OUT / "report.png", title=f"grstab demo: {name}")
+    (OUT / f"{name}.summary.json").write_text(json.dumps(summary, indent=2))
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    print("\n== grstab demo: symmetric lag-stiffness drift on sanches2013 ==")
+    stiffness = series.margin.get("stiffness")
+    if stiffness is not None:
+        print("stiffness margin over time (data time s: margin %):")
+        print("  " + ", ".join(f"{t:.0f}: {100 * m:.1f}" for t, m in zip(stiffness["t"], stiffness["margin"])))
+    print(report.format_summary(summary))
+    print(f"\nbag:    {bag}\nreport: {figure}\nsummary: {OUT / (name + '.summary.json')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

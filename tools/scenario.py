@@ -1,0 +1,169 @@
+"""Run a monitoring scenario end to end: sim, monitor and recorder as separate ROS 2 processes.
+
+    python tools/scenario.py stiffness_drift -o out/scenarios/drift       # one scenario, one bag
+    python tools/scenario.py --list
+
+The three nodes are started the way ``ros2 run`` finds them (through the ament index), on an own
+``ROS_DOMAIN_ID`` with localhost-only discovery, the simulator in sim time (``/clock``) paced at
+``time_scale`` x real time, the monitor on ``use_sim_time``. The recorder writes the bag
+(rosbag2 layout, MCAP; log times are its wall-clock receive times, as ``ros2 bag record``
+without ``--use-sim-time``; the messages' header stamps are sim time); the run ends when the simulator's ``duration_s`` is reached, after which
+monitor and recorder are stopped with SIGINT (the recorder finalises the bag). ``make demo`` and
+the sample bags in ``bags/`` are made with this script (``bags/README.md`` has the commands).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+
+from ament_index_python.packages import get_package_prefix
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Node parameters of one scenario (``name := value`` pairs per node) and how long it runs."""
+
+    description: str
+    duration_s: float
+    sim: dict = field(default_factory=dict)
+    monitor: dict = field(default_factory=dict)
+    time_scale: float = 4.0
+
+
+FOUR = lambda profile: [profile] * 4  # noqa: E731  (one aging profile per blade)
+
+SCENARIOS = {
+    "nominal": Scenario(
+        "sanches2013 at 10 pi rad/s, no aging: OK, margin ~8 %, LCE ~ Floquet",
+        duration_s=40.0, sim={"preset": "sanches2013"}, monitor={"preset": "sanches2013"}),
+    "stiffness_drift": Scenario(
+        "sanches2013, all four lag stiffnesses drift +0.1 %/s from t = 10 s (true onset near +8.3 %, t ~ 93 s)",
+        duration_s=120.0,
+        sim={"preset": "sanches2013", "stiffness_aging": FOUR("drift:start=10,rate=0.001")},
+        monitor={"preset": "sanches2013"}),
+    "damper_failure": Scenario(
+        "sanches2013, blade 3's lag damper fails (dC = -1) at t = 20 s",
+        duration_s=60.0,
+        sim={"preset": "sanches2013", "damping_aging": ["const:0", "const:0", "step:t=20,value=-1", "const:0"]},
+        monitor={"preset": "sanches2013"}),
+    "limit_cycle": Scenario(
+        "hammond1974 with saturated lag dampers, C_L = 0.05 C_d: a limit cycle (largest LCE ~ 0)",
+        duration_s=60.0,
+        sim={"preset": "hammond1974", "damper_law": "saturated", "cl_ratio": 0.05},
+        monitor={"preset": "hammond1974", "damper_law": "saturated", "cl_ratio": 0.05}),
+}
+
+
+def _executable(package: str, executable: str) -> str:
+    return str(pathlib.Path(get_package_prefix(package)) / "lib" / package / executable)
+
+
+def _ros_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(f"'{v}'" if isinstance(v, str) else _ros_value(v) for v in value) + "]"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def _node(package: str, executable: str, params: dict, env: dict, log: pathlib.Path) -> subprocess.Popen:
+    cmd = [_executable(package, executable), "--ros-args"]
+    for name, value in params.items():
+        cmd += ["-p", f"{name}:={_ros_value(value)}"]
+    return subprocess.Popen(cmd, env=env, stdout=open(log, "wb"), stderr=subprocess.STDOUT)
+
+
+def _stop(proc: subprocess.Popen, timeout: float) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def run(name: str, bag_dir: pathlib.Path, domain_id: int = 87, time_scale: float | None = None,
+        seed: int = 1, quiet: bool = False) -> pathlib.Path:
+    """Run scenario ``name``; the bag is written to ``bag_dir`` (which must not exist). Node logs go
+    next to it (``<bag_dir>.logs/``). Returns the bag directory."""
+    scenario = SCENARIOS[name]
+    bag_dir = pathlib.Path(bag_dir).resolve()
+    if bag_dir.exists():
+        raise FileExistsError(f"{bag_dir} exists; refusing to overwrite a bag")
+    logs = bag_dir.parent / f"{bag_dir.name}.logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0")
+    scale = scenario.time_scale if time_scale is None else time_scale
+
+    def say(text):
+        if not quiet:
+            print(f"[scenario {name}] {text}", flush=True)
+
+    recorder = _node("gr_monitor", "gr_recorder_node",
+                     {"output_dir": str(bag_dir.parent), "bag_name": bag_dir.name},
+                     env, logs / "recorder.log")
+    monitor = _node("gr_monitor", "gr_monitor_node", {"use_sim_time": True, **scenario.monitor}, env,
+                    logs / "monitor.log")
+    sim_params = {"real_time": False, "time_scale": scale, "duration_s": scenario.duration_s, "seed": seed,
+                  "wait_for_subscribers": 2, **scenario.sim}
+    say(f"{scenario.description}; {scenario.duration_s:g} s of sim time at {scale:g} x real time")
+    sim = _node("gr_sim", "gr_sim_node", sim_params, env, logs / "sim.log")
+    started = time.monotonic()
+    limit = 60.0 + 3.0 * scenario.duration_s / max(scale, 0.1)
+    try:
+        while sim.poll() is None:
+            if time.monotonic() - started > limit:
+                raise TimeoutError(f"the simulator did not finish within {limit:.0f} s (see {logs / 'sim.log'})")
+            for proc, what in ((monitor, "monitor"), (recorder, "recorder")):
+                if proc.poll() is not None:
+                    raise RuntimeError(f"the {what} exited early with code {proc.returncode} "
+                                       f"(see {logs / (what + '.log')})")
+            time.sleep(0.2)
+        if sim.returncode != 0:
+            raise RuntimeError(f"the simulator exited with code {sim.returncode} (see {logs / 'sim.log'})")
+        say(f"simulation done in {time.monotonic() - started:.1f} s wall time")
+        time.sleep(1.0)  # the last reports reach the recorder
+    finally:
+        codes = {"sim": _stop(sim, 10), "monitor": _stop(monitor, 20), "recorder": _stop(recorder, 20)}
+    bad = {k: v for k, v in codes.items() if v not in (0, None)}
+    if bad:
+        raise RuntimeError(f"nodes exited with {bad} (logs in {logs})")
+    say(f"bag: {bag_dir}")
+    return bag_dir
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scenario", nargs="?", choices=sorted(SCENARIOS))
+    parser.add_argument("-o", "--output", type=pathlib.Path, help="bag directory to create")
+    parser.add_argument("--domain-id", type=int, default=87)
+    parser.add_argument("--time-scale", type=float, default=None, help="sim time per wall second")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--list", action="store_true", help="list the scenarios")
+    args = parser.parse_args(argv)
+    if args.list or args.scenario is None:
+        for name, sc in SCENARIOS.items():
+            print(f"{name:16s} {sc.duration_s:5.0f} s  {sc.description}")
+        return 0
+    output = args.output or pathlib.Path("out/scenarios") / args.scenario
+    try:
+        run(args.scenario, output, args.domain_id, args.time_scale, args.seed)
+    except (OSError, RuntimeError, TimeoutError) as exc:
+        print(f"scenario: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
