@@ -117,7 +117,7 @@ def step_propagators(jacobians, dt, method: str = "cn") -> np.ndarray:
         eye = np.eye(jac.shape[-1])
         return 2.0 * np.linalg.inv(eye - 0.5 * h * jac) - eye
     if method == "expm":
-        # numpy-batched Pade: scipy's expm on a stack is much slower when BLAS runs threaded
+        # grstab's batched exponential: scipy's expm on a stack is far slower when BLAS is threaded
         return expm_stack(h * jac)
     raise ValueError(f"method: {method!r} is not one of {METHODS}")
 
@@ -256,7 +256,8 @@ def lce_from_propagators(propagators, dt, n_exponents: int | None = None, *, bas
                          history: bool = False, state_scale=None, method: str = "stm") -> LCEResult:
     """Exponents from precomputed one-step STMs ``propagators`` (m, n, n), ``dt`` scalar or (m,) s.
 
-    ``basis`` (n, q) is the start basis (orthonormalised; default :func:`initial_basis`);
+    ``basis`` (n, q) is the start basis (orthonormalised; default :func:`initial_basis`); to
+    discard an alignment transient, pass the ``basis`` of a run over the first steps.
     ``continue_from`` carries on an earlier result (its basis, sums and time). ``state_scale``
     (n,): run the QR in the coordinates ``D y``, ``D = diag(state_scale)`` (same exponents,
     smaller finite-time fluctuations; see :func:`rotor_state_scale`); ``basis`` is in them.

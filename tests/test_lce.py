@@ -7,6 +7,7 @@ import lyapynov
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.linalg import expm
 
 from grstab import lce
 
@@ -227,6 +228,7 @@ def test_regime_reading():
         window.push_many(np.broadcast_to(np.array([[sigma, 2.0], [-2.0, sigma]]), (400, 2, 2)), 0.01)
         return window.estimate()
 
+    assert lce.REGIMES == ("stable", "limit_cycle", "unstable", "unknown")
     assert reading(-0.1).regime == "stable"
     assert reading(0.1).regime == "unstable"
     assert reading(0.0).regime == "limit_cycle"
@@ -283,7 +285,6 @@ def test_step_propagators_against_expm_and_cn_formula():
     cn = lce.step_propagators(j, h, "cn")
     eye = np.eye(6)
     np.testing.assert_allclose(cn, np.linalg.solve(eye - h / 2 * j, eye + h / 2 * j), atol=1e-13)
-    from scipy.linalg import expm
     np.testing.assert_allclose(lce.step_propagators(j[None], [h], "expm")[0], expm(j * h), atol=1e-13)
 
 
