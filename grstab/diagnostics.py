@@ -86,6 +86,11 @@ def combine(levels: Sequence[int]) -> int:
     return max(levels, key=_SEVERITY.__getitem__, default=OK)
 
 
+def _for(age_s: float) -> str:
+    """``"for 2.5 s"``, or ``"yet"`` when there never was one (``inf``)."""
+    return f"for {age_s:.1f} s" if np.isfinite(age_s) else "yet"
+
+
 def _fmt(value: float, spec: str = ".4g") -> str:
     return "nan" if value is None or not np.isfinite(value) else format(float(value), spec)
 
@@ -100,7 +105,7 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
     """
     values = [("valid_sample_age_s", _fmt(valid_age_s, ".3f"))]
     if valid_age_s > th.stale_timeout_s:
-        return Status(STABILITY, STALE, f"no valid rotor state for {_fmt(valid_age_s, '.1f')} s", tuple(values))
+        return Status(STABILITY, STALE, f"no valid rotor state {_for(valid_age_s)}", tuple(values))
     findings: list[tuple[int, str]] = []
     converged = lce is not None and lce.converged
     if lce is not None and lce.sample_count > 0:
@@ -209,9 +214,9 @@ def input_status(stats, message_age_s: float, valid_age_s: float, th: Thresholds
     values.append(("message_age_s", _fmt(message_age_s, ".3f")))
     total_rejected = sum(stats.rejected.values())
     if message_age_s > th.stale_timeout_s:
-        level, message = STALE, f"no rotor-state message for {_fmt(message_age_s, '.1f')} s"
+        level, message = STALE, f"no rotor-state message {_for(message_age_s)}"
     elif valid_age_s > th.stale_timeout_s:
-        level, message = ERROR, (f"messages arrive but none accepted for {_fmt(valid_age_s, '.1f')} s "
+        level, message = ERROR, (f"messages arrive but none accepted {_for(valid_age_s)} "
                                  f"(last fault: {stats.last_fault})")
     elif stats.fault_age_s <= th.input_hold_s:
         level, message = WARN, (f"{stats.last_fault} {_fmt(stats.fault_age_s, '.1f')} s ago; "

@@ -251,10 +251,9 @@ def compute_margins(request: MarginRequest) -> list:
 
 
 def margin_worker_init() -> None:
-    """Initializer of the margin worker process: ignore Ctrl-C (the parent shuts the worker down)
-    and import the μ code once, so the first check is not slowed by imports."""
+    """Initializer of the margin worker process: ignore Ctrl-C (the parent shuts the worker down).
+    Nothing else may fail here (a pool restarts a worker whose initializer raised, forever)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from . import margin  # noqa: F401
 
 
 class SynchronousExecutor:

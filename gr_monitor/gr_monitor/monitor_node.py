@@ -1,0 +1,288 @@
+"""gr_monitor_node: the online ground-resonance stability monitor.
+
+A thin ROS 2 adapter around :class:`grstab.pipeline.MonitorPipeline` (ingest validation, blade
+identification, sliding-window LCE, μ scheduling and the diagnostics levels all live in the
+``grstab`` core; see docs/gr_monitor.md). This node converts messages, declares the parameters
+and runs the μ checks in a single worker process.
+
+Topics and QoS:
+
+- in ``/gr/rotor_state`` (gr_stability_msgs/RotorState): **reliable, keep_all**, volatile: every
+  sample matters to the identification and the LCE. The simulator publishes keep_all in bursts
+  (one batch per tick); a keep_all reader that falls behind holds the writer back (back-pressure)
+  instead of losing samples, so bursts and a slow moment never cost data. (A keep_last publisher
+  bounds what is kept by its own depth.)
+- out ``/gr/stability/lce`` (LyapunovSpectrum) every ``1 / lce_rate_hz`` s of data time:
+  **reliable, volatile, depth 10** (a stream; a late subscriber waits for the next one).
+- out ``/gr/stability/margin`` (StabilityMargin), one per uncertain set per check:
+  **reliable, transient_local, depth 2** (one per set, so a late dashboard gets the latest
+  stiffness *and* damping margin).
+- out ``/gr/blade_health`` (BladeHealth) with every LCE report: **reliable, transient_local, depth 1**.
+- out ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at 1 Hz: **reliable, volatile, depth 10**
+  (the REP-107 convention, what diagnostic_aggregator and rqt_robot_monitor subscribe to), and
+  the same array latched on ``/gr/monitor/diagnostics``: **reliable, transient_local, depth 1**
+  (a dashboard that starts late sees the last levels at once).
+
+The 1 Hz diagnostics timer runs on the steady clock, so that STALE is reported when input (and
+with it a simulator's ``/clock``) stops. Report stamps are the stamps of the data used.
+"""
+from __future__ import annotations
+
+import array
+import concurrent.futures
+import dataclasses
+import math
+import multiprocessing
+import time
+
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from gr_stability_msgs.msg import BladeHealth, LyapunovSpectrum, RotorState, StabilityMargin
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from grstab.model import DAMPER_LAWS, RotorDescriptionError
+from grstab.pipeline import (PARAMETERS, EventReport, HealthReport, LceReport, MarginReport, MonitorConfig,
+                             MonitorPipeline, margin_worker_init)
+from grstab.presets import load_rotor
+
+DIAGNOSTICS_PERIOD_S = 1.0  # REP-107: about 1 Hz
+POLL_PERIOD_S = 0.2  # steady clock: process samples left staged, collect finished margin checks
+
+
+class MarginWorker:
+    """A single worker process for the μ checks (the μ code holds the GIL for seconds).
+
+    ``submit`` returns a ``concurrent.futures.Future``; ``close`` terminates the worker at once
+    (a running check is abandoned), so Ctrl-C never waits for μ.
+    """
+
+    def __init__(self):
+        self._pool = multiprocessing.get_context("spawn").Pool(1, initializer=margin_worker_init)
+
+    def submit(self, fn, *args) -> concurrent.futures.Future:
+        future = concurrent.futures.Future()
+        self._pool.apply_async(fn, args, callback=future.set_result, error_callback=future.set_exception)
+        return future
+
+    def close(self) -> None:
+        self._pool.terminate()
+        self._pool.join()
+
+
+def _stamp(seconds: float) -> Time:
+    ns = round(seconds * 1e9)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _doubles(values) -> array.array:
+    return array.array("d", [float(v) for v in values])
+
+
+def descriptor(spec) -> ParameterDescriptor:
+    """The ROS descriptor of a :class:`grstab.pipeline.ParameterSpec`."""
+    unit = "" if spec.unit == "-" else f" [{spec.unit}]"
+    d = ParameterDescriptor(description=spec.description + unit, read_only=spec.read_only)
+    if spec.choices:
+        d.additional_constraints = "one of: " + ", ".join(spec.choices)
+    elif isinstance(spec.default, int):
+        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    else:
+        d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    return d
+
+
+class MonitorNode(Node):
+    """Subscribes the measured rotor state, publishes stability, margin, blade health, diagnostics."""
+
+    def __init__(self):
+        super().__init__("gr_monitor")
+        self.declare_parameter("preset", "sanches2013", ParameterDescriptor(
+            description="Rotor description: a preset name (sanches2013, hammond1974) or the path of a YAML rotor "
+                        "description; the blade count follows from it", read_only=True))
+        self.declare_parameter("damper_law", "", ParameterDescriptor(
+            description="Lag damper law of every blade; empty = as in the rotor description",
+            additional_constraints="one of: '', " + ", ".join(DAMPER_LAWS), read_only=True))
+        self.declare_parameter("cl_ratio", 1.0, ParameterDescriptor(
+            description="Saturated damper: zero-rate slope C_L as a fraction of the linear C_d", read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1.0, step=0.0)]))
+        self.declare_parameter("hardware_id", "", ParameterDescriptor(
+            description="hardware_id of the diagnostics statuses; empty = the rotor description's name", read_only=True))
+        for spec in PARAMETERS:
+            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+        law = self.get_parameter("damper_law").value
+        if law and law not in DAMPER_LAWS:
+            raise ValueError(f"damper_law: must be empty or one of {list(DAMPER_LAWS)}, got {law!r}")
+        try:
+            rotor = load_rotor(self.get_parameter("preset").value)
+            if law:
+                rotor = rotor.with_damper(law, self.get_parameter("cl_ratio").value)
+        except RotorDescriptionError as exc:
+            raise ValueError(f"preset: {exc}") from None
+        config = MonitorConfig.from_parameters({s.name: self.get_parameter(s.name).value for s in PARAMETERS})
+        self.hardware_id = self.get_parameter("hardware_id").value or rotor.name
+        self.worker = MarginWorker()
+        self.pipeline = MonitorPipeline(rotor, config, margin_executor=self.worker)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        reliable = dict(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+        volatile = QoSProfile(depth=10, durability=DurabilityPolicy.VOLATILE, **reliable)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, **reliable)
+        self.lce_pub = self.create_publisher(LyapunovSpectrum, "/gr/stability/lce", volatile)
+        self.margin_pub = self.create_publisher(StabilityMargin, "/gr/stability/margin",
+                                                QoSProfile(depth=2, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                                                           **reliable))
+        self.health_pub = self.create_publisher(BladeHealth, "/gr/blade_health", latched)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", volatile)
+        self.diag_latched_pub = self.create_publisher(DiagnosticArray, "/gr/monitor/diagnostics", latched)
+        state_qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.VOLATILE)
+        self.create_subscription(RotorState, "/gr/rotor_state", self._on_state, state_qos)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=steady)
+        self.create_timer(POLL_PERIOD_S, self._process, clock=steady)
+        self._last_message = -math.inf  # time.monotonic() of the last message / accepted sample
+        self._last_valid = -math.inf
+        self._logged_rejections = 0
+        self.get_logger().info(
+            f"monitoring {rotor.name} ({rotor.n_blades} blades, {', '.join(sorted(set(rotor.damper_law)))} dampers): "
+            f"LCE window {config.window_s:g} s, margin every {config.margin_period_s:g} s of data "
+            f"(n_h {config.n_h}, {config.discretization})")
+
+    # --- parameters -------------------------------------------------------------------------
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        """Validate run-time changes with the core; apply all of them or none (with the reason)."""
+        changes = {p.name: p.value for p in params}
+        values = {**self.pipeline.config.parameters(), **{k: v for k, v in changes.items() if k in
+                                                          self.pipeline.config.parameters()}}
+        try:
+            config = MonitorConfig.from_parameters(values)
+            self.pipeline.reconfigure(config)
+        except ValueError as exc:
+            self.get_logger().warning(f"rejected parameter change: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    # --- input ------------------------------------------------------------------------------
+
+    def _on_state(self, msg: RotorState) -> None:
+        self._last_message = time.monotonic()
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        if self.pipeline.append(stamp, msg.azimuth, msg.omega, msg.lag_angle, msg.lag_rate, msg.lag_acceleration,
+                                msg.hub_displacement, msg.hub_velocity, msg.hub_acceleration):
+            self._process()
+
+    def _process(self) -> None:
+        """Process the staged samples (at each report time, and on the steady poll timer so that
+        the last samples before a pause are not held back) and publish what comes out."""
+        accepted = self.pipeline.accepted
+        reports = self.pipeline.process()
+        if self.pipeline.accepted > accepted:
+            self._last_valid = time.monotonic()
+        self._publish(reports)
+
+    # --- output -----------------------------------------------------------------------------
+
+    def _publish(self, reports) -> None:
+        for report in reports:
+            if isinstance(report, LceReport):
+                self.lce_pub.publish(self._lce_message(report))
+            elif isinstance(report, HealthReport):
+                self.health_pub.publish(self._health_message(report))
+            elif isinstance(report, MarginReport):
+                self.margin_pub.publish(self._margin_message(report))
+                self.get_logger().info(f"{report.uncertain} margin {report.result.margin:.2%} at t = {report.stamp:.2f} s "
+                                       f"(computed in {report.result.seconds:.2f} s)")
+            elif isinstance(report, EventReport):
+                self.get_logger().warning(f"input {report.kind.replace('_', ' ')} at t = {report.stamp:.3f} s: "
+                                          f"{report.detail or f'{report.value:.3f} s'}")
+
+    def _lce_message(self, report: LceReport) -> LyapunovSpectrum:
+        e = report.estimate
+        msg = LyapunovSpectrum()
+        msg.header.stamp, msg.header.frame_id = _stamp(report.stamp), "rotor_hub"
+        msg.exponents, msg.raw_exponents = _doubles(e.exponents), _doubles(e.raw_exponents)
+        msg.paired_with = array.array("i", [int(i) for i in e.paired_with])
+        msg.window_s, msg.sample_count, msg.converged = float(e.window_s), int(e.sample_count), bool(e.converged)
+        msg.convergence_change = float(e.convergence_change)
+        msg.regime = e.regime
+        return msg
+
+    def _health_message(self, report: HealthReport) -> BladeHealth:
+        r = report.result
+        msg = BladeHealth()
+        msg.header.stamp, msg.header.frame_id = _stamp(report.stamp), "rotor_hub"
+        msg.stiffness_deviation, msg.stiffness_deviation_std = _doubles(r.stiffness_deviation), _doubles(r.stiffness_std)
+        msg.damping_deviation, msg.damping_deviation_std = _doubles(r.damping_deviation), _doubles(r.damping_std)
+        msg.window_s, msg.sample_count, msg.worst_blade = float(r.window_s), int(r.sample_count), int(report.worst_blade)
+        return msg
+
+    def _margin_message(self, report: MarginReport) -> StabilityMargin:
+        r = report.result
+        msg = StabilityMargin()
+        msg.header.stamp, msg.header.frame_id = _stamp(report.stamp), "rotor_hub"
+        msg.uncertain = report.uncertain
+        msg.blades = [k + 1 for k in report.blades]
+        msg.mu_upper, msg.mu_lower, msg.margin = float(r.mu_upper), float(r.mu_lower), float(r.margin)
+        msg.bound_gap = float(r.bound_gap)
+        msg.worst_delta = _doubles(r.worst_delta)
+        msg.critical_frequency, msg.critical_angle = float(r.critical_frequency_rad_s), float(r.critical_angle_rad)
+        msg.floquet_max_multiplier_nominal = float(r.floquet_max_multiplier_nominal)
+        msg.floquet_max_multiplier_at_worst = float(r.floquet_max_multiplier_at_worst)
+        msg.floquet_confirmed = bool(r.floquet_confirmed)
+        msg.n_h, msg.discretization, msg.omega = int(report.n_h), report.discretization, float(report.omega)
+        msg.nominal_stiffness_deviation = _doubles(report.nominal_stiffness_deviation)
+        msg.nominal_damping_deviation = _doubles(report.nominal_damping_deviation)
+        msg.compute_time = float(r.seconds)
+        return msg
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        self._publish(self.pipeline.poll())
+        statuses = self.pipeline.statuses(message_age_s=now - self._last_message, valid_age_s=now - self._last_valid)
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [DiagnosticStatus(level=bytes([s.level]), name=s.name, message=s.message,
+                                       hardware_id=self.hardware_id,
+                                       values=[KeyValue(key=k, value=v) for k, v in s.values])
+                      for s in statuses]
+        self.diag_pub.publish(msg)
+        self.diag_latched_pub.publish(msg)
+        rejected = sum(self.pipeline.rejected.values())
+        if rejected > self._logged_rejections:
+            counts = ", ".join(f"{k} {v}" for k, v in self.pipeline.rejected.items() if v)
+            self.get_logger().warning(f"rejected {rejected - self._logged_rejections} samples in the last second "
+                                      f"(in total: {counts})")
+            self._logged_rejections = rejected
+
+    def close(self) -> None:
+        self.worker.close()
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MonitorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ParameterException) as exc:  # invalid start-up parameters or rotor description
+        rclpy.logging.get_logger("gr_monitor").error(str(exc))
+        return 1
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
