@@ -36,6 +36,7 @@ import concurrent.futures
 import dataclasses
 import math
 import signal
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -113,6 +114,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   read_only=True),
     ParameterSpec("id_prior_std", 1.0, "-", "1-sigma width of the zero-mean prior on each relative deviation",
                   0.01, 100.0, read_only=True),
+    ParameterSpec("id_instrument_delay", 5, "-", "instrumental variables: the regressors this many samples earlier",
+                  1, 1000, read_only=True),
+    ParameterSpec("id_model_sigma", 3.0, "-",
+                  "an identified deviation enters the LCE/margin model when beyond this many standard deviations",
+                  0.0, 100.0, read_only=True),
     ParameterSpec("margin_period_s", 10.0, "s", "data time between mu margin checks (0: no checks)",
                   0.0, 3600.0),
     ParameterSpec("n_h", 30, "-", "lifting: sub-intervals per rotor period", 4, 400),
@@ -168,6 +174,8 @@ class MonitorConfig:
     lce_rate_hz: float = _default("lce_rate_hz")
     id_window_s: float = _default("id_window_s")
     id_prior_std: float = _default("id_prior_std")
+    id_instrument_delay: int = _default("id_instrument_delay")
+    id_model_sigma: float = _default("id_model_sigma")
     margin_period_s: float = _default("margin_period_s")
     n_h: int = _default("n_h")
     discretization: str = _default("discretization")
@@ -241,10 +249,40 @@ class MarginRequest:
     method: str
 
 
+@dataclass(frozen=True)
+class UnstableNominal:
+    """The margin result when the identified rotor itself is unstable (the μ margin is defined
+    around a stable nominal only): no deviation is needed to destabilise it. Same fields as
+    :class:`grstab.margin.MarginResult` that the monitor reports: ``margin = 0``,
+    ``mu_upper = mu_lower = inf``, ``worst_delta = 0`` (p,), both multipliers the nominal's."""
+
+    floquet_max_multiplier_nominal: float
+    worst_delta: np.ndarray
+    seconds: float
+    margin: float = 0.0
+    mu_upper: float = math.inf
+    mu_lower: float = math.inf
+    bound_gap: float = 0.0
+    critical_frequency_rad_s: float = math.nan
+    critical_angle_rad: float = math.nan
+    floquet_confirmed: bool = True
+
+    @property
+    def floquet_max_multiplier_at_worst(self) -> float:
+        return self.floquet_max_multiplier_nominal
+
+
 def compute_margins(request: MarginRequest) -> list:
-    """Run :func:`grstab.margin.mu_margin` for each uncertain set; returns the results in order."""
+    """The margin of each uncertain set, in order: :func:`grstab.margin.mu_margin`, or
+    :class:`UnstableNominal` when the accurate Floquet multiplier of the nominal is >= 1."""
+    from . import floquet
     from .margin import mu_margin  # heavy; imported in the worker
 
+    start = time.perf_counter()
+    largest = float(floquet.max_multiplier(floquet.monodromy(request.rotor, request.omega)))
+    if largest >= 1.0:
+        seconds = time.perf_counter() - start
+        return [UnstableNominal(largest, np.zeros(len(blades)), seconds) for _, blades in request.sets]
     return [mu_margin(request.rotor, request.omega, uncertain=uncertain, blades=list(blades),
                       n_h=request.n_h, method=request.method)
             for uncertain, blades in request.sets]
@@ -409,7 +447,8 @@ class MonitorPipeline:
         """Forget the stream (start, time reset): identification, LCE, schedules."""
         cfg = self.config
         self._generation += 1
-        self.identifier = SlidingWindowIdentifier(self.rotor, cfg.id_window_s, cfg.id_prior_std)
+        self.identifier = SlidingWindowIdentifier(self.rotor, cfg.id_window_s, cfg.id_prior_std,
+                                                  cfg.id_instrument_delay, cfg.id_model_sigma)
         self.lce = SlidingWindowLCE(self.rotor.n_states, cfg.lce_exponents, cfg.window_steps, method=cfg.lce_method,
                                     pair_tol=cfg.lce_pair_tol, zero_tol=cfg.lce_zero_tol,
                                     convergence_tol=cfg.lce_convergence_tol, gap_factor=1e12)
@@ -585,6 +624,7 @@ class MonitorPipeline:
         self._last_stamp = stamp
         self._fault(f"gap of {length:.3f} s", stamp)
         self.lce.reset()
+        self.identifier.break_continuity()
         self._segment_count = 0
         self._lce_last_stamp = math.nan
         self._out.append(EventReport(stamp, "gap", length))

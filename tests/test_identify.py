@@ -66,7 +66,11 @@ def test_dissimilar_aging_identified_within_uncertainty():
         assert np.all(np.abs(est - true) < 5 * std + 0.01), (est, true, std)
     assert result.sample_count == pytest.approx(5000, abs=300)
     assert result.window_s == pytest.approx(5.0, abs=0.3)
-    np.testing.assert_allclose(result.rotor.lag_stiffness, rotor.lag_stiffness * (1 + result.stiffness_deviation))
+    # the model takes the significant deviations (blades 1 and 3), the nominal elsewhere
+    significant = np.abs(result.stiffness_deviation) > 3.0 * result.stiffness_std
+    np.testing.assert_array_equal(significant, [True, False, True, False])
+    np.testing.assert_allclose(result.rotor.lag_stiffness,
+                               rotor.lag_stiffness * (1 + np.where(significant, result.stiffness_deviation, 0.0)))
 
 
 def test_window_forgets_data_before_a_step():
@@ -97,6 +101,26 @@ def test_zero_c_l_reports_the_chi_bar_deviation():
     np.testing.assert_array_equal(result.damping_deviation, result.chi_bar_deviation)
 
 
+def test_noise_only_is_no_false_alarm():
+    """The motion has decayed to rest and only sensor noise is left: least squares would read
+    dC -> -1 (errors in variables); the instrumental variables read nothing significant."""
+    rotor = sanches2013()
+    result = identify(rotor, simulate(rotor, 4.0, force_std=0.0), window_s=3.0)
+    for dev, std in ((result.stiffness_deviation, result.stiffness_std),
+                     (result.damping_deviation, result.damping_std)):
+        assert np.all(np.abs(dev) < 3 * std), (dev, std)
+        assert np.all(std > 0.2)  # and says that it does not know
+
+
+def test_chunking_does_not_change_the_estimate():
+    rotor = sanches2013()
+    samples = simulate(rotor, 2.0, dk=[0.1, 0, 0, 0])
+    whole = identify(rotor, samples, window_s=3.0, chunk=2000)
+    pieces = identify(rotor, samples, window_s=3.0, chunk=37)
+    np.testing.assert_allclose(pieces.stiffness_deviation, whole.stiffness_deviation, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(pieces.damping_std, whole.damping_std, rtol=1e-9)
+
+
 def test_no_excitation_gives_the_prior():
     rotor = sanches2013()
     result = identify(rotor, simulate(rotor, 1.0, force_std=0.0, noise={}), window_s=1.0, prior_std=0.7)
@@ -113,7 +137,11 @@ def test_empty_identifier_and_reset():
     n = rotor.n_dof
     m = samples.measured
     ident.update(samples.time, samples.azimuth, samples.omega, m[:, :n], m[:, n:2 * n], m[:, 2 * n:])
-    assert ident.sample_count == 500
+    assert ident.sample_count == 500 - ident.delay  # the first samples only prime the instruments
+    ident.break_continuity()
+    again = simulate(rotor, 0.5, seed=4)
+    ident.update(again.time + 1.0, again.azimuth, again.omega, *np.split(again.measured, 3, axis=1))
+    assert ident.sample_count == 2 * (500 - ident.delay)
     ident.reset()
     assert ident.estimate().sample_count == 0
 
