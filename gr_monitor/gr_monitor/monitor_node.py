@@ -28,7 +28,6 @@ with it a simulator's ``/clock``) stops. Report stamps are the stamps of the dat
 """
 from __future__ import annotations
 
-import array
 import concurrent.futures
 import dataclasses
 import math
@@ -36,8 +35,7 @@ import multiprocessing
 import time
 
 import rclpy
-from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from gr_stability_msgs.msg import BladeHealth, LyapunovSpectrum, RotorState, StabilityMargin
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -46,9 +44,9 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from grstab import outputs
 from grstab.model import DAMPER_LAWS, RotorDescriptionError
-from grstab.pipeline import (PARAMETERS, EventReport, HealthReport, LceReport, MarginReport, MonitorConfig,
-                             MonitorPipeline, margin_worker_init)
+from grstab.pipeline import PARAMETERS, EventReport, MarginReport, MonitorConfig, MonitorPipeline, margin_worker_init
 from grstab.presets import load_rotor
 
 DIAGNOSTICS_PERIOD_S = 1.0  # REP-107: about 1 Hz
@@ -75,15 +73,6 @@ class MarginWorker:
         self._pool.join()
 
 
-def _stamp(seconds: float) -> Time:
-    ns = round(seconds * 1e9)
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def _doubles(values) -> array.array:
-    return array.array("d", [float(v) for v in values])
-
-
 def descriptor(spec) -> ParameterDescriptor:
     """The ROS descriptor of a :class:`grstab.pipeline.ParameterSpec`."""
     unit = "" if spec.unit == "-" else f" [{spec.unit}]"
@@ -95,6 +84,13 @@ def descriptor(spec) -> ParameterDescriptor:
     else:
         d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
     return d
+
+
+def rclpy_qos(profile) -> QoSProfile:
+    """The rclpy QoSProfile of a :class:`grstab.bag.QosProfile` (history, depth, reliability, durability)."""
+    return QoSProfile(history=HistoryPolicy[profile.history.upper()], depth=profile.depth,
+                      reliability=ReliabilityPolicy[profile.reliability.upper()],
+                      durability=DurabilityPolicy[profile.durability.upper()])
 
 
 class MonitorNode(Node):
@@ -130,16 +126,14 @@ class MonitorNode(Node):
         self.pipeline = MonitorPipeline(rotor, config, margin_executor=self.worker)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        reliable = dict(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-        volatile = QoSProfile(depth=10, durability=DurabilityPolicy.VOLATILE, **reliable)
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, **reliable)
-        self.lce_pub = self.create_publisher(LyapunovSpectrum, "/gr/stability/lce", volatile)
-        self.margin_pub = self.create_publisher(StabilityMargin, "/gr/stability/margin",
-                                                QoSProfile(depth=2, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                                                           **reliable))
-        self.health_pub = self.create_publisher(BladeHealth, "/gr/blade_health", latched)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", volatile)
-        self.diag_latched_pub = self.create_publisher(DiagnosticArray, "/gr/monitor/diagnostics", latched)
+        # QoS as documented in grstab.outputs.TOPICS (the same table the bags record)
+        self.publishers_by_topic = {
+            topic: self.create_publisher(msg_type, topic, rclpy_qos(outputs.TOPICS[topic].qos))
+            for topic, msg_type in ((outputs.LCE, LyapunovSpectrum), (outputs.MARGIN, StabilityMargin),
+                                    (outputs.BLADE_HEALTH, BladeHealth), (outputs.DIAGNOSTICS, DiagnosticArray),
+                                    (outputs.DIAGNOSTICS_LATCHED, DiagnosticArray))}
+        self.message_types = {outputs.LCE: LyapunovSpectrum, outputs.MARGIN: StabilityMargin,
+                              outputs.BLADE_HEALTH: BladeHealth}
         state_qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.VOLATILE)
         self.create_subscription(RotorState, "/gr/rotor_state", self._on_state, state_qos)
@@ -190,70 +184,24 @@ class MonitorNode(Node):
     # --- output -----------------------------------------------------------------------------
 
     def _publish(self, reports) -> None:
+        for topic, fields in outputs.report_messages(reports):
+            self.publishers_by_topic[topic].publish(outputs.fill_message(self.message_types[topic](), fields))
         for report in reports:
-            if isinstance(report, LceReport):
-                self.lce_pub.publish(self._lce_message(report))
-            elif isinstance(report, HealthReport):
-                self.health_pub.publish(self._health_message(report))
-            elif isinstance(report, MarginReport):
-                self.margin_pub.publish(self._margin_message(report))
+            if isinstance(report, MarginReport):
                 self.get_logger().info(f"{report.uncertain} margin {report.result.margin:.2%} at t = {report.stamp:.2f} s "
                                        f"(computed in {report.result.seconds:.2f} s)")
             elif isinstance(report, EventReport):
                 self.get_logger().warning(f"input {report.kind.replace('_', ' ')} at t = {report.stamp:.3f} s: "
                                           f"{report.detail or f'{report.value:.3f} s'}")
 
-    def _lce_message(self, report: LceReport) -> LyapunovSpectrum:
-        e = report.estimate
-        msg = LyapunovSpectrum()
-        msg.header.stamp, msg.header.frame_id = _stamp(report.stamp), "rotor_hub"
-        msg.exponents, msg.raw_exponents = _doubles(e.exponents), _doubles(e.raw_exponents)
-        msg.paired_with = array.array("i", [int(i) for i in e.paired_with])
-        msg.window_s, msg.sample_count, msg.converged = float(e.window_s), int(e.sample_count), bool(e.converged)
-        msg.convergence_change = float(e.convergence_change)
-        msg.regime = e.regime
-        return msg
-
-    def _health_message(self, report: HealthReport) -> BladeHealth:
-        r = report.result
-        msg = BladeHealth()
-        msg.header.stamp, msg.header.frame_id = _stamp(report.stamp), "rotor_hub"
-        msg.stiffness_deviation, msg.stiffness_deviation_std = _doubles(r.stiffness_deviation), _doubles(r.stiffness_std)
-        msg.damping_deviation, msg.damping_deviation_std = _doubles(r.damping_deviation), _doubles(r.damping_std)
-        msg.window_s, msg.sample_count, msg.worst_blade = float(r.window_s), int(r.sample_count), int(report.worst_blade)
-        return msg
-
-    def _margin_message(self, report: MarginReport) -> StabilityMargin:
-        r = report.result
-        msg = StabilityMargin()
-        msg.header.stamp, msg.header.frame_id = _stamp(report.stamp), "rotor_hub"
-        msg.uncertain = report.uncertain
-        msg.blades = [k + 1 for k in report.blades]
-        msg.mu_upper, msg.mu_lower, msg.margin = float(r.mu_upper), float(r.mu_lower), float(r.margin)
-        msg.bound_gap = float(r.bound_gap)
-        msg.worst_delta = _doubles(r.worst_delta)
-        msg.critical_frequency, msg.critical_angle = float(r.critical_frequency_rad_s), float(r.critical_angle_rad)
-        msg.floquet_max_multiplier_nominal = float(r.floquet_max_multiplier_nominal)
-        msg.floquet_max_multiplier_at_worst = float(r.floquet_max_multiplier_at_worst)
-        msg.floquet_confirmed = bool(r.floquet_confirmed)
-        msg.n_h, msg.discretization, msg.omega = int(report.n_h), report.discretization, float(report.omega)
-        msg.nominal_stiffness_deviation = _doubles(report.nominal_stiffness_deviation)
-        msg.nominal_damping_deviation = _doubles(report.nominal_damping_deviation)
-        msg.compute_time = float(r.seconds)
-        return msg
-
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
         self._publish(self.pipeline.poll())
         statuses = self.pipeline.statuses(message_age_s=now - self._last_message, valid_age_s=now - self._last_valid)
-        msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [DiagnosticStatus(level=bytes([s.level]), name=s.name, message=s.message,
-                                       hardware_id=self.hardware_id,
-                                       values=[KeyValue(key=k, value=v) for k, v in s.values])
-                      for s in statuses]
-        self.diag_pub.publish(msg)
-        self.diag_latched_pub.publish(msg)
+        stamp = self.get_clock().now().nanoseconds * 1e-9
+        msg = outputs.fill_message(DiagnosticArray(), outputs.diagnostics_fields(statuses, stamp, self.hardware_id))
+        self.publishers_by_topic[outputs.DIAGNOSTICS].publish(msg)
+        self.publishers_by_topic[outputs.DIAGNOSTICS_LATCHED].publish(msg)
         rejected = sum(self.pipeline.rejected.values())
         if rejected > self._logged_rejections:
             counts = ", ".join(f"{k} {v}" for k, v in self.pipeline.rejected.items() if v)

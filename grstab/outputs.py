@@ -1,0 +1,182 @@
+"""The monitor's outputs as message fields: one conversion from pipeline reports, shared by the
+node (``gr_monitor_node``) and offline analysis (``grstab analyze-bag``).
+
+Each ``*_fields`` function returns plain Python values (dicts, lists, floats, ints, strings) keyed
+exactly by the ``.msg`` field names, with stamps as ``{"sec", "nanosec"}``. Such a dict is what
+:meth:`grstab.bag.BagWriter.write_message` serializes, and :func:`fill_message` copies it into a
+generated ROS message (without this module importing rclpy).
+
+:data:`TOPICS` is the suite's topic table: name -> :class:`Topic` (type, QoS offered by the
+publisher, what it carries). Report stamps are the data times of the samples used (s).
+"""
+from __future__ import annotations
+
+import importlib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .bag import QosProfile
+from .diagnostics import Status
+from .pipeline import HealthReport, LceReport, MarginReport
+
+FRAME_ID = "rotor_hub"
+
+ROTOR_STATE = "/gr/rotor_state"
+SIM_TRUTH = "/gr/sim/truth"
+LCE = "/gr/stability/lce"
+MARGIN = "/gr/stability/margin"
+BLADE_HEALTH = "/gr/blade_health"
+DIAGNOSTICS = "/diagnostics"
+DIAGNOSTICS_LATCHED = "/gr/monitor/diagnostics"
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic of the suite: ``type_name`` (``pkg/msg/Type``), the QoS its publisher offers
+    (:class:`grstab.bag.QosProfile`: rosbag2's representation, rclpy-free) and what it carries."""
+
+    name: str
+    type_name: str
+    qos: QosProfile
+    description: str
+
+
+def _reliable(depth: int, durability: str) -> QosProfile:
+    return QosProfile(history="keep_last", depth=depth, reliability="reliable", durability=durability)
+
+
+TOPICS: dict[str, Topic] = {t.name: t for t in (
+    Topic(ROTOR_STATE, "gr_stability_msgs/msg/RotorState", _reliable(1000, "volatile"),
+          "measured rotor motion; depth = one second of samples (1000 at the default 1 kHz)"),
+    Topic(SIM_TRUTH, "gr_stability_msgs/msg/SimTruth", _reliable(1, "transient_local"),
+          "simulator ground truth (tests and plots only; the monitor never uses it)"),
+    Topic(LCE, "gr_stability_msgs/msg/LyapunovSpectrum", _reliable(10, "volatile"),
+          "sliding-window LCE every 1 / lce_rate_hz s of data time"),
+    Topic(MARGIN, "gr_stability_msgs/msg/StabilityMargin", _reliable(2, "transient_local"),
+          "mu margin, one message per uncertain set per check (latched: the latest stiffness and damping)"),
+    Topic(BLADE_HEALTH, "gr_stability_msgs/msg/BladeHealth", _reliable(1, "transient_local"),
+          "identified blade deviations with every LCE report (latched)"),
+    Topic(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", _reliable(10, "volatile"),
+          "REP-107 statuses at 1 Hz: stability, one per blade, input"),
+    Topic(DIAGNOSTICS_LATCHED, "diagnostic_msgs/msg/DiagnosticArray", _reliable(1, "transient_local"),
+          "the same array latched, for dashboards that start late"),
+)}
+RESULT_TOPICS = (LCE, MARGIN, BLADE_HEALTH, DIAGNOSTICS)
+"""The topics ``grstab analyze-bag`` writes (the node's outputs, without the latched copy)."""
+
+
+# --- fields ----------------------------------------------------------------------------------
+
+def stamp_fields(seconds: float) -> dict:
+    """A ``builtin_interfaces/Time`` as ``{"sec", "nanosec"}`` (rounded to the nanosecond)."""
+    ns = round(seconds * 1e9)
+    return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
+
+
+def header_fields(seconds: float, frame_id: str = FRAME_ID) -> dict:
+    """A ``std_msgs/Header`` stamped ``seconds``."""
+    return {"stamp": stamp_fields(seconds), "frame_id": frame_id}
+
+
+def _floats(values) -> list[float]:
+    return [float(v) for v in values]
+
+
+def lce_fields(report: LceReport) -> dict:
+    """``gr_stability_msgs/LyapunovSpectrum`` of an LCE report."""
+    e = report.estimate
+    return {"header": header_fields(report.stamp), "exponents": _floats(e.exponents),
+            "raw_exponents": _floats(e.raw_exponents), "paired_with": [int(i) for i in e.paired_with],
+            "window_s": float(e.window_s), "sample_count": int(e.sample_count), "converged": bool(e.converged),
+            "convergence_change": float(e.convergence_change), "regime": str(e.regime)}
+
+
+def health_fields(report: HealthReport) -> dict:
+    """``gr_stability_msgs/BladeHealth`` of a blade-health report."""
+    r = report.result
+    return {"header": header_fields(report.stamp),
+            "stiffness_deviation": _floats(r.stiffness_deviation), "stiffness_deviation_std": _floats(r.stiffness_std),
+            "damping_deviation": _floats(r.damping_deviation), "damping_deviation_std": _floats(r.damping_std),
+            "window_s": float(r.window_s), "sample_count": int(r.sample_count), "worst_blade": int(report.worst_blade)}
+
+
+def margin_fields(report: MarginReport) -> dict:
+    """``gr_stability_msgs/StabilityMargin`` of one margin report (blades 1-based)."""
+    r = report.result
+    return {"header": header_fields(report.stamp), "uncertain": report.uncertain,
+            "blades": [int(k) + 1 for k in report.blades],
+            "mu_upper": float(r.mu_upper), "mu_lower": float(r.mu_lower), "margin": float(r.margin),
+            "bound_gap": float(r.bound_gap), "worst_delta": _floats(r.worst_delta),
+            "critical_frequency": float(r.critical_frequency_rad_s), "critical_angle": float(r.critical_angle_rad),
+            "floquet_max_multiplier_nominal": float(r.floquet_max_multiplier_nominal),
+            "floquet_max_multiplier_at_worst": float(r.floquet_max_multiplier_at_worst),
+            "floquet_confirmed": bool(r.floquet_confirmed), "n_h": int(report.n_h),
+            "discretization": report.discretization, "omega": float(report.omega),
+            "nominal_stiffness_deviation": _floats(report.nominal_stiffness_deviation),
+            "nominal_damping_deviation": _floats(report.nominal_damping_deviation),
+            "compute_time": float(r.seconds)}
+
+
+def diagnostics_fields(statuses: Iterable[Status], stamp_s: float, hardware_id: str) -> dict:
+    """``diagnostic_msgs/DiagnosticArray`` of :class:`grstab.diagnostics.Status` es stamped
+    ``stamp_s`` (``level`` as an int; :func:`fill_message` makes it the ``byte`` rclpy wants)."""
+    return {"header": header_fields(stamp_s, ""),
+            "status": [{"level": int(s.level), "name": s.name, "message": s.message, "hardware_id": hardware_id,
+                        "values": [{"key": k, "value": v} for k, v in s.values]} for s in statuses]}
+
+
+_REPORT_TOPICS = ((LceReport, LCE, lce_fields), (HealthReport, BLADE_HEALTH, health_fields),
+                  (MarginReport, MARGIN, margin_fields))
+
+
+def report_messages(reports: Iterable) -> list[tuple[str, dict]]:
+    """``(topic, fields)`` for every report that is published, in order (events are not)."""
+    out = []
+    for report in reports:
+        for kind, topic, convert in _REPORT_TOPICS:
+            if isinstance(report, kind):
+                out.append((topic, convert(report)))
+    return out
+
+
+# --- into generated messages -----------------------------------------------------------------
+
+class FieldError(ValueError):
+    """A fields dict does not fit a message (unknown field, value of the wrong type)."""
+
+
+def fill_message(msg: Any, fields: Mapping[str, Any]) -> Any:
+    """Copy ``fields`` (as made here: nested dicts and lists) into the generated ROS message
+    ``msg`` (any rosidl-generated Python class); returns ``msg``.
+
+    Nested messages are filled recursively, sequences of messages are built from the element
+    class named by the field's type, an int for a ``byte`` field becomes the one-byte ``bytes``
+    rclpy requires. A name that is not a field of ``msg`` or a value rclpy refuses raises
+    :class:`FieldError` (a ValueError) naming the field.
+    """
+    if not isinstance(fields, Mapping):
+        raise FieldError(f"{type(msg).__name__}: expected a mapping of field values, got {fields!r}")
+    names = list(msg.get_fields_and_field_types())
+    for name, value in fields.items():
+        if name not in names:
+            raise FieldError(f"{type(msg).__name__} has no field {name!r}")
+        slot = msg.SLOT_TYPES[names.index(name)]
+        element = getattr(slot, "value_type", None)
+        try:
+            if getattr(slot, "namespaces", None):
+                fill_message(getattr(msg, name), value)
+            elif element is not None and getattr(element, "namespaces", None):
+                cls = getattr(importlib.import_module(".".join(element.namespaces)), element.name)
+                setattr(msg, name, [fill_message(cls(), item) for item in value])
+            elif getattr(slot, "typename", None) == "octet" and isinstance(value, int):
+                setattr(msg, name, bytes([value]))
+            else:
+                setattr(msg, name, value)
+        except FieldError:
+            raise
+        except (AssertionError, TypeError, ValueError) as exc:  # rclpy's setters assert the types
+            raise FieldError(f"{type(msg).__name__}.{name}: cannot take {value!r} "
+                             f"({exc or type(exc).__name__})") from None
+    return msg
+
