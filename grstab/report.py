@@ -19,14 +19,10 @@ from .bag import BagReader
 from .bag.errors import BagError
 from .floquet import max_multiplier, monodromy
 from .model import Rotor
+from .outputs import BLADE_HEALTH, DIAGNOSTICS, LCE, MARGIN, ROTOR_STATE, SIM_TRUTH, TOPICS
 from .presets import PRESETS, preset
 
-ROTOR_STATE = "/gr/rotor_state"
-SIM_TRUTH = "/gr/sim/truth"
-LCE = "/gr/stability/lce"
-MARGIN = "/gr/stability/margin"
-BLADE_HEALTH = "/gr/blade_health"
-DIAGNOSTICS = "/diagnostics"
+SERIES_TOPICS = (ROTOR_STATE, SIM_TRUTH, LCE, MARGIN, BLADE_HEALTH, DIAGNOSTICS)
 
 PLOT_SAMPLES = 20000  # rotor-state samples kept for the traces (decimated beyond)
 
@@ -66,14 +62,18 @@ class BagSeries:
 def read_series(bag_path, *, with_rotor_state: bool = True) -> BagSeries:
     """Read a bag's suite topics into a :class:`BagSeries` (topics it lacks stay empty).
 
-    Raises :class:`grstab.bag.errors.BagError` for a bag that cannot be read.
+    Raises :class:`grstab.bag.errors.BagError` for a bag that cannot be read, and for one whose
+    suite topics hold other types or messages without the expected fields.
     """
     with BagReader(bag_path) as reader:
-        wanted = [t for t in (ROTOR_STATE, SIM_TRUTH, LCE, MARGIN, BLADE_HEALTH, DIAGNOSTICS) if t in reader.topics]
+        wanted = [t for t in SERIES_TOPICS if t in reader.topics]
         if not with_rotor_state and ROTOR_STATE in wanted:
             wanted.remove(ROTOR_STATE)
         if not wanted:
             raise BagError(f"{bag_path} has none of the grstab topics (it has: {', '.join(reader.topics) or 'none'})")
+        for topic in wanted:
+            if reader.topics[topic].type != TOPICS[topic].type_name:
+                raise BagError(f"{bag_path}: {topic} holds {reader.topics[topic].type}, not {TOPICS[topic].type_name}")
         state_total = reader.topics[ROTOR_STATE].message_count if ROTOR_STATE in wanted else 0
         stride = max(1, math.ceil(state_total / PLOT_SAMPLES))
         rows: dict[str, list] = {t: [] for t in wanted}
@@ -85,13 +85,21 @@ def read_series(bag_path, *, with_rotor_state: bool = True) -> BagSeries:
                 if (state_index - 1) % stride:
                     continue
             rows[item.topic].append(msg)
-    return _series_from_rows(rows, state_total)
+    try:
+        return _series_from_rows(rows, state_total)
+    except (AttributeError, IndexError, TypeError, ValueError) as exc:
+        raise BagError(f"{bag_path}: the messages do not have the fields of the grstab types ({exc}); "
+                       f"their stored schemas differ from the installed ones") from None
 
 
 def _series_from_rows(rows: dict, state_total: int) -> BagSeries:
     out = BagSeries(state_count=state_total)
     if rows.get(ROTOR_STATE):
         msgs = rows[ROTOR_STATE]
+        # the traces show the samples of the common blade count (the monitor rejects the others)
+        lengths = [len(m.lag_angle) for m in msgs]
+        blades = max(set(lengths), key=lengths.count)
+        msgs = [m for m, n in zip(msgs, lengths) if n == blades and len(m.hub_displacement) == 2]
         out.state_t = np.array([_stamp_s(m.header) for m in msgs])
         out.lag_angle = np.array([list(m.lag_angle) for m in msgs])
         out.hub_displacement = np.array([list(m.hub_displacement) for m in msgs])
@@ -173,8 +181,12 @@ def first_time(t: np.ndarray, condition: np.ndarray) -> float | None:
     return float(t[hits[0]]) if hits.size else None
 
 
-def summarize(series: BagSeries, *, with_truth_floquet: bool = True) -> dict:
-    """A JSON-ready summary: margins, LCE range, identified aging, first WARN/ERROR, onset, lead time."""
+def summarize(series: BagSeries, *, with_truth_floquet: bool = True, truth=None) -> dict:
+    """A JSON-ready summary: margins, LCE range, identified aging, first WARN/ERROR, onset, lead time.
+
+    ``truth``: :func:`true_max_multiplier` of the series when already computed (else computed
+    here, unless ``with_truth_floquet`` is False).
+    """
     summary: dict = {"rotor_state_samples": int(series.state_count)}
     if series.state_t.size:
         summary["duration_s"] = float(series.state_t[-1] - series.state_t[0])
@@ -189,6 +201,7 @@ def summarize(series: BagSeries, *, with_truth_floquet: bool = True) -> dict:
         conv = series.lce_converged & np.isfinite(series.lce_largest)
         values = series.lce_largest[conv] if conv.any() else series.lce_largest
         summary["lce_largest_1_per_s"] = {"min": float(np.nanmin(values)), "max": float(np.nanmax(values)),
+                                          "median": float(np.nanmedian(values)),
                                           "final": float(series.lce_largest[-1]),
                                           "final_regime": series.lce_regime[-1]}
     if series.health_t.size:
@@ -208,7 +221,7 @@ def summarize(series: BagSeries, *, with_truth_floquet: bool = True) -> dict:
         summary["final_stability_level"] = diagnostics.LEVEL_NAMES.get(int(level[-1]), str(level[-1]))
         summary["final_stability_message"] = last_message
     if with_truth_floquet and series.truth_t.size:
-        t, mult = true_max_multiplier(series)
+        t, mult = true_max_multiplier(series) if truth is None else truth
         if t.size:
             onset = first_time(t, mult >= 1.0)
             summary["true_onset_s"] = onset
@@ -237,9 +250,12 @@ def _fmt(value) -> str:
     return str(value)
 
 
-def plot_report(series: BagSeries, path, title: str = "") -> pathlib.Path:
+def plot_report(series: BagSeries, path, title: str = "", truth=None) -> pathlib.Path:
     """Draw the report figure (PNG): lag and hub traces, largest LCE, margins, identified aging
-    (with the truth overlaid when the bag has it), stability level. Returns the path."""
+    (with the truth overlaid when the bag has it), stability level. Returns the path.
+
+    ``truth``: :func:`true_max_multiplier` of the series when already computed.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -260,7 +276,7 @@ def plot_report(series: BagSeries, path, title: str = "") -> pathlib.Path:
         ax_lce.plot(series.lce_t, series.lce_largest, label="largest LCE (window)")
         conv = series.lce_converged
         ax_lce.plot(series.lce_t[conv], series.lce_largest[conv], ".", ms=2, label="converged")
-    truth_t, truth_mult = true_max_multiplier(series) if series.truth_t.size else (np.zeros(0), np.zeros(0))
+    truth_t, truth_mult = true_max_multiplier(series) if truth is None else truth
     if truth_t.size:
         period = 2 * np.pi / np.interp(truth_t, series.truth_t, series.truth_omega)
         ax_lce.plot(truth_t, np.log(truth_mult) / period, "k--", lw=1, label="truth: log|mu|max / T")

@@ -8,10 +8,18 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+# One BLAS thread unless the user says otherwise (before numpy is first imported): the analyses run
+# many small LAPACK calls, which a threaded OpenBLAS on a busy machine slows down many times over
+# (see bench/machine.py).
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
 
 SUBCOMMAND_MODULES = [
     "floquet", "lift_check", "map", "lce",
+    "analyze_bag", "plot", "bag",
 ]
 
 
