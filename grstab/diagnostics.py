@@ -95,13 +95,17 @@ def _fmt(value: float, spec: str = ".4g") -> str:
     return "nan" if value is None or not np.isfinite(value) else format(float(value), spec)
 
 
-def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th: Thresholds) -> Status:
+def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th: Thresholds,
+                     saturated_dampers: bool = False) -> Status:
     """The overall stability status.
 
     ``lce``: the latest window estimate (``exponents``, ``converged``, ``regime``) or None;
     ``margins``: uncertain set name -> latest margin result (``margin``,
     ``floquet_max_multiplier_nominal``), possibly empty; ``valid_age_s``: seconds since the last
-    accepted sample (``inf`` if none yet).
+    accepted sample (``inf`` if none yet). ``saturated_dampers``: the rotor has nonlinear
+    dampers, whose margin is that of the equilibrium's linearisation (``C = C_L``): when that is
+    unstable but the converged LCE says the motion is bounded (largest LCE <= ``lce_error``),
+    the saturated dampers hold a limit cycle, which is a WARN, not an ERROR.
     """
     values = [("valid_sample_age_s", _fmt(valid_age_s, ".3f"))]
     if valid_age_s > th.stale_timeout_s:
@@ -122,7 +126,12 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
     for name, result in sorted(margins.items()):
         values += [(f"margin_{name}", _fmt(result.margin)),
                    (f"max_multiplier_{name}", _fmt(result.floquet_max_multiplier_nominal, ".6f"))]
-        if result.floquet_max_multiplier_nominal >= 1.0:
+        if result.floquet_max_multiplier_nominal >= 1.0 and saturated_dampers and converged \
+                and largest <= th.lce_error:
+            findings.append((WARN, f"limit cycle: the equilibrium is unstable (|multiplier| "
+                                   f"{result.floquet_max_multiplier_nominal:.4f} >= 1 at C = C_L), the saturated "
+                                   f"dampers bound the motion (largest LCE {largest:+.3g} 1/s)"))
+        elif result.floquet_max_multiplier_nominal >= 1.0:
             findings.append((ERROR, f"identified rotor unstable: |multiplier| "
                                     f"{result.floquet_max_multiplier_nominal:.4f} >= 1"))
         elif result.margin < th.margin_error:

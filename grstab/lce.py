@@ -606,8 +606,14 @@ class SlidingWindowLCE:
             recent_s = self._dts[:stop].sum() + self._dts[w - (k - stop):].sum()
         averaged, raw, paired = pair_average(log_sum / window_s, self.pair_tol)
         if k < count:
-            early, _, _ = pair_average((log_sum - recent_logs) / (window_s - recent_s), self.pair_tol)
-            change = float(abs(averaged[0] - early[0]))
+            # the older part of the window, in the full window's order and pairing: a double
+            # exponent's two columns trade growth as the basis turns within the pair, so only
+            # their mean is comparable between sub-windows
+            order = np.argsort(-log_sum, kind="stable")
+            early = ((log_sum - recent_logs) / (window_s - recent_s))[order]
+            partner = paired[0]
+            leading = early[0] if partner < 0 else 0.5 * (early[0] + early[partner])
+            change = float(abs(averaged[0] - leading))
         else:
             change = np.nan
         converged = bool(count == w and change <= self.convergence_tol)

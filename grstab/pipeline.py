@@ -103,7 +103,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   1, 100, read_only=True),
     ParameterSpec("lce_pair_tol", 0.02, "1/s", "exponents closer than this are reported pair-averaged",
                   0.0, 10.0, read_only=True),
-    ParameterSpec("lce_zero_tol", 0.01, "1/s", "|largest LCE| at most this reads as a limit cycle",
+    ParameterSpec("lce_zero_tol", 0.02, "1/s", "|largest LCE| at most this reads as a limit cycle",
                   0.0, 10.0, read_only=True),
     ParameterSpec("lce_convergence_tol", 0.01, "1/s",
                   "largest change of the largest LCE over the last quarter of a full window to call it converged",
@@ -736,7 +736,8 @@ class MonitorPipeline:
         measures them on the steady clock; offline they are 0)."""
         th = self.config.thresholds
         margins = {name: report.result for name, report in self.latest_margins.items()}
-        stability = diagnostics.stability_status(self.latest_lce, margins, valid_age_s, th)
+        stability = diagnostics.stability_status(self.latest_lce, margins, valid_age_s, th,
+                                                 saturated_dampers=bool(self.rotor.saturated.any()))
         extra = (("margin_checks", str(self.margin_checks)), ("margin_skipped", str(self.margin_skipped)),
                  ("margin_failures", str(self.margin_failures)), ("margin_busy", str(self.margin_busy)))
         if self.last_margin_error:

@@ -132,3 +132,15 @@ def test_combine_severity_order():
     assert combine([STALE, WARN]) == WARN
     assert combine([WARN, ERROR, STALE]) == ERROR
     assert combine([]) == OK
+
+
+@pytest.mark.parametrize("estimate, saturated, level, words", [
+    (lce(0.002), True, WARN, "limit cycle: the equilibrium is unstable"),  # bounded by the saturated dampers
+    (lce(0.2), True, ERROR, "unstable"),  # growing although saturated
+    (lce(0.002, converged=False), True, ERROR, "identified rotor unstable"),  # no evidence of boundedness yet
+    (lce(0.002), False, ERROR, "identified rotor unstable"),  # a linear rotor cannot hold a limit cycle
+])
+def test_unstable_equilibrium_of_saturated_dampers_is_a_limit_cycle(estimate, saturated, level, words):
+    status = stability_status(estimate, {"damping": margin(0.0, multiplier=1.18)}, 0.0, TH,
+                              saturated_dampers=saturated)
+    assert status.level == level and words in status.message, status.message

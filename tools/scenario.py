@@ -40,23 +40,32 @@ FOUR = lambda profile: [profile] * 4  # noqa: E731  (one aging profile per blade
 
 SCENARIOS = {
     "nominal": Scenario(
-        "sanches2013 at 10 pi rad/s, no aging: OK, margin ~8 %, LCE ~ Floquet",
-        duration_s=40.0, sim={"preset": "sanches2013"}, monitor={"preset": "sanches2013"}),
+        "sanches2013 at 10 pi rad/s, no aging: OK, margin ~8.5 %, LCE ~ Floquet (-0.091 1/s)",
+        duration_s=25.0, sim={"preset": "sanches2013"}, monitor={"preset": "sanches2013"}),
     "stiffness_drift": Scenario(
-        "sanches2013, all four lag stiffnesses drift +0.1 %/s from t = 10 s (true onset near +8.3 %, t ~ 93 s)",
-        duration_s=120.0,
-        sim={"preset": "sanches2013", "stiffness_aging": FOUR("drift:start=10,rate=0.001")},
-        monitor={"preset": "sanches2013"}),
+        "sanches2013, all four lag stiffnesses drift +0.15 %/s from t = 5 s (true onset near +8.3 %, t ~ 60 s)",
+        duration_s=70.0,
+        sim={"preset": "sanches2013", "stiffness_aging": FOUR("drift:start=5,rate=0.0015")},
+        # a 5 s identification window (lag 2.5 s behind the drift) and a check every 4 s of data
+        monitor={"preset": "sanches2013", "id_window_s": 5.0, "margin_period_s": 4.0}),
     "damper_failure": Scenario(
-        "sanches2013, blade 3's lag damper fails (dC = -1) at t = 20 s",
-        duration_s=60.0,
-        sim={"preset": "sanches2013", "damping_aging": ["const:0", "const:0", "step:t=20,value=-1", "const:0"]},
-        monitor={"preset": "sanches2013"}),
+        "sanches2013, blade 3's lag damper fails (dC = -1) at t = 10 s",
+        duration_s=35.0,
+        sim={"preset": "sanches2013", "damping_aging": ["const:0", "const:0", "step:t=10,value=-1", "const:0"]},
+        monitor={"preset": "sanches2013", "id_window_s": 5.0, "margin_period_s": 5.0}),
     "limit_cycle": Scenario(
-        "hammond1974 with saturated lag dampers, C_L = 0.05 C_d: a limit cycle (largest LCE ~ 0)",
-        duration_s=60.0,
-        sim={"preset": "hammond1974", "damper_law": "saturated", "cl_ratio": 0.05},
+        "hammond1974, saturated lag dampers, C_L = 0.05 C_d, unforced from a 0.01 deg lag: a limit cycle "
+        "(largest LCE ~ 0, WARN)",
+        duration_s=40.0,
+        sim={"preset": "hammond1974", "damper_law": "saturated", "cl_ratio": 0.05, "force_std_n": 0.0,
+             "initial_lag_rad": 1.745e-4},
         monitor={"preset": "hammond1974", "damper_law": "saturated", "cl_ratio": 0.05}),
+    "saturated_stable": Scenario(
+        "hammond1974, saturated lag dampers, C_L = C_d, unforced from a 0.01 deg lag: stable (OK)",
+        duration_s=30.0,
+        sim={"preset": "hammond1974", "damper_law": "saturated", "cl_ratio": 1.0, "force_std_n": 0.0,
+             "initial_lag_rad": 1.745e-4},
+        monitor={"preset": "hammond1974", "damper_law": "saturated", "cl_ratio": 1.0}),
 }
 
 

@@ -40,6 +40,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from gr_stability_msgs.msg import RotorState, SimTruth
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy._rclpy_pybind11 import RCLError  # what a publish that timed out raises
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -120,6 +121,7 @@ class SimNode(Node):
         self._epoch_ns = self.get_clock().now().nanoseconds if self.real_time else 0
         self._next_truth = 0.0
         self._behind_since = None
+        self._stalled_writes = 0
 
         state_qos = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                                reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -297,9 +299,25 @@ class SimNode(Node):
             msg.lag_angle = array.array("d", row[2:n].tobytes())
             msg.lag_rate = array.array("d", row[n + 2:2 * n].tobytes())
             msg.lag_acceleration = array.array("d", row[2 * n + 2:].tobytes())
-            self.state_pub.publish(msg)
+            self._publish_state(msg)
         if self.sim.time >= self._next_truth:
             self._publish_truth()
+
+    def _publish_state(self, msg):
+        """Publish one rotor-state sample, waiting while a keep_all reader is full (back-pressure:
+        Fast DDS gives up a blocked write after its max_blocking_time; the sample is retried, not
+        dropped, so the stream stays lossless and sim time simply waits for the slowest reader)."""
+        while True:
+            try:
+                self.state_pub.publish(msg)
+                return
+            except RCLError:
+                if not self.context.ok():
+                    raise
+                self._stalled_writes += 1
+                if self._stalled_writes in (1, 10, 100) or self._stalled_writes % 1000 == 0:
+                    self.get_logger().warning(f"a rotor_state reader is full: waiting for it (back-pressure, "
+                                              f"{self._stalled_writes} blocked writes so far)")
 
     def _publish_truth(self):
         truth = self.sim.truth()
