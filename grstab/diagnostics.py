@@ -142,7 +142,7 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
         return Status(STABILITY, STALE, "warming up: no converged LCE and no margin yet", tuple(values))
     level = combine([lvl for lvl, _ in findings])
     if findings:
-        message = "; ".join(text for lvl, text in findings if lvl == level)
+        message = "; ".join(dict.fromkeys(text for lvl, text in findings if lvl == level))  # each finding once
     else:
         parts = []
         if converged:

@@ -738,7 +738,8 @@ class MonitorPipeline:
         margins = {name: report.result for name, report in self.latest_margins.items()}
         stability = diagnostics.stability_status(self.latest_lce, margins, valid_age_s, th,
                                                  saturated_dampers=bool(self.rotor.saturated.any()))
-        extra = (("margin_checks", str(self.margin_checks)), ("margin_skipped", str(self.margin_skipped)),
+        extra = (("data_stamp_s", f"{self._last_stamp:.3f}"),  # the newest data behind these levels
+                 ("margin_checks", str(self.margin_checks)), ("margin_skipped", str(self.margin_skipped)),
                  ("margin_failures", str(self.margin_failures)), ("margin_busy", str(self.margin_busy)))
         if self.last_margin_error:
             extra += (("last_margin_error", self.last_margin_error),)

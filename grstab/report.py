@@ -57,6 +57,10 @@ class BagSeries:
     health_dc: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     health_dc_std: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     status: dict = field(default_factory=dict)  # status name -> (t array, level array, last message)
+    # stability status: data time of the newest sample behind each level (the monitor's value
+    # ``data_stamp_s``; the header stamp when absent). Behind the header stamp by the monitor's backlog.
+    stability_data_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    stability_messages: list = field(default_factory=list)  # the stability status's message, per status
 
 
 def read_series(bag_path, *, with_rotor_state: bool = True) -> BagSeries:
@@ -138,9 +142,15 @@ def _series_from_rows(rows: dict, state_total: int) -> BagSeries:
         out.health_dc = np.array([list(m.damping_deviation) for m in msgs])
         out.health_dc_std = np.array([list(m.damping_deviation_std) for m in msgs])
     statuses: dict[str, list] = {}
+    data_t = []
     for m in rows.get(DIAGNOSTICS, []):
         for s in m.status:
             statuses.setdefault(s.name, []).append((_stamp_s(m.header), int(_level(s.level)), s.message))
+            if s.name == diagnostics.STABILITY:
+                out.stability_messages.append(s.message)
+                values = {kv.key: kv.value for kv in s.values}
+                data_t.append(float(values["data_stamp_s"]) if "data_stamp_s" in values else _stamp_s(m.header))
+    out.stability_data_t = np.array(data_t)
     out.status = {name: (np.array([r[0] for r in v]), np.array([r[1] for r in v]), v[-1][2])
                   for name, v in statuses.items()}
     return out
@@ -186,6 +196,11 @@ def summarize(series: BagSeries, *, with_truth_floquet: bool = True, truth=None)
 
     ``truth``: :func:`true_max_multiplier` of the series when already computed (else computed
     here, unless ``with_truth_floquet`` is False).
+
+    ``first_warn_s`` / ``first_error_s``: header stamp (publication time) of the first stability
+    status at that level; ``first_*_data_s``: the data time behind it (what the monitor had
+    seen; earlier by the monitor's backlog). ``true_onset_s``: first truth sample whose accurate
+    largest multiplier is >= 1; ``lead_time_*`` = onset - first_* (positive: the alarm came first).
     """
     summary: dict = {"rotor_state_samples": int(series.state_count)}
     if series.state_t.size:
@@ -218,17 +233,24 @@ def summarize(series: BagSeries, *, with_truth_floquet: bool = True, truth=None)
         t, level, last_message = series.status[diagnostics.STABILITY]
         summary["first_warn_s"] = first_time(t, level == diagnostics.WARN)
         summary["first_error_s"] = first_time(t, level == diagnostics.ERROR)
-        summary["final_stability_level"] = diagnostics.LEVEL_NAMES.get(int(level[-1]), str(level[-1]))
-        summary["final_stability_message"] = last_message
+        summary["first_warn_data_s"] = first_time(series.stability_data_t, level == diagnostics.WARN)
+        summary["first_error_data_s"] = first_time(series.stability_data_t, level == diagnostics.ERROR)
+        # the last level while data came in: a recording ends with STALE once its input stops
+        live = np.flatnonzero(level != diagnostics.STALE)
+        last = int(live[-1]) if live.size else len(level) - 1
+        summary["final_stability_level"] = diagnostics.LEVEL_NAMES.get(int(level[last]), str(level[last]))
+        summary["final_stability_message"] = series.stability_messages[last] if series.stability_messages \
+            else last_message
+        summary["stale_at_end"] = bool(level[-1] == diagnostics.STALE)
     if with_truth_floquet and series.truth_t.size:
         t, mult = true_max_multiplier(series) if truth is None else truth
         if t.size:
             onset = first_time(t, mult >= 1.0)
             summary["true_onset_s"] = onset
             summary["true_max_multiplier_final"] = float(mult[-1])
-            for key in ("first_warn_s", "first_error_s"):
+            for key in ("first_warn_s", "first_error_s", "first_warn_data_s", "first_error_data_s"):
                 if onset is not None and summary.get(key) is not None:
-                    summary[key.replace("first_", "lead_time_").replace("_s", "") + "_s"] = onset - summary[key]
+                    summary[key.replace("first_", "lead_time_")] = onset - summary[key]
     return summary
 
 

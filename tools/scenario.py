@@ -33,7 +33,7 @@ class Scenario:
     duration_s: float
     sim: dict = field(default_factory=dict)
     monitor: dict = field(default_factory=dict)
-    time_scale: float = 4.0
+    time_scale: float = 2.0  # 2 cores: sim, monitor, recorder and the mu worker must all keep up
 
 
 FOUR = lambda profile: [profile] * 4  # noqa: E731  (one aging profile per blade)
