@@ -272,6 +272,20 @@ def _fmt(value) -> str:
     return str(value)
 
 
+def _clip_to_settled(ax, values, extra=None) -> None:
+    """y limits around the 1st-99th percentile of ``values`` (and all of ``extra``), so that a
+    start-up transient does not flatten the rest of the panel."""
+    values = np.asarray(values, dtype=float)
+    if extra is not None and np.size(extra):
+        values = np.concatenate([values, np.ravel(extra)])
+    values = values[np.isfinite(values)]
+    if values.size < 2:
+        return
+    low, high = np.percentile(values, [1, 99])
+    pad = max(0.1 * (high - low), 1e-3 * max(abs(low), abs(high), 1.0))
+    ax.set_ylim(low - pad, high + pad)
+
+
 def plot_report(series: BagSeries, path, title: str = "", truth=None) -> pathlib.Path:
     """Draw the report figure (PNG): lag and hub traces, largest LCE, margins, identified aging
     (with the truth overlaid when the bag has it), stability level. Returns the path.
@@ -303,6 +317,8 @@ def plot_report(series: BagSeries, path, title: str = "", truth=None) -> pathlib
         period = 2 * np.pi / np.interp(truth_t, series.truth_t, series.truth_omega)
         ax_lce.plot(truth_t, np.log(truth_mult) / period, "k--", lw=1, label="truth: log|mu|max / T")
     ax_lce.axhline(0.0, color="grey", lw=0.5)
+    _clip_to_settled(ax_lce, series.lce_largest[series.lce_converged] if series.lce_converged.any()
+                     else series.lce_largest, np.log(truth_mult) / period if truth_t.size else None)
     ax_lce.set_ylabel("LCE (1/s)")
     ax_lce.legend(loc="lower left", fontsize=7)
     for uncertain, d in sorted(series.margin.items()):
@@ -325,13 +341,27 @@ def plot_report(series: BagSeries, path, title: str = "", truth=None) -> pathlib
                           label="truth dK" if k == 0 else None)
             ax_aging.plot(series.truth_t, 100 * series.truth_dc[:, k], "k:", lw=0.8,
                           label="truth dC" if k == 0 else None)
+    if series.health_t.size:  # the first windows hold little data: scale to the settled estimates
+        settled = series.health_t >= series.health_t[0] + 0.25 * (series.health_t[-1] - series.health_t[0])
+        _clip_to_settled(ax_aging, 100 * np.concatenate([series.health_dk[settled].ravel(),
+                                                          series.health_dc[settled].ravel()]),
+                         100 * np.concatenate([series.truth_dk.ravel(), series.truth_dc.ravel()])
+                         if series.truth_t.size else None)
     ax_aging.set_ylabel("deviation (%)")
     ax_aging.legend(loc="upper left", fontsize=6, ncol=3)
     if diagnostics.STABILITY in series.status:
         t, level, _ = series.status[diagnostics.STABILITY]
         severity = np.array([{diagnostics.OK: 0, diagnostics.STALE: 1, diagnostics.WARN: 2, diagnostics.ERROR: 3}
                              .get(int(v), 1) for v in level])
-        ax_level.step(t, severity, where="post")
+        ax_level.step(t, severity, where="post", label="published (header stamp)")
+        if series.stability_data_t.size == t.size:
+            ax_level.step(series.stability_data_t, severity, "--", where="post", label="by data time")
+        ax_level.legend(loc="upper left", fontsize=7)
+    onset = first_time(truth_t, truth_mult >= 1.0) if truth_t.size else None
+    if onset is not None:
+        for ax in axes:
+            ax.axvline(onset, color="red", lw=0.8, ls="--")
+        ax_level.text(onset, 3.0, " true onset", color="red", fontsize=8, va="center")
     ax_level.set_yticks([0, 1, 2, 3], ["OK", "STALE", "WARN", "ERROR"])
     ax_level.set_ylabel("stability level")
     ax_level.set_xlabel("time (s)")
