@@ -80,7 +80,9 @@ class MarginResult:
     latter is within ``floquet_tolerance`` of 1. ``peak_angle_rad``: where ``mu_upper`` was
     certified; ``angles_rad`` / ``upper_bounds``: every angle evaluated and its certified bound
     (optimised only until it fell to the running peak). Without any destabilising
-    ``|delta| <= search_limit``: ``mu_lower = 0``, and the worst-case fields are NaN.
+    ``|delta| <= search_limit``: ``mu_lower = 0``, the worst-case fields are NaN, and each angle's
+    bound is optimised only until it falls to ``1 / search_limit`` (then ``margin >= search_limit``
+    when every angle gets there; the bound is not pushed further towards the true mu).
     """
 
     mu_upper: float
@@ -308,7 +310,10 @@ def mu_margin(rotor: Rotor, omega: float, uncertain: str = "stiffness", blades=N
         worst, mu_lower, angle = np.full(ltp.p, np.nan), 0.0, np.nan
     t_lower = time.perf_counter()
 
-    mu_upper, peak_angle, angles, bounds = _upper_bound(lifted, critical_angles, mu_lower, int(grid_points))
+    # Without a destabilising perturbation, each angle is optimised until its bound certifies
+    # ||delta||_inf < search_limit (1 / search_limit) rather than towards 0.
+    floor = mu_lower if candidates else 1.0 / search_limit
+    mu_upper, peak_angle, angles, bounds = _upper_bound(lifted, critical_angles, floor, int(grid_points))
     if mu_lower > mu_upper * (1.0 + _BOUND_ROUNDOFF):
         raise RuntimeError(f"mu_margin: lower bound {mu_lower:.12g} above the certified upper bound {mu_upper:.12g}")
     t_upper = time.perf_counter()

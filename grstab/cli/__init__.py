@@ -18,7 +18,7 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
 SUBCOMMAND_MODULES = [
-    "floquet", "lift_check", "map", "lce",
+    "floquet", "lift_check", "map", "lce", "mu",
     "analyze_bag", "plot", "bag",
 ]
 
