@@ -101,6 +101,43 @@ def _stop(proc: subprocess.Popen, timeout: float) -> int:
     return proc.returncode
 
 
+def wait_for_monitor(domain_id: int, duration_s: float, timeout_s: float) -> str:
+    """Wait until the monitor has processed the data up to ``duration_s`` and no μ check is running
+    (its latched ``/gr/monitor/diagnostics``: ``data_stamp_s``, ``margin_busy``), so that stopping
+    it loses no result. Returns what it saw last."""
+    import rclpy
+    import rclpy.executors
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # as the nodes (read by rclpy.init)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    seen = {"data_stamp_s": "-", "margin_busy": "-"}
+    try:
+        node = rclpy.create_node("scenario_wait", context=context)
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+        def on_diagnostics(msg):
+            for status in msg.status:
+                if status.name == "gr_monitor: stability":
+                    seen.update({kv.key: kv.value for kv in status.values if kv.key in seen})
+
+        node.create_subscription(DiagnosticArray, "/gr/monitor/diagnostics", on_diagnostics, qos)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.2)
+            stamp = float(seen["data_stamp_s"]) if seen["data_stamp_s"] not in ("-", "nan") else -1.0
+            if stamp >= duration_s - 0.01 and seen["margin_busy"] == "False":
+                break
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    return f"data up to {seen['data_stamp_s']} s, margin busy: {seen['margin_busy']}"
+
+
 def run(name: str, bag_dir: pathlib.Path, domain_id: int = 87, time_scale: float | None = None,
         seed: int = 1, quiet: bool = False) -> pathlib.Path:
     """Run scenario ``name``; the bag is written to ``bag_dir`` (which must not exist). Node logs go
@@ -113,6 +150,7 @@ def run(name: str, bag_dir: pathlib.Path, domain_id: int = 87, time_scale: float
     logs.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0")
+    env.pop("ROS_STATIC_PEERS", None)
     scale = scenario.time_scale if time_scale is None else time_scale
 
     def say(text):
@@ -142,6 +180,8 @@ def run(name: str, bag_dir: pathlib.Path, domain_id: int = 87, time_scale: float
         if sim.returncode != 0:
             raise RuntimeError(f"the simulator exited with code {sim.returncode} (see {logs / 'sim.log'})")
         say(f"simulation done in {time.monotonic() - started:.1f} s wall time")
+        caught_up = wait_for_monitor(domain_id, scenario.duration_s, timeout_s=60.0)
+        say(f"monitor caught up: {caught_up}")
         time.sleep(1.0)  # the last reports reach the recorder
     finally:
         codes = {"sim": _stop(sim, 10), "monitor": _stop(monitor, 20), "recorder": _stop(recorder, 20)}

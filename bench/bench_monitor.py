@@ -1,0 +1,207 @@
+"""Monitor throughput, CPU share and latency (issue: the monitor node).
+
+    . ros2_ws/env.sh && python bench/bench_monitor.py [--seconds 60] [--online-seconds 20]
+
+1. Offline real-time factor of ingest + identification + sliding-window LCE (no μ checks) on a
+   1 kHz sanches2013 stream, one core: the sample-by-sample path the node takes
+   (``MonitorPipeline.append`` per sample, ``process`` when due) and the batch path of
+   ``grstab analyze-bag`` (``ingest``), with the share of the identification and the LCE.
+2. Online: ``gr_sim_node`` in real time at 1 kHz and ``gr_monitor_node`` over DDS (isolated
+   domain 79): the monitor's CPU share of one core from /proc (utime + stime over the measured
+   interval, after a warm-up), without μ checks and at the default μ period (the μ worker is a
+   child process: its share is reported separately), and the latency from a sample's stamp (the
+   simulator stamps with the wall clock in real-time mode) to the arrival of the LCE message
+   whose window ends with it, in this process.
+3. The μ check at defaults (n_h 30, foh, stiffness and damping of all four blades): its duration
+   and the period it runs at.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT / "tests"), str(ROOT / "bench")]
+
+from machine import machine_info  # noqa: E402  (first: one BLAS thread)
+
+import numpy as np  # noqa: E402
+
+from grstab.excitation import ExcitationSettings  # noqa: E402
+from grstab.pipeline import MonitorConfig, MonitorPipeline, SampleBatch, SynchronousExecutor, compute_margins, \
+    MarginRequest  # noqa: E402
+from grstab.presets import sanches2013  # noqa: E402
+from grstab.simulate import RotorSimulator  # noqa: E402
+from ros_helpers import isolated_ros_env, start_node, stop_node  # noqa: E402
+
+RATE_HZ = 1000.0
+TICKS = os.sysconf("SC_CLK_TCK")
+
+
+def stream(rotor, seconds: float):
+    sim = RotorSimulator(rotor, 1.0 / RATE_HZ, excitation=ExcitationSettings(force_std=200.0),
+                         noise_std={"lag_angle": 1e-5, "lag_rate": 1e-4, "lag_acceleration": 1e-2}, seed=3)
+    return sim.step(int(seconds * RATE_HZ))
+
+
+def offline(seconds: float) -> dict:
+    rotor = sanches2013()
+    samples = stream(rotor, seconds)
+    n = rotor.n_dof
+    m = samples.measured
+    rows = [(float(t), float(a), float(w), m[i, 2:n], m[i, n + 2:2 * n], m[i, 2 * n + 2:], m[i, 0:2], m[i, n:n + 2],
+             m[i, 2 * n:2 * n + 2]) for i, (t, a, w) in enumerate(zip(samples.time, samples.azimuth, samples.omega))]
+    config = MonitorConfig(margin_period_s=0.0)
+
+    pipeline = MonitorPipeline(rotor, config, margin_executor=SynchronousExecutor())
+    start = time.process_time()
+    for row in rows:
+        if pipeline.append(*row):
+            pipeline.process()
+    pipeline.process()
+    per_sample = time.process_time() - start
+
+    pipeline = MonitorPipeline(rotor, config, margin_executor=SynchronousExecutor())
+    batch = SampleBatch.from_measured(samples.time, samples.azimuth, samples.omega, m)
+    start = time.process_time()
+    pipeline.ingest(batch)
+    batched = time.process_time() - start
+
+    # the parts, on the same data: identification alone, LCE (Jacobians + QR) alone
+    from grstab.identify import SlidingWindowIdentifier
+    from grstab.lce import SlidingWindowLCE
+    from grstab.model import jacobian
+
+    ident = SlidingWindowIdentifier(rotor, config.id_window_s, config.id_prior_std, config.id_instrument_delay)
+    start = time.process_time()
+    for lo in range(0, len(batch), 100):
+        sl = slice(lo, lo + 100)
+        ident.update(batch.stamps[sl], batch.azimuth[sl], batch.omega[sl], batch.q[sl], batch.qd[sl], batch.qdd[sl])
+        if lo % 100 == 0:
+            ident.estimate()
+    identification = time.process_time() - start
+    lce = SlidingWindowLCE(rotor.n_states, config.lce_exponents, config.window_steps, method=config.lce_method)
+    k = config.lce_decimation
+    start = time.process_time()
+    for lo in range(0, len(batch), 100):
+        sel = np.arange(lo, min(lo + 100, len(batch)), k)
+        states = np.concatenate([batch.q[sel], batch.qd[sel]], axis=1)
+        lce.push_many(jacobian(rotor, states, batch.azimuth[sel], batch.omega[sel, None]), np.full(sel.size, k / RATE_HZ))
+        lce.estimate()
+    lce_s = time.process_time() - start
+    return {"seconds": seconds, "per_sample": per_sample, "batched": batched, "identification": identification,
+            "lce": lce_s}
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a process (s)."""
+    fields = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / TICKS
+
+
+def children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in pathlib.Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def online(seconds: float, margin_period_s: float, domain_id: int) -> dict:
+    import rclpy
+    from gr_stability_msgs.msg import LyapunovSpectrum
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    env = isolated_ros_env(domain_id, OPENBLAS_NUM_THREADS="1")
+    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")})
+    monitor = start_node("gr_monitor", "gr_monitor_node", env, "-p", f"margin_period_s:={margin_period_s}")
+    sim = start_node("gr_sim", "gr_sim_node", env, "-p", "real_time:=true", "-p", "wait_for_subscribers:=1")
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    latencies = []
+    try:
+        node = rclpy.create_node("bench_monitor", context=context)
+
+        def on_lce(msg):
+            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            latencies.append((time.time_ns() - stamp_ns) * 1e-9)
+
+        node.create_subscription(LyapunovSpectrum, "/gr/stability/lce", on_lce,
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        warmup = 12.0  # the LCE window (10 s) fills, the first μ check runs
+        deadline = time.monotonic() + warmup
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        latencies.clear()
+        worker = children(monitor.pid)
+        cpu0, wall0 = cpu_seconds(monitor.pid), time.monotonic()
+        worker0 = sum(cpu_seconds(p) for p in worker)
+        deadline = wall0 + seconds
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        wall = time.monotonic() - wall0
+        share = (cpu_seconds(monitor.pid) - cpu0) / wall
+        worker_share = (sum(cpu_seconds(p) for p in worker) - worker0) / wall if worker else 0.0
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+        stop_node(sim)
+        stop_node(monitor)
+    lat = np.array(latencies)
+    return {"share": share, "worker_share": worker_share, "latency": lat, "wall": wall}
+
+
+def margin_duration(repeat: int = 3) -> tuple[float, float]:
+    rotor = sanches2013()
+    config = MonitorConfig()
+    request = MarginRequest(rotor, rotor.omega_nominal, (("stiffness", (0, 1, 2, 3)), ("damping", (0, 1, 2, 3))),
+                            config.n_h, config.discretization)
+    best = np.inf
+    for _ in range(repeat):
+        start = time.perf_counter()
+        compute_margins(request)
+        best = min(best, time.perf_counter() - start)
+    return best, config.margin_period_s
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="offline stream length (s of data)")
+    parser.add_argument("--online-seconds", type=float, default=20.0, help="online measuring interval (s)")
+    args = parser.parse_args()
+    print("## Monitor: throughput, CPU share, latency (`bench/bench_monitor.py`)\n")
+    print(f"{machine_info()}.\n")
+    off = offline(args.seconds)
+    print(f"Offline, {off['seconds']:g} s of a 1 kHz sanches2013 stream, no μ checks, CPU time of one core:\n")
+    print("| path | CPU s | real-time factor | target |")
+    print("|---|---|---|---|")
+    for name, key in (("node path: `append` per sample + `process`", "per_sample"),
+                      ("batch path (`analyze-bag`): `ingest`", "batched"),
+                      ("  identification alone (100-sample updates, estimate each)", "identification"),
+                      ("  LCE alone (Jacobians + economy QR, every 2nd sample)", "lce")):
+        target = ">= 50x" if key in ("per_sample", "batched") else ""
+        print(f"| {name} | {off[key]:.2f} | {off['seconds'] / off[key]:.0f}x | {target} |")
+    mu_s, period = margin_duration()
+    print(f"\nμ check at defaults (n_h 30, foh, stiffness + damping of 4 blades, Floquet checks): "
+          f"{mu_s:.2f} s (best of 3) every {period:g} s of data: {mu_s / period:.1%} of a core on average.\n")
+    print(f"Online over DDS, sim in real time at 1 kHz, {args.online_seconds:g} s measured after a 12 s warm-up:\n")
+    print("| μ checks | monitor CPU (share of one core) | μ worker process | LCE latency median / p95 / max (ms) | target |")
+    print("|---|---|---|---|---|")
+    for label, margin_period, domain in (("off (`margin_period_s:=0`)", 0.0, 78), (f"every {period:g} s (default)", period, 79)):
+        on = online(args.online_seconds, margin_period, domain)
+        lat = on["latency"] * 1e3
+        stats = (f"{np.median(lat):.1f} / {np.percentile(lat, 95):.1f} / {lat.max():.1f} ({lat.size} msgs)"
+                 if lat.size else "no LCE messages")
+        print(f"| {label} | {on['share']:.1%} | {on['worker_share']:.1%} | {stats} | <= 20 % without μ |")
+    print("\nLatency: arrival of a `/gr/stability/lce` message here minus its header stamp, which is the "
+          "stamp of the newest sample in its window (the simulator stamps samples with the wall clock "
+          "in real-time mode; sim and monitor publish in batches, at most one 10 Hz report period).")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
