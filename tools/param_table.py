@@ -1,0 +1,268 @@
+"""The nodes' parameter tables (and the monitor's topic table), generated from the code.
+
+    . ros2_ws/env.sh && python tools/param_table.py            # print every generated block
+    . ros2_ws/env.sh && python tools/param_table.py --write    # put them into the docs
+    . ros2_ws/env.sh && python tools/param_table.py --check    # exit 1 if a doc is out of date
+
+Sources, so that the tables say what the nodes declare:
+
+- ``gr_monitor_node``: its own ``preset``, ``damper_law``, ``cl_ratio`` and ``hardware_id``
+  (the ``self.declare_parameter("name", ...)`` calls of ``MonitorNode.__init__``, read with
+  ``ast`` and evaluated in the module's namespace) and every
+  :class:`grstab.pipeline.ParameterSpec` of ``grstab.pipeline.PARAMETERS`` with the descriptor
+  the node builds from it (``gr_monitor.monitor_node.descriptor``);
+- ``gr_sim_node``, ``gr_recorder_node``, ``gr_player_node``: their ``_declare_parameters``
+  method, run on a stand-in that records each ``declare_parameter(name, default, descriptor)``
+  call (no ``rclpy.init``, no node, no DDS; the modules are imported from the source tree).
+
+A generated block sits in a document between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``
+lines (see :data:`BLOCKS`); ``tests/test_docs.py`` fails when one is out of date.
+"""
+from __future__ import annotations
+
+import argparse
+import ast
+import importlib
+import inspect
+import pathlib
+import re
+import sys
+import textwrap
+from dataclasses import dataclass
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+for _path in (ROOT, ROOT / "gr_sim", ROOT / "gr_monitor"):  # the source tree, not an older install
+    if str(_path) not in sys.path:
+        sys.path.insert(0, str(_path))
+
+READ_ONLY_SUFFIX = " Read-only (set at start)."  # what the sim/recorder/player helpers append
+
+
+@dataclass(frozen=True)
+class Param:
+    """One declared parameter, as the docs show it."""
+
+    name: str
+    type: str
+    default: str
+    valid: str
+    live: bool
+    description: str
+
+
+# --- reading the declarations ----------------------------------------------------------------
+
+class _Recorder:
+    """Stands in for the node in ``_declare_parameters``: records the declarations."""
+
+    def __init__(self):
+        self.declared = []
+
+    def declare_parameter(self, name, value=None, descriptor=None, ignore_override=False):
+        self.declared.append((name, value, descriptor))
+
+
+def _declared_by_method(module_name: str, class_name: str) -> list[tuple]:
+    module = importlib.import_module(module_name)
+    recorder = _Recorder()
+    getattr(module, class_name)._declare_parameters(recorder)
+    return recorder.declared
+
+
+def _declared_inline(module_name: str, class_name: str) -> list[tuple]:
+    """``self.declare_parameter("literal name", default, descriptor)`` calls in ``__init__``."""
+    module = importlib.import_module(module_name)
+    init = getattr(module, class_name).__init__
+    tree = ast.parse(textwrap.dedent(inspect.getsource(init)))
+    found = []
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                and node.func.attr == "declare_parameter" and node.args
+                and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)):
+            values = [eval(compile(ast.Expression(arg), module.__file__, "eval"), vars(module))  # noqa: S307
+                      for arg in node.args[1:]]
+            found.append((node.lineno, (node.args[0].value, *values)))
+    return [declaration for _, declaration in sorted(found, key=lambda item: item[0])]
+
+
+# --- formatting ------------------------------------------------------------------------------
+
+def _number(x) -> str:
+    if isinstance(x, bool):
+        return str(x).lower()
+    if isinstance(x, int) or (isinstance(x, float) and x.is_integer() and abs(x) < 1e6):
+        return str(int(x)) if isinstance(x, int) else f"{x:.1f}"
+    text = f"{x:.6g}"
+    return re.sub(r"e([+-])0*(\d+)", lambda m: f"e{'-' if m.group(1) == '-' else ''}{m.group(2)}", text)
+
+
+def _bound(x) -> str:
+    if isinstance(x, float) and x.is_integer() and abs(x) < 1e6:
+        return str(int(x))
+    return _number(x)
+
+
+def _value(v) -> str:
+    if v is None:
+        return "unset"
+    if isinstance(v, str):
+        return f"`{v}`" if v else '`""`'
+    if isinstance(v, (list, tuple)):
+        return "`[" + ", ".join(repr(x) for x in v) + "]`"
+    return _number(v)
+
+
+def _type_name(default) -> str:
+    if hasattr(default, "name") and hasattr(default, "value") and not isinstance(default, (int, float, str)):
+        return {"STRING_ARRAY": "string[]", "DOUBLE_ARRAY": "double[]", "INTEGER_ARRAY": "int[]",
+                "BOOL_ARRAY": "bool[]", "STRING": "string", "DOUBLE": "double", "INTEGER": "int",
+                "BOOL": "bool"}[default.name]
+    if isinstance(default, bool):
+        return "bool"
+    if isinstance(default, int):
+        return "int"
+    if isinstance(default, float):
+        return "double"
+    if isinstance(default, str):
+        return "string"
+    if isinstance(default, (list, tuple)):
+        return "string[]" if all(isinstance(x, str) for x in default) else "array"
+    raise TypeError(f"unexpected default {default!r}")
+
+
+def _from_descriptor(name, default, descriptor) -> Param:
+    typed_only = not isinstance(default, (bool, int, float, str, list, tuple))  # a Parameter.Type
+    if descriptor.floating_point_range:
+        r = descriptor.floating_point_range[0]
+        valid = f"[{_bound(r.from_value)}, {_bound(r.to_value)}]"
+    elif descriptor.integer_range:
+        r = descriptor.integer_range[0]
+        valid = f"[{r.from_value}, {r.to_value}]"
+    elif descriptor.additional_constraints:
+        valid = descriptor.additional_constraints
+    else:
+        valid = "–"
+    description = descriptor.description
+    if descriptor.read_only and description.endswith(READ_ONLY_SUFFIX):
+        description = description[:-len(READ_ONLY_SUFFIX)]
+    return Param(name=name, type=_type_name(default), default="unset" if typed_only else _value(default),
+                 valid=valid, live=not descriptor.read_only, description=description)
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def markdown(params: list[Param]) -> str:
+    rows = ["| name | type | default | valid values | live | meaning |", "|---|---|---|---|---|---|"]
+    for p in params:
+        rows.append(f"| `{p.name}` | {p.type} | {_cell(p.default)} | {_cell(p.valid)} | "
+                    f"{'yes' if p.live else 'no'} | {_cell(p.description)} |")
+    return "\n".join(rows)
+
+
+# --- the nodes -------------------------------------------------------------------------------
+
+def monitor_parameters() -> list[Param]:
+    node = importlib.import_module("gr_monitor.monitor_node")
+    from grstab.pipeline import PARAMETERS
+
+    own = [_from_descriptor(*args) for args in _declared_inline("gr_monitor.monitor_node", "MonitorNode")]
+    specs = []
+    for spec in PARAMETERS:
+        p = _from_descriptor(spec.name, spec.default, node.descriptor(spec))
+        if spec.choices:  # the descriptor says "one of: a, b"; the table keeps it shorter
+            p = Param(**{**p.__dict__, "valid": " / ".join(f"`{c}`" for c in spec.choices)})
+        specs.append(p)
+    return own + specs
+
+
+def sim_parameters() -> list[Param]:
+    return [_from_descriptor(*args) for args in _declared_by_method("gr_sim.sim_node", "SimNode")]
+
+
+def recorder_parameters() -> list[Param]:
+    return [_from_descriptor(*args) for args in _declared_by_method("gr_monitor.recorder_node", "RecorderNode")]
+
+
+def player_parameters() -> list[Param]:
+    return [_from_descriptor(*args) for args in _declared_by_method("gr_monitor.player_node", "PlayerNode")]
+
+
+def monitor_topics() -> str:
+    """The monitor's topics with type and offered QoS, from ``grstab.outputs.TOPICS``."""
+    from grstab import outputs
+
+    rows = ["| topic | type | QoS (offered by the monitor) | what |", "|---|---|---|---|"]
+    for name in (outputs.LCE, outputs.MARGIN, outputs.BLADE_HEALTH, outputs.DIAGNOSTICS,
+                 outputs.DIAGNOSTICS_LATCHED):
+        t = outputs.TOPICS[name]
+        q = t.qos
+        history = "keep_all" if q.history == "keep_all" else f"keep_last {q.depth}"
+        rows.append(f"| `{t.name}` | `{t.type_name.replace('/msg/', '/')}` | {q.reliability}, {history}, {q.durability} | "
+                    f"{_cell(t.description)} |")
+    return "\n".join(rows)
+
+
+BLOCKS: dict[str, dict[str, callable]] = {
+    "docs/gr_sim.md": {"params": lambda: markdown(sim_parameters())},
+    "docs/gr_monitor.md": {"params": lambda: markdown(monitor_parameters()),
+                           "params-recorder": lambda: markdown(recorder_parameters()),
+                           "params-player": lambda: markdown(player_parameters())},
+    "README.md": {"topics-monitor": monitor_topics},
+}
+"""Document (relative to the repository) -> block name -> generator of the block's text."""
+
+
+# --- documents -------------------------------------------------------------------------------
+
+def replace_block(text: str, name: str, content: str) -> str:
+    """``text`` with the lines between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->`` set to
+    ``content``; ValueError if the markers are missing or not one pair."""
+    begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+    if text.count(begin) != 1 or text.count(end) != 1 or text.index(begin) > text.index(end):
+        raise ValueError(f"expected one {begin} ... {end} pair")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{begin}\n{content}\n{end}{tail}"
+
+
+def updated(path: str) -> tuple[str, str]:
+    """(current text, text with every generated block of ``path`` regenerated)."""
+    current = (ROOT / path).read_text()
+    text = current
+    for name, generate in BLOCKS[path].items():
+        try:
+            text = replace_block(text, name, generate())
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from None
+    return current, text
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--write", action="store_true", help="regenerate the blocks in the docs")
+    mode.add_argument("--check", action="store_true", help="exit 1 if a doc's blocks are out of date")
+    args = parser.parse_args(argv)
+    stale = []
+    for path, blocks in BLOCKS.items():
+        if args.write or args.check:
+            current, text = updated(path)
+            if text != current:
+                stale.append(path)
+                if args.write:
+                    (ROOT / path).write_text(text)
+        else:
+            for name, generate in blocks.items():
+                print(f"<!-- {path}: {name} -->\n{generate()}\n")
+    if args.check and stale:
+        print(f"out of date: {', '.join(stale)} (run python tools/param_table.py --write)", file=sys.stderr)
+        return 1
+    if args.write:
+        print(f"updated: {', '.join(stale)}" if stale else "all up to date")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
