@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import pathlib
+import subprocess
 import sys
 import time
 
@@ -109,14 +110,35 @@ def children(pid: int) -> list[int]:
         return []
 
 
-def online(seconds: float, margin_period_s: float, domain_id: int) -> dict:
+# A subscriber that only counts /gr/rotor_state messages, with the monitor's QoS: the cost of rclpy
+# itself (executor, take, deserialisation) at 1 kHz, the floor under any Python monitor node.
+BARE_SUBSCRIBER = """
+import rclpy
+from gr_stability_msgs.msg import RotorState
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+rclpy.init()
+node = rclpy.create_node("bare_subscriber")
+node.create_subscription(RotorState, "/gr/rotor_state", lambda msg: None,
+                         QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+"""
+
+
+def online(seconds: float, margin_period_s: float | None, domain_id: int) -> dict:
+    """``margin_period_s`` None: the bare subscriber instead of the monitor."""
     import rclpy
     from gr_stability_msgs.msg import LyapunovSpectrum
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     env = isolated_ros_env(domain_id, OPENBLAS_NUM_THREADS="1")
     os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")})
-    monitor = start_node("gr_monitor", "gr_monitor_node", env, "-p", f"margin_period_s:={margin_period_s}")
+    if margin_period_s is None:
+        monitor = subprocess.Popen([sys.executable, "-c", BARE_SUBSCRIBER], env=env)
+    else:
+        monitor = start_node("gr_monitor", "gr_monitor_node", env, "-p", f"margin_period_s:={margin_period_s}")
     sim = start_node("gr_sim", "gr_sim_node", env, "-p", "real_time:=true", "-p", "wait_for_subscribers:=1")
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id)
@@ -191,7 +213,9 @@ def main() -> int:
     print(f"Online over DDS, sim in real time at 1 kHz, {args.online_seconds:g} s measured after a 12 s warm-up:\n")
     print("| μ checks | monitor CPU (share of one core) | μ worker process | LCE latency median / p95 / max (ms) | target |")
     print("|---|---|---|---|---|")
-    for label, margin_period, domain in (("off (`margin_period_s:=0`)", 0.0, 78), (f"every {period:g} s (default)", period, 79)):
+    for label, margin_period, domain in (("off (`margin_period_s:=0`)", 0.0, 120),
+                                         (f"every {period:g} s (default)", period, 121),
+                                         ("reference: a bare rclpy subscriber (no monitor)", None, 122)):
         on = online(args.online_seconds, margin_period, domain)
         lat = on["latency"] * 1e3
         stats = (f"{np.median(lat):.1f} / {np.percentile(lat, 95):.1f} / {lat.max():.1f} ({lat.size} msgs)"

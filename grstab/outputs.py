@@ -47,8 +47,9 @@ def _reliable(depth: int, durability: str) -> QosProfile:
 
 
 TOPICS: dict[str, Topic] = {t.name: t for t in (
-    Topic(ROTOR_STATE, "gr_stability_msgs/msg/RotorState", _reliable(1000, "volatile"),
-          "measured rotor motion; depth = one second of samples (1000 at the default 1 kHz)"),
+    Topic(ROTOR_STATE, "gr_stability_msgs/msg/RotorState",
+          QosProfile(history="keep_all", depth=0, reliability="reliable", durability="volatile"),
+          "measured rotor motion, lossless: keep_all, a slow reader holds the simulator back"),
     Topic(SIM_TRUTH, "gr_stability_msgs/msg/SimTruth", _reliable(1, "transient_local"),
           "simulator ground truth (tests and plots only; the monitor never uses it)"),
     Topic(LCE, "gr_stability_msgs/msg/LyapunovSpectrum", _reliable(10, "volatile"),

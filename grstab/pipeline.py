@@ -223,16 +223,6 @@ class MonitorConfig:
         return flat
 
 
-def parameters_markdown() -> str:
-    """The parameter table of ``docs/gr_monitor.md`` (``python -m grstab.pipeline``)."""
-    rows = ["| parameter | default | unit | range | run time | meaning |", "|---|---|---|---|---|---|"]
-    for s in PARAMETERS:
-        valid = " / ".join(s.choices) if s.choices else f"[{s.low:g}, {s.high:g}]"
-        rows.append(f"| `{s.name}` | {s.default} | {s.unit} | {valid} | {'no' if s.read_only else 'yes'} | "
-                    f"{s.description} |")
-    return "\n".join(rows)
-
-
 # --- margin jobs -----------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -750,7 +740,3 @@ class MonitorPipeline:
         blades = diagnostics.blade_statuses(self.identified if self.identified.sample_count else None,
                                             self.rotor.n_blades, th)
         return [stability, *blades, diagnostics.input_status(self.input_stats(), message_age_s, valid_age_s, th)]
-
-
-if __name__ == "__main__":
-    print(parameters_markdown())

@@ -139,7 +139,9 @@ def test_topic_table_types_are_installed_and_latched_where_late_joiners_need_it(
         package, namespace, type_ = split_type_name(topic.type_name)
         assert hasattr(importlib.import_module(f"{package}.{namespace}"), type_)
         assert message_definition(topic.type_name).type_hash.startswith("RIHS01_")
-        assert topic.qos.reliability == "reliable" and topic.qos.depth >= 1
+        assert topic.qos.reliability == "reliable"
+        assert topic.qos.depth >= 1 or topic.qos.history == "keep_all"
+    assert outputs.TOPICS[outputs.ROTOR_STATE].qos.history == "keep_all"  # as the simulator offers it
     latched = {n for n, t in outputs.TOPICS.items() if t.qos.durability == "transient_local"}
     assert latched == {outputs.SIM_TRUTH, outputs.MARGIN, outputs.BLADE_HEALTH, outputs.DIAGNOSTICS_LATCHED}
     assert set(outputs.RESULT_TOPICS) <= set(outputs.TOPICS)

@@ -11,7 +11,7 @@ from grstab import diagnostics
 from grstab.excitation import ExcitationSettings
 from grstab.floquet import floquet_exponents, monodromy
 from grstab.pipeline import (PARAMETERS, EventReport, HealthReport, LceReport, MarginReport, MonitorConfig,
-                             MonitorPipeline, SampleBatch, parameters_markdown)
+                             MonitorPipeline, SampleBatch)
 from grstab.presets import sanches2013
 from grstab.simulate import RotorSimulator
 
@@ -251,4 +251,3 @@ def test_config_round_trip_and_read_only():
         pipe.reconfigure(dataclasses.replace(config, window_s=5.0))
     with pytest.raises(ValueError, match="lce_exponents"):
         MonitorPipeline(ROTOR, MonitorConfig(lce_exponents=13))
-    assert "| `margin_period_s` | 10.0 | s |" in parameters_markdown()

@@ -1,7 +1,7 @@
 """The main job (``make demo``): the stiffness-drift scenario, recorded, summarised and plotted.
 
-sanches2013 at 10 pi rad/s; all four lag stiffnesses drift from 0 at +0.1 %/s from t = 10 s until
-past the true ground-resonance onset (about +8.3 %). Simulator, monitor and recorder run as
+sanches2013 at 10 pi rad/s; all four lag stiffnesses drift from 0 at +0.15 %/s from t = 5 s until
+past the true ground-resonance onset (about +8.3 %, t ~ 61 s). Simulator, monitor and recorder run as
 separate ROS 2 processes (``tools/scenario.py``) in sim time, faster than real time. The bag
 goes to ``out/demo/<name>/``, the figure to ``out/demo/report.png``, and a short summary (margin
 over time, first WARN and ERROR against the true onset, identified aging) is printed.

@@ -39,6 +39,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from gr_stability_msgs.msg import BladeHealth, LyapunovSpectrum, RotorState, StabilityMargin
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -50,6 +51,7 @@ from grstab.pipeline import PARAMETERS, EventReport, MarginReport, MonitorConfig
 from grstab.presets import load_rotor
 
 DIAGNOSTICS_PERIOD_S = 1.0  # REP-107: about 1 Hz
+MAX_SAMPLES_PER_WAKEUP = 250  # a quarter of a second of 1 kHz input per executor wake-up
 POLL_PERIOD_S = 0.2  # steady clock: process samples left staged, collect finished margin checks
 
 
@@ -128,7 +130,8 @@ class MonitorNode(Node):
 
         # QoS as documented in grstab.outputs.TOPICS (the same table the bags record)
         self.publishers_by_topic = {
-            topic: self.create_publisher(msg_type, topic, rclpy_qos(outputs.TOPICS[topic].qos))
+            topic: self.create_publisher(msg_type, topic, rclpy_qos(outputs.TOPICS[topic].qos),
+                                         event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
             for topic, msg_type in ((outputs.LCE, LyapunovSpectrum), (outputs.MARGIN, StabilityMargin),
                                     (outputs.BLADE_HEALTH, BladeHealth), (outputs.DIAGNOSTICS, DiagnosticArray),
                                     (outputs.DIAGNOSTICS_LATCHED, DiagnosticArray))}
@@ -136,7 +139,12 @@ class MonitorNode(Node):
                               outputs.BLADE_HEALTH: BladeHealth}
         state_qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.VOLATILE)
-        self.create_subscription(RotorState, "/gr/rotor_state", self._on_state, state_qos)
+        # No default QoS-event handlers (incompatible QoS warnings): each is one more waitable that
+        # rclpy's executor re-adds to its wait set for every message, which at 1 kHz costs more
+        # CPU than the monitor's own work (bench/bench_monitor.py).
+        self.state_sub = self.create_subscription(
+            RotorState, "/gr/rotor_state", self._on_state, state_qos,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=steady)
         self.create_timer(POLL_PERIOD_S, self._process, clock=steady)
@@ -166,6 +174,19 @@ class MonitorNode(Node):
     # --- input ------------------------------------------------------------------------------
 
     def _on_state(self, msg: RotorState) -> None:
+        """One executor wake-up: this sample and every other one already queued (the simulator
+        publishes in batches; taking them here instead of one wait-set round per sample keeps
+        rclpy's executor overhead per batch, not per sample). At most MAX_SAMPLES_PER_WAKEUP, so
+        that timers and parameter services still get their turn when the input never pauses."""
+        self._ingest(msg)
+        for _ in range(MAX_SAMPLES_PER_WAKEUP - 1):
+            with self.state_sub.handle:
+                taken = self.state_sub.handle.take_message(RotorState, False)
+            if taken is None:
+                return
+            self._ingest(taken[0])
+
+    def _ingest(self, msg: RotorState) -> None:
         self._last_message = time.monotonic()
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         if self.pipeline.append(stamp, msg.azimuth, msg.omega, msg.lag_angle, msg.lag_rate, msg.lag_acceleration,

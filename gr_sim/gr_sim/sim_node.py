@@ -277,8 +277,9 @@ class SimNode(Node):
             self._behind_since = None
         elif self._behind_since is None:
             self._behind_since = self.sim.time
-            self.get_logger().warning(f"falling behind: {backlog / self.rate_hz:.2f} s of samples due; "
-                                      "lower rate_hz or substeps (or use real_time:=false)")
+            remedy = ("lower rate_hz or substeps (or use real_time:=false)" if self.real_time
+                      else "lower time_scale (0: unpaced), or a reader is holding the stream back")
+            self.get_logger().warning(f"falling behind: {backlog / self.rate_hz:.2f} s of samples due; {remedy}")
 
     def _stamp_ns(self, t: float) -> int:
         return self._epoch_ns + round(t * 1e9)

@@ -42,6 +42,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:  # `grstab ... | head`: the reader left; nothing to report
+        sys.stderr.close()
+        return 0
     except (CliError, ValueError, OSError) as exc:
         print(f"grstab: {exc}", file=sys.stderr)
         return 2
