@@ -208,7 +208,8 @@ BLOCKS: dict[str, dict[str, callable]] = {
     "docs/gr_sim.md": {"params": lambda: markdown(sim_parameters())},
     "docs/gr_monitor.md": {"params": lambda: markdown(monitor_parameters()),
                            "params-recorder": lambda: markdown(recorder_parameters()),
-                           "params-player": lambda: markdown(player_parameters())},
+                           "params-player": lambda: markdown(player_parameters()),
+                           "topics-monitor": monitor_topics},
     "README.md": {"topics-monitor": monitor_topics},
 }
 """Document (relative to the repository) -> block name -> generator of the block's text."""
