@@ -65,7 +65,8 @@ def main() -> None:
     batched = rates(args.points, args.repeat, lambda: max_multiplier(ltp.switched_monodromy(deltas, args.nh)))
     naive = rates(args.naive_points, args.repeat, lambda: [naive_max_multiplier(ltp, d, args.nh) for d in common])
 
-    print(machine_info())
+    print("## Brute-force Floquet grid (`bench/bench_floquet_grid.py`)\n")
+    print(machine_info() + "\n")
     print(f"sanches2013, Omega = 10 pi, 4 independent blade stiffnesses, switched n_h = {args.nh}, "
           f"{args.repeat} timed blocks each, chunks of {args.chunk} matrices\n")
     print("| evaluation | points per block | best monodromies/s | median monodromies/s |")

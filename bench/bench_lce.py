@@ -115,8 +115,9 @@ def rotor_section(steps, repeat):
 
     psi = SpeedProfile(omega).azimuth(dt * np.arange(1, steps + 1))
 
-    def ours(method):
-        states = RotorSimulator(rotor, dt, initial_state=state0).step(steps + 1).state
+    states = RotorSimulator(rotor, dt, initial_state=state0).step(steps + 1).state
+
+    def our_part(method):
         # lyapynov holds the Jacobian of the step's start; so do we here (elsewhere: its end)
         return lce.lce_along_trajectory(model.jacobian(rotor, states[:-1], psi - omega * dt, omega), dt,
                                         basis=np.eye(12), method=method).exponents
@@ -127,7 +128,8 @@ def rotor_section(steps, repeat):
     print(f"\n### 12-state rotor: hammond1974, saturated dampers C_L = 0, on the limit cycle, dt = T/128, {steps} steps\n")
     print("The same problem for both: the same model and RK4 trajectory (lyapynov through "
           "grstab.model.state_derivative, ours through RotorSimulator's fast path of the same model: equal to "
-          "round-off), the identity as start basis, raw SI coordinates, the model Jacobian of the step's start held over the step.\n")
+          "round-off), the identity as start basis, raw SI coordinates, the model Jacobian of the step's start held over the step. "
+          "lyapynov's LCE part is its total minus its trajectory; ours is timed on its own and added to our trajectory.\n")
     print("| | total (us/step) | trajectory (us/step) | LCE part (us/step) | largest | max diff. to lyapynov | "
           "ratio lyapynov/ours (total, LCE part) |")
     print("|---|---|---|---|---|---|---|")
@@ -135,8 +137,8 @@ def rotor_section(steps, repeat):
     print(f"| lyapynov.LCE | {1e6 * t_theirs / steps:.0f} | {1e6 * t_their_traj / steps:.0f} | "
           f"{1e6 * their_part / steps:.0f} | {theirs[0]:+.4f} | 0 | |")
     for method in lce.METHODS:
-        t_ours, exps = best_of(repeat, lambda: ours(method))
-        part = t_ours - t_our_traj
+        part, exps = best_of(repeat, lambda: our_part(method))  # Jacobians + propagators + QR, timed alone
+        t_ours = t_our_traj + part
         print(f"| grstab.lce, {method} | {1e6 * t_ours / steps:.0f} | {1e6 * t_our_traj / steps:.0f} | "
               f"{1e6 * part / steps:.0f} | {exps[0]:+.4f} | {np.abs(exps - theirs).max():.1e} | "
               f"{t_theirs / t_ours:.1f}, {their_part / part:.1f} |")
@@ -216,7 +218,7 @@ def main():
     args = parser.parse_args()
     print("## LCE benchmarks\n")
     print(f"command: `python bench/bench_lce.py --steps {args.steps} --repeat {args.repeat}`\n")
-    print(machine_info() + f"; OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}; "
+    print(machine_info() + f"; "
           f"load average at start {os.getloadavg()[0]:.2f}; lyapynov {lyapynov.__version__}")
     lorenz_section(5 * args.steps, args.repeat)
     rotor_section(args.steps // 2, max(1, args.repeat // 2))

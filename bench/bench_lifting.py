@@ -40,7 +40,8 @@ def main() -> None:
     args = parser.parse_args()
     ltp = UncertainLTP(sanches2013(), 10 * np.pi)
     deltas = np.random.default_rng(0).uniform(-0.2, 0.2, size=(1000, ltp.p))
-    print(machine_info())
+    print("## Lifted model build (`bench/bench_lifting.py`)\n")
+    print(machine_info() + "\n")
     print(f"sanches2013, Omega = 10 pi, p = {ltp.p} uncertain stiffnesses, best of {args.repeat}\n")
     print("| n_h | method | build (discretize + lift) s | 2013 MATLAB s | speed-up | close(Delta) ms "
           "| prod A_dp, 1000 Deltas, s | Deltas/s |")

@@ -10,6 +10,7 @@ import os
 import pathlib
 import signal
 import subprocess
+import threading
 import time
 
 from ament_index_python.packages import get_package_prefix
@@ -71,3 +72,66 @@ def wait_until(predicate, timeout: float, interval: float = 0.05) -> bool:
             return True
         time.sleep(interval)
     return bool(predicate())
+
+
+class TestNode:
+    """An rclpy node in this process, on its own context and DDS domain, spun in a thread: the
+    test side of a DDS test. Subclasses add their subscriptions and publishers to ``self.node``
+    (storing messages with :meth:`keeper`), then call :meth:`start`; :meth:`close` restores the
+    environment."""
+
+    def __init__(self, domain_id: int, name: str):
+        import rclpy
+
+        self.env = isolated_ros_env(domain_id)
+        self._saved = dict(os.environ)
+        os.environ.update(self.env)  # discovery settings are read from the environment at init
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.lock = threading.Lock()
+        self._clients = {}
+
+    def start(self) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def keeper(self, store: list, stamped: bool = False):
+        """A subscription callback appending each message to ``store`` (with ``stamped``:
+        ``(time.monotonic(), message)``), under the lock."""
+        def callback(msg):
+            with self.lock:
+                store.append((time.monotonic(), msg) if stamped else msg)
+        return callback
+
+    def snapshot(self, store: list) -> list:
+        with self.lock:
+            return list(store)
+
+    def set_parameters(self, node_name: str, timeout: float = 20.0, **values):
+        """Call ``/<node_name>/set_parameters``; returns the SetParametersResult of each parameter."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        if node_name not in self._clients:
+            self._clients[node_name] = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
+        client = self._clients[node_name]
+        assert client.wait_for_service(timeout_sec=timeout), f"/{node_name}/set_parameters not available"
+        request = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        future = client.call_async(request)
+        assert wait_until(future.done, 10.0)
+        return future.result().results
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+        self.thread.join(5.0)
+        os.environ.clear()
+        os.environ.update(self._saved)

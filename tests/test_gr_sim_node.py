@@ -2,21 +2,16 @@
 it), the test subscribes and calls its parameter service from an rclpy node in this process."""
 import math
 import os
-import threading
 import time
 
 import numpy as np
 import pytest
-import rclpy
 from ament_index_python.packages import get_package_prefix
 from gr_stability_msgs.msg import RotorState, SimTruth
-from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from ros_helpers import executable_path, isolated_ros_env, start_node, stop_node, wait_until
+from ros_helpers import TestNode, executable_path, start_node, stop_node, wait_until
 
 pytestmark = pytest.mark.dds
 
@@ -25,56 +20,23 @@ TRUTH_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durabili
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
-class Listener:
-    """An rclpy node in this process, on its own context and DDS domain, spun in a thread."""
+class Listener(TestNode):
+    """Subscribes what the simulator publishes and calls its parameter service."""
 
     def __init__(self, domain_id: int):
-        self.env = isolated_ros_env(domain_id)
-        self._saved = dict(os.environ)
-        os.environ.update(self.env)  # discovery settings are read from the environment at init
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("gr_sim_test_listener", context=self.context)
-        self.lock = threading.Lock()
+        super().__init__(domain_id, "gr_sim_test_listener")
         self.states, self.truths, self.clocks = [], [], []
-        self.node.create_subscription(RotorState, "/gr/rotor_state", self._keep(self.states), STATE_QOS)
-        self.node.create_subscription(SimTruth, "/gr/sim/truth", self._keep(self.truths), TRUTH_QOS)
-        self.node.create_subscription(Clock, "/clock", self._keep(self.clocks), CLOCK_QOS)
-        self.params = self.node.create_client(SetParameters, "/gr_sim/set_parameters")
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
-
-    def _keep(self, store):
-        def callback(msg):
-            with self.lock:
-                store.append(msg)
-        return callback
+        self.node.create_subscription(RotorState, "/gr/rotor_state", self.keeper(self.states), STATE_QOS)
+        self.node.create_subscription(SimTruth, "/gr/sim/truth", self.keeper(self.truths), TRUTH_QOS)
+        self.node.create_subscription(Clock, "/clock", self.keeper(self.clocks), CLOCK_QOS)
+        self.start()
 
     def count(self, store) -> int:
         with self.lock:
             return len(store)
 
-    def snapshot(self, store) -> list:
-        with self.lock:
-            return list(store)
-
     def set_parameters(self, **values):
-        """Call /gr_sim/set_parameters; returns the SetParametersResult of each parameter."""
-        assert self.params.wait_for_service(timeout_sec=10.0)
-        request = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-        future = self.params.call_async(request)
-        assert wait_until(future.done, 10.0)
-        return future.result().results
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
-        self.thread.join(5.0)
-        os.environ.clear()
-        os.environ.update(self._saved)
+        return super().set_parameters("gr_sim", **values)
 
 
 def stamp_ns(msg) -> int:

@@ -3,25 +3,19 @@ input faults, clean shutdown. The monitor runs in its own process (found like ``
 import array
 import itertools
 import math
-import os
-import threading
 import time
 
 import numpy as np
 import pytest
-import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from gr_stability_msgs.msg import BladeHealth, LyapunovSpectrum, RotorState, StabilityMargin
-from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from grstab.excitation import ExcitationSettings
 from grstab.presets import sanches2013
 from grstab.simulate import RotorSimulator
-from ros_helpers import isolated_ros_env, start_node, stop_node, wait_until
+from ros_helpers import TestNode, isolated_ros_env, start_node, stop_node, wait_until
 
 pytestmark = pytest.mark.dds
 
@@ -30,18 +24,12 @@ LATCHED = dict(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPoli
 LEVEL = {b"\x00": "OK", b"\x01": "WARN", b"\x02": "ERROR", b"\x03": "STALE"}
 
 
-class MonitorHarness:
+class MonitorHarness(TestNode):
     """An rclpy node in this process (own context and DDS domain, spun in a thread) that can feed
     /gr/rotor_state and records what the monitor publishes."""
 
     def __init__(self, domain_id: int):
-        self.env = isolated_ros_env(domain_id)
-        self._saved = dict(os.environ)
-        os.environ.update(self.env)  # discovery settings are read from the environment at init
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("gr_monitor_test_harness", context=self.context)
-        self.lock = threading.Lock()
+        super().__init__(domain_id, "gr_monitor_test_harness")
         self.received = {"lce": [], "margin": [], "health": [], "diagnostics": [], "latched": []}
         for key, msg_type, topic, qos in (
                 ("lce", LyapunovSpectrum, "/gr/stability/lce", QoSProfile(depth=100, **RELIABLE)),
@@ -49,20 +37,10 @@ class MonitorHarness:
                 ("health", BladeHealth, "/gr/blade_health", QoSProfile(depth=100, **LATCHED)),
                 ("diagnostics", DiagnosticArray, "/diagnostics", QoSProfile(depth=100, **RELIABLE)),
                 ("latched", DiagnosticArray, "/gr/monitor/diagnostics", QoSProfile(depth=1, **LATCHED))):
-            self.node.create_subscription(msg_type, topic, self._keep(self.received[key]), qos)
+            self.node.create_subscription(msg_type, topic, self.keeper(self.received[key]), qos)
         self.state_pub = self.node.create_publisher(
             RotorState, "/gr/rotor_state", QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1, **RELIABLE))
-        self.params = self.node.create_client(SetParameters, "/gr_monitor/set_parameters")
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
-
-    def _keep(self, store):
-        def callback(msg):
-            with self.lock:
-                store.append(msg)
-        return callback
+        self.start()
 
     def get(self, key) -> list:
         with self.lock:
@@ -89,11 +67,7 @@ class MonitorHarness:
         return [LEVEL[bytes(st.level)] for msg in self.get("diagnostics") for st in msg.status if name_part in st.name]
 
     def set_parameters(self, **values):
-        assert self.params.wait_for_service(timeout_sec=20.0)
-        request = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-        future = self.params.call_async(request)
-        assert wait_until(future.done, 10.0)
-        return future.result().results
+        return super().set_parameters("gr_monitor", **values)
 
     def wait_for_monitor(self, timeout: float = 30.0) -> bool:
         return wait_until(lambda: self.state_pub.get_subscription_count() > 0, timeout)
@@ -123,14 +97,6 @@ class MonitorHarness:
             if (i + 1) % chunk == 0 and i + 1 > chunk:
                 behind = max(stamps[: i + 1 - chunk])
                 wait_until(lambda: self.health_stamp() >= behind - 0.11, 10.0, interval=0.01)
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
-        self.thread.join(5.0)
-        os.environ.clear()
-        os.environ.update(self._saved)
 
 
 @pytest.fixture(scope="module")
@@ -194,8 +160,13 @@ def test_input_faults_counted_and_recovered(monitor, recorded):
     lengths = {i: 3 for i in range(2500, 2507)}  # 7 samples with 3 instead of 4 blades
     index = np.flatnonzero(keep)
     start = time.monotonic()
-    harness.publish(t[index], azimuth[index], omega[index], measured[index], 4,
-                    lag_length={j: 3 for j, i in enumerate(index) if i in lengths})
+    # the faults and the gap first; the input status must read WARN before the good data goes on
+    # (the monitor is fast enough to get through the hold time between two 1 Hz statuses)
+    for part in (index[s.time[index] < 8.0], index[s.time[index] >= 8.0]):
+        harness.publish(t[part], azimuth[part], omega[part], measured[part], 4,
+                        lag_length={j: 3 for j, i in enumerate(part) if i in lengths})
+        if part[0] == index[0]:
+            assert wait_until(lambda: harness.level("input") == "WARN", 10.0), harness.level("input")
     print(f"published {index.size} samples in {time.monotonic() - start:.1f} s")
 
     def counts():

@@ -1,21 +1,16 @@
 """gr_player_node over real DDS: a bag written by BagWriter is played to a listener in this process
 with its original timing (rate factor), /clock, topic selection, looping, and clean exits."""
-import os
 import signal
-import threading
-import time
 
 import pytest
-import rclpy
 from gr_stability_msgs.msg import LyapunovSpectrum, RotorState, SimTruth
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
 from bag_samples import LATCHED_QOS, LCE, ROTOR_STATE, SIM_TRUTH, START_NS, encoder, lce, rotor_state, sim_truth
 from grstab.bag import BagWriter, QosProfile
-from ros_helpers import isolated_ros_env, start_node, stop_node, wait_until
+from ros_helpers import TestNode, isolated_ros_env, start_node, stop_node, wait_until
 
 pytestmark = pytest.mark.dds
 
@@ -23,45 +18,21 @@ N_STATES = 100
 PERIOD_NS = 10_000_000  # the bag spans 0.99 s of log time
 
 
-class Listener:
-    """Raw subscriptions in this process, on their own context and DDS domain, spun in a thread."""
+class Listener(TestNode):
+    """Raw subscriptions to what the player publishes, with their arrival times."""
 
     def __init__(self, domain_id: int):
-        self.env = isolated_ros_env(domain_id)
-        self._saved = dict(os.environ)
-        os.environ.update(self.env)
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("gr_player_test_listener", context=self.context)
-        self.lock = threading.Lock()
+        super().__init__(domain_id, "gr_player_test_listener")
         self.received = {"/gr/rotor_state": [], "/gr/sim/truth": [], "/gr/stability/lce": [], "/clock": []}
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         for topic, cls, qos in (("/gr/rotor_state", RotorState, reliable), ("/gr/stability/lce", LyapunovSpectrum, reliable),
                                 ("/gr/sim/truth", SimTruth, QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)),
                                 ("/clock", Clock, QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT))):
-            self.node.create_subscription(cls, topic, self._keep(topic), qos, raw=True)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
-
-    def _keep(self, topic):
-        def callback(data):
-            with self.lock:
-                self.received[topic].append((time.monotonic(), data))
-        return callback
+            self.node.create_subscription(cls, topic, self.keeper(self.received[topic], stamped=True), qos, raw=True)
+        self.start()
 
     def get(self, topic):
-        with self.lock:
-            return list(self.received[topic])
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
-        self.thread.join(5.0)
-        os.environ.clear()
-        os.environ.update(self._saved)
+        return self.snapshot(self.received[topic])
 
 
 @pytest.fixture(scope="module")
