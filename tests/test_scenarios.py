@@ -123,9 +123,9 @@ def test_saturated_small_cl_is_a_limit_cycle_warn(tmp_path):
     lce = converged_largest(series, after_s=20.0)
     assert lce.size >= 20 and np.median(np.abs(lce)) < 0.02  # largest LCE ~ 0
     t, level, message = levels(series, diagnostics.STABILITY)
-    late = t >= 30.0
-    assert np.all(level[late] == diagnostics.WARN), message
-    assert "limit cycle" in message
+    late = (t >= 30.0) & (level != diagnostics.STALE)  # the statuses after the input stopped are STALE
+    assert late.sum() >= 5 and np.all(level[late] == diagnostics.WARN), message
+    assert summary["final_stability_level"] == "WARN" and "limit cycle" in summary["final_stability_message"]
     amplitude = np.rad2deg(np.abs(series.lag_angle[series.state_t > 30.0]).max())
     assert 0.005 < amplitude < 0.03  # a bounded cycle of about 0.015 deg (Tamer and Masarati)
 

@@ -101,6 +101,36 @@ def _stop(proc: subprocess.Popen, timeout: float) -> int:
     return proc.returncode
 
 
+RECORDED_OUTPUTS = ("/gr/stability/lce", "/gr/stability/margin", "/gr/blade_health", "/diagnostics")
+
+
+def _graph_node(domain_id: int):
+    """An rclpy context and node on ``domain_id`` with the nodes' discovery settings."""
+    import rclpy
+
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # as the nodes (read by rclpy.init)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    return context, rclpy.create_node("scenario_runner", context=context)
+
+
+def wait_for_subscribers(domain_id: int, topics, timeout_s: float) -> dict:
+    """Wait until every topic has a subscriber (the recorder's); topic -> whether it has one."""
+    import rclpy
+
+    context, node = _graph_node(domain_id)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            seen = {topic: node.count_subscribers(topic) > 0 for topic in topics}
+            if all(seen.values()) or time.monotonic() > deadline:
+                return seen
+            time.sleep(0.2)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
 def wait_for_monitor(domain_id: int, duration_s: float, timeout_s: float) -> str:
     """Wait until the monitor has processed the data up to ``duration_s`` and no μ check is running
     (its latched ``/gr/monitor/diagnostics``: ``data_stamp_s``, ``margin_busy``), so that stopping
@@ -110,12 +140,9 @@ def wait_for_monitor(domain_id: int, duration_s: float, timeout_s: float) -> str
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # as the nodes (read by rclpy.init)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id)
+    context, node = _graph_node(domain_id)
     seen = {"data_stamp_s": "-", "margin_busy": "-"}
     try:
-        node = rclpy.create_node("scenario_wait", context=context)
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
         def on_diagnostics(msg):
@@ -162,6 +189,12 @@ def run(name: str, bag_dir: pathlib.Path, domain_id: int = 87, time_scale: float
                      env, logs / "recorder.log")
     monitor = _node("gr_monitor", "gr_monitor_node", {"use_sim_time": True, **scenario.monitor}, env,
                     logs / "monitor.log")
+    # the recorder subscribes to a topic when it sees its publisher: wait until it has every
+    # monitor output (volatile topics lose what is published before), then start the simulator
+    seen = wait_for_subscribers(domain_id, RECORDED_OUTPUTS, timeout_s=60.0)
+    if not all(seen.values()):
+        raise RuntimeError(f"the recorder did not subscribe to {[t for t, ok in seen.items() if not ok]} "
+                           f"(see {logs / 'recorder.log'})")
     sim_params = {"real_time": False, "time_scale": scale, "duration_s": scenario.duration_s, "seed": seed,
                   "wait_for_subscribers": 2, **scenario.sim}
     say(f"{scenario.description}; {scenario.duration_s:g} s of sim time at {scale:g} x real time")
