@@ -74,7 +74,7 @@ def wait_until(predicate, timeout: float, interval: float = 0.05) -> bool:
     return bool(predicate())
 
 
-class TestNode:
+class DdsPeer:
     """An rclpy node in this process, on its own context and DDS domain, spun in a thread: the
     test side of a DDS test. Subclasses add their subscriptions and publishers to ``self.node``
     (storing messages with :meth:`keeper`), then call :meth:`start`; :meth:`close` restores the

@@ -11,7 +11,7 @@ from gr_stability_msgs.msg import RotorState, SimTruth
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from ros_helpers import TestNode, executable_path, start_node, stop_node, wait_until
+from ros_helpers import DdsPeer, executable_path, start_node, stop_node, wait_until
 
 pytestmark = pytest.mark.dds
 
@@ -20,7 +20,7 @@ TRUTH_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durabili
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
-class Listener(TestNode):
+class Listener(DdsPeer):
     """Subscribes what the simulator publishes and calls its parameter service."""
 
     def __init__(self, domain_id: int):

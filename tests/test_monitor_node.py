@@ -15,7 +15,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from grstab.excitation import ExcitationSettings
 from grstab.presets import sanches2013
 from grstab.simulate import RotorSimulator
-from ros_helpers import TestNode, isolated_ros_env, start_node, stop_node, wait_until
+from ros_helpers import DdsPeer, isolated_ros_env, start_node, stop_node, wait_until
 
 pytestmark = pytest.mark.dds
 
@@ -24,7 +24,7 @@ LATCHED = dict(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPoli
 LEVEL = {b"\x00": "OK", b"\x01": "WARN", b"\x02": "ERROR", b"\x03": "STALE"}
 
 
-class MonitorHarness(TestNode):
+class MonitorHarness(DdsPeer):
     """An rclpy node in this process (own context and DDS domain, spun in a thread) that can feed
     /gr/rotor_state and records what the monitor publishes."""
 

@@ -10,7 +10,7 @@ from rosgraph_msgs.msg import Clock
 
 from bag_samples import LATCHED_QOS, LCE, ROTOR_STATE, SIM_TRUTH, START_NS, encoder, lce, rotor_state, sim_truth
 from grstab.bag import BagWriter, QosProfile
-from ros_helpers import TestNode, isolated_ros_env, start_node, stop_node, wait_until
+from ros_helpers import DdsPeer, isolated_ros_env, start_node, stop_node, wait_until
 
 pytestmark = pytest.mark.dds
 
@@ -18,7 +18,7 @@ N_STATES = 100
 PERIOD_NS = 10_000_000  # the bag spans 0.99 s of log time
 
 
-class Listener(TestNode):
+class Listener(DdsPeer):
     """Raw subscriptions to what the player publishes, with their arrival times."""
 
     def __init__(self, domain_id: int):
