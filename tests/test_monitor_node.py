@@ -3,6 +3,7 @@ input faults, clean shutdown. The monitor runs in its own process (found like ``
 import array
 import itertools
 import math
+import os
 import time
 
 import numpy as np
@@ -202,3 +203,66 @@ def test_invalid_start_parameters_exit_with_the_reason(tmp_path, args, reason):
     finally:
         stop_node(proc)
     assert reason in log.read_text()
+
+
+def _margin_worker_pid(monitor_pid: int) -> int | None:
+    """The μ worker: the monitor's child process running multiprocessing's spawn_main (not its
+    resource tracker)."""
+    import pathlib
+
+    try:
+        children = pathlib.Path(f"/proc/{monitor_pid}/task/{monitor_pid}/children").read_text().split()
+    except OSError:
+        return None
+    for pid in map(int, children):
+        cmdline = pathlib.Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ")
+        if b"spawn_main" in cmdline and b"resource_tracker" not in cmdline:
+            return pid
+    return None
+
+
+def test_killed_margin_worker_is_replaced_and_checks_go_on(tmp_path, recorded):
+    """SIGKILL to the μ worker process in the middle of a check: that check counts as failed, the
+    node keeps running, a new worker takes the next checks (n_h 60: a check takes seconds)."""
+    import signal
+
+    harness = MonitorHarness(domain_id=next(DOMAINS))
+    log = tmp_path / "monitor.log"
+    proc = start_node("gr_monitor", "gr_monitor_node", harness.env, "-p", "window_s:=3.0", "-p", "id_window_s:=3.0",
+                      "-p", "margin_period_s:=2.0", "-p", "n_h:=60", log_path=log)
+    s = recorded
+
+    def publish(lo, hi):
+        part = (s.time >= lo) & (s.time < hi)
+        harness.publish(s.time[part], s.azimuth[part], s.omega[part], s.measured[part], 4)
+
+    def stamps():
+        return [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in harness.get("margin")]
+
+    try:
+        assert harness.wait_for_monitor(), log.read_text()
+        publish(0.0, 6.0)
+
+        def stability(key):
+            status = harness.status("stability")
+            return None if status is None else {kv.key: kv.value for kv in status.values}.get(key)
+        assert wait_until(lambda: stability("margin_busy") == "True", 60.0), log.read_text()
+        worker = _margin_worker_pid(proc.pid)
+        assert worker is not None, "no μ worker process found"
+        os.kill(worker, signal.SIGKILL)
+        # the data go on faster than real time: a check due while the new worker starts is skipped
+        # (never two at once), so feed the rest in two parts, each after a check came through
+        publish(6.0, 10.0)
+        assert wait_until(lambda: max(stamps(), default=-1.0) >= 6.0, 60.0), (stamps(), log.read_text())
+        publish(10.0, 14.0)
+        assert wait_until(lambda: max(stamps(), default=-1.0) >= 10.0, 60.0), (stamps(), log.read_text())
+        assert proc.poll() is None
+        assert int(stability("margin_failures")) >= 1 and "BrokenProcessPool" in stability("last_margin_error")
+        replaced = _margin_worker_pid(proc.pid)
+        assert replaced is not None and replaced != worker
+        margins = [m for m in harness.get("margin") if m.header.stamp.sec >= 10]
+        assert margins and all(m.floquet_confirmed and 0.07 < m.margin < 0.25 for m in margins)
+    finally:
+        code = stop_node(proc)
+        harness.close()
+    assert code == 0, log.read_text()

@@ -33,6 +33,7 @@ import dataclasses
 import math
 import multiprocessing
 import time
+from concurrent.futures.process import BrokenProcessPool
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -58,21 +59,35 @@ POLL_PERIOD_S = 0.2  # steady clock: process samples left staged, collect finish
 class MarginWorker:
     """A single worker process for the μ checks (the μ code holds the GIL for seconds).
 
-    ``submit`` returns a ``concurrent.futures.Future``; ``close`` terminates the worker at once
-    (a running check is abandoned), so Ctrl-C never waits for μ.
+    ``submit`` returns a ``concurrent.futures.Future``. A worker that dies (killed, out of
+    memory) fails its running check with ``BrokenProcessPool`` (the pipeline counts it as a
+    margin failure) and is replaced at the next submit, so later checks go on. ``close``
+    terminates the worker at once (a running check is abandoned): Ctrl-C never waits for μ.
     """
 
     def __init__(self):
-        self._pool = multiprocessing.get_context("spawn").Pool(1, initializer=margin_worker_init)
+        self.restarts = 0
+        self._executor = self._new_executor()
+
+    @staticmethod
+    def _new_executor() -> concurrent.futures.ProcessPoolExecutor:
+        return concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                                                      initializer=margin_worker_init)
 
     def submit(self, fn, *args) -> concurrent.futures.Future:
-        future = concurrent.futures.Future()
-        self._pool.apply_async(fn, args, callback=future.set_result, error_callback=future.set_exception)
-        return future
+        try:
+            return self._executor.submit(fn, *args)
+        except BrokenProcessPool:
+            self._executor.shutdown(wait=False, cancel_futures=True)
+            self._executor = self._new_executor()
+            self.restarts += 1
+            return self._executor.submit(fn, *args)
 
     def close(self) -> None:
-        self._pool.terminate()
-        self._pool.join()
+        # ProcessPoolExecutor has no public terminate: stop its (private) worker processes directly
+        for process in list((self._executor._processes or {}).values()):
+            process.terminate()
+        self._executor.shutdown(wait=False, cancel_futures=True)
 
 
 def descriptor(spec) -> ParameterDescriptor:
