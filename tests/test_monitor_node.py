@@ -266,3 +266,29 @@ def test_killed_margin_worker_is_replaced_and_checks_go_on(tmp_path, recorded):
         code = stop_node(proc)
         harness.close()
     assert code == 0, log.read_text()
+
+
+def test_hung_margin_check_is_abandoned_after_the_timeout(tmp_path, recorded):
+    """A check that takes longer than margin_timeout_s (here n_h = 400, minutes per check, and a
+    2 s timeout) is abandoned: its worker is stopped, the failure is reported, the node goes on."""
+    harness = MonitorHarness(domain_id=next(DOMAINS))
+    log = tmp_path / "monitor.log"
+    proc = start_node("gr_monitor", "gr_monitor_node", harness.env, "-p", "window_s:=3.0", "-p", "id_window_s:=3.0",
+                      "-p", "margin_period_s:=2.0", "-p", "n_h:=400", "-p", "margin_timeout_s:=2.0", log_path=log)
+    s = recorded
+    part = s.time < 4.0
+    try:
+        assert harness.wait_for_monitor(), log.read_text()
+        harness.publish(s.time[part], s.azimuth[part], s.omega[part], s.measured[part], 4)
+
+        def stability(key):
+            status = harness.status("stability")
+            return None if status is None else {kv.key: kv.value for kv in status.values}.get(key)
+        assert wait_until(lambda: stability("margin_failures") not in (None, "0"), 30.0), log.read_text()
+        assert "BrokenProcessPool" in stability("last_margin_error")
+        assert "ran longer than margin_timeout_s = 2 s" in log.read_text()
+        assert proc.poll() is None and not harness.get("margin")
+    finally:
+        code = stop_node(proc)
+        harness.close()
+    assert code == 0, log.read_text()

@@ -68,6 +68,7 @@ class MarginWorker:
     def __init__(self):
         self.restarts = 0
         self._executor = self._new_executor()
+        self._running: tuple[concurrent.futures.Future, float] | None = None  # (future, time.monotonic() at submit)
 
     @staticmethod
     def _new_executor() -> concurrent.futures.ProcessPoolExecutor:
@@ -76,17 +77,38 @@ class MarginWorker:
 
     def submit(self, fn, *args) -> concurrent.futures.Future:
         try:
-            return self._executor.submit(fn, *args)
+            future = self._executor.submit(fn, *args)
         except BrokenProcessPool:
             self._executor.shutdown(wait=False, cancel_futures=True)
             self._executor = self._new_executor()
             self.restarts += 1
-            return self._executor.submit(fn, *args)
+            future = self._executor.submit(fn, *args)
+        self._running = (future, time.monotonic())
+        return future
 
-    def close(self) -> None:
+    def abandon_if_older_than(self, timeout_s: float) -> bool:
+        """Stop the worker when the running check has taken more than ``timeout_s`` (a hung
+        check would otherwise block every later one); the check then fails with
+        ``BrokenProcessPool`` and the next submit starts a new worker. True if it did."""
+        if self._running is None:
+            return False
+        future, started = self._running
+        if future.done():
+            self._running = None
+            return False
+        if time.monotonic() - started <= timeout_s:
+            return False
+        self._terminate()
+        self._running = None
+        return True
+
+    def _terminate(self) -> None:
         # ProcessPoolExecutor has no public terminate: stop its (private) worker processes directly
         for process in list((self._executor._processes or {}).values()):
             process.terminate()
+
+    def close(self) -> None:
+        self._terminate()
         self._executor.shutdown(wait=False, cancel_futures=True)
 
 
@@ -126,6 +148,9 @@ class MonitorNode(Node):
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1.0, step=0.0)]))
         self.declare_parameter("hardware_id", "", ParameterDescriptor(
             description="hardware_id of the diagnostics statuses; empty = the rotor description's name", read_only=True))
+        self.declare_parameter("margin_timeout_s", 120.0, ParameterDescriptor(
+            description="Wall time after which a running mu check is abandoned (its worker process restarted) [s]",
+            floating_point_range=[FloatingPointRange(from_value=1.0, to_value=3600.0, step=0.0)]))
         for spec in PARAMETERS:
             self.declare_parameter(spec.name, spec.default, descriptor(spec))
         law = self.get_parameter("damper_law").value
@@ -232,6 +257,10 @@ class MonitorNode(Node):
 
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
+        timeout_s = self.get_parameter("margin_timeout_s").value
+        if self.worker.abandon_if_older_than(timeout_s):
+            self.get_logger().error(f"a mu check ran longer than margin_timeout_s = {timeout_s:g} s: abandoned, "
+                                    "its worker restarts with the next check")
         self._publish(self.pipeline.poll())
         statuses = self.pipeline.statuses(message_age_s=now - self._last_message, valid_age_s=now - self._last_valid)
         stamp = self.get_clock().now().nanoseconds * 1e-9
