@@ -41,8 +41,8 @@ def test_generated_tables_cover_every_declared_parameter():
     from grstab.pipeline import PARAMETERS
 
     monitor = [p.name for p in param_table.monitor_parameters()]
-    assert monitor[:4] == ["preset", "damper_law", "cl_ratio", "hardware_id"]
-    assert monitor[4:] == [s.name for s in PARAMETERS]
+    assert monitor[:5] == ["preset", "damper_law", "cl_ratio", "hardware_id", "margin_timeout_s"]
+    assert monitor[5:] == [s.name for s in PARAMETERS]
     sim = [p.name for p in param_table.sim_parameters()]
     assert len(sim) == len(set(sim)) and {"preset", "stiffness_aging", "rate_hz", "time_scale"} <= set(sim)
     assert [p.name for p in param_table.player_parameters()][0] == "bag"

@@ -6,7 +6,7 @@
 
 Sources, so that the tables say what the nodes declare:
 
-- ``gr_monitor_node``: its own ``preset``, ``damper_law``, ``cl_ratio`` and ``hardware_id``
+- ``gr_monitor_node``: its own ``preset``, ``damper_law``, ``cl_ratio``, ``hardware_id`` and ``margin_timeout_s``
   (the ``self.declare_parameter("name", ...)`` calls of ``MonitorNode.__init__``, read with
   ``ast`` and evaluated in the module's namespace) and every
   :class:`grstab.pipeline.ParameterSpec` of ``grstab.pipeline.PARAMETERS`` with the descriptor
