@@ -76,8 +76,7 @@ def omega_of(name):
 def case_margin(name, uncertain, blades, aging):
     rotor = rotor_of(name, aging)
     nominal = float(floquet.max_multiplier(floquet.monodromy(rotor, omega_of(name))))
-    if nominal >= 1.0:
-        pytest.skip(f"{name} is not stable at its nominal speed (max multiplier {nominal:.4f})")
+    assert nominal < 1.0, f"case chosen as stable: {name} has max multiplier {nominal:.4f}"  # a margin needs it
     return rotor, margin(name, uncertain, blades, aging=aging, omega=omega_of(name))
 
 
