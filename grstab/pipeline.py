@@ -45,7 +45,7 @@ from . import diagnostics
 from .diagnostics import Status, Thresholds
 from .identify import IdentificationResult, SlidingWindowIdentifier
 from .lce import METHODS as LCE_METHODS
-from .lce import SlidingWindowLCE, WindowEstimate
+from .lce import SlidingWindowLCE, WindowEstimate, rotor_state_scale
 from .model import Rotor, jacobian
 
 REJECT_REASONS = ("wrong_length", "not_finite", "implausible", "omega_out_of_range", "stamp_not_increasing")
@@ -90,6 +90,8 @@ class ParameterSpec:
 
 
 _TH = Thresholds()
+LCE_COORDINATES = ("si", "energy")
+
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("sample_rate_hz", 1000.0, "Hz", "expected rotor-state rate; sizes the LCE ring buffer",
                   10.0, 100000.0, read_only=True),
@@ -99,6 +101,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   1, 64, read_only=True),
     ParameterSpec("lce_method", "cn", "-", "one-step propagator of the QR method", choices=LCE_METHODS,
                   read_only=True),
+    ParameterSpec("lce_coordinates", "si", "-",
+                  "coordinates of the QR: si (raw SI state) or energy (grstab.lce.rotor_state_scale; steadier "
+                  "for windows under 5 s, slower to settle after a start)", choices=LCE_COORDINATES, read_only=True),
     ParameterSpec("lce_decimation", 2, "-", "push every k-th accepted sample to the LCE (QR step = k samples)",
                   1, 100, read_only=True),
     ParameterSpec("lce_pair_tol", 0.02, "1/s", "exponents closer than this are reported pair-averaged",
@@ -167,6 +172,7 @@ class MonitorConfig:
     window_s: float = _default("window_s")
     lce_exponents: int = _default("lce_exponents")
     lce_method: str = _default("lce_method")
+    lce_coordinates: str = _default("lce_coordinates")
     lce_decimation: int = _default("lce_decimation")
     lce_pair_tol: float = _default("lce_pair_tol")
     lce_zero_tol: float = _default("lce_zero_tol")
@@ -441,7 +447,8 @@ class MonitorPipeline:
                                                   cfg.id_instrument_delay, cfg.id_model_sigma)
         self.lce = SlidingWindowLCE(self.rotor.n_states, cfg.lce_exponents, cfg.window_steps, method=cfg.lce_method,
                                     pair_tol=cfg.lce_pair_tol, zero_tol=cfg.lce_zero_tol,
-                                    convergence_tol=cfg.lce_convergence_tol, gap_factor=1e12)
+                                    convergence_tol=cfg.lce_convergence_tol, gap_factor=1e12,
+                                    state_scale=rotor_state_scale(self.rotor) if cfg.lce_coordinates == "energy" else None)
         self.identified: IdentificationResult = self.identifier.estimate()
         self.latest_lce: WindowEstimate | None = None
         self.latest_margins = {}

@@ -251,3 +251,23 @@ def test_config_round_trip_and_read_only():
         pipe.reconfigure(dataclasses.replace(config, window_s=5.0))
     with pytest.raises(ValueError, match="lce_exponents"):
         MonitorPipeline(ROTOR, MonitorConfig(lce_exponents=13))
+
+
+def test_energy_coordinates_steady_a_short_window():
+    """lce_coordinates: the same 3 s window over the same 25 s stream, in raw SI and in energy
+    coordinates: both centre on the Floquet exponent (-0.091 1/s); the energy coordinates spread
+    far less once settled (the finite-window fluctuation of a non-normal system)."""
+    sim = RotorSimulator(ROTOR, 1e-3, excitation=ExcitationSettings(force_std=200.0),
+                         noise_std={"lag_angle": 1e-5, "lag_rate": 1e-4, "lag_acceleration": 1e-2}, seed=3)
+    s = sim.step(25000)
+    batch = SampleBatch.from_measured(s.time, s.azimuth, s.omega, s.measured)
+    settled = {}
+    for coordinates in ("si", "energy"):
+        pipe = MonitorPipeline(ROTOR, MonitorConfig(window_s=3.0, margin_period_s=0.0, lce_coordinates=coordinates))
+        reports = [r for r in pipe.ingest(batch) if isinstance(r, LceReport) and r.stamp > 15.0]
+        settled[coordinates] = np.array([r.estimate.exponents[0] for r in reports])
+    for values in settled.values():
+        assert np.median(values) == pytest.approx(-0.091, abs=0.01)
+    assert np.std(settled["energy"]) < 0.005 < 0.02 < np.std(settled["si"])
+    with pytest.raises(ValueError, match="lce_coordinates"):
+        MonitorConfig.from_parameters({**MonitorConfig().parameters(), "lce_coordinates": "polar"})
