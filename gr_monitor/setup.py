@@ -21,6 +21,7 @@ setup(
             "gr_monitor_node = gr_monitor.monitor_node:main",
             "gr_recorder_node = gr_monitor.recorder_node:main",
             "gr_player_node = gr_monitor.player_node:main",
+            "gr_foxglove_bridge = gr_monitor.foxglove_bridge:main",
         ]
     },
 )
