@@ -35,7 +35,18 @@ Estimation: **instrumental variables** over a sliding window, with a Bayesian pr
   about the prior's uncertainty; a parameter whose nominal is 0 (no column) is exactly the prior.
 - Window: a ring of per-block sums (``A, b, S, Phi^T Phi, Phi^T y, y^T y``, count; one block per
   ``window_s / blocks`` s of data time), so old data leave exactly and nothing winds up when
-  excitation stops. Instruments need ``delay`` consecutive samples: after a gap
+  excitation stops.
+- **Trend (lag compensation).** The window mean lags a drifting parameter by half the window.
+  The blocks also hold the sums of the *augmented* regression ``theta(t) = theta_0 + theta_1 (t - c)``
+  (regressors ``[phi, phi tau]``, instruments ``[z, z tau]``, ``tau = t - block start``; shifting
+  each block to the common reference ``c`` is the congruence ``T S T^T`` with
+  ``T = [[I, 0], [delta I, I]]``), so the same 2SLS gives the value at the newest sample and the
+  rate ``theta_1``, with their covariance (prior on the rate: ``prior_std / window_s`` per s).
+  A parameter whose rate is significant (``|theta_1| > rate_sigma * std``) is reported at the
+  newest sample (no lag); the others by the window mean, whose variance is four times smaller.
+- **Restart** (:meth:`SlidingWindowIdentifier.restart`): after an abrupt change (found by
+  :mod:`grstab.changepoint` on these block sums) a blade's window starts at the change, so the new
+  state is learnt from post-change data only. Instruments need ``delay`` consecutive samples: after a gap
   (:meth:`SlidingWindowIdentifier.break_continuity`) the first ``delay`` samples only prime them.
   Coloured sensor noise must decorrelate within the delay.
 """
@@ -63,6 +74,9 @@ class IdentificationResult:
     std. ``rotor`` is the model for the LCE and the margin: the nominal rotor with each identified
     deviation applied where it is significant (``|d| > model_sigma * std``) and the nominal value
     elsewhere (a posterior mean that the data barely moved from the prior is no evidence).
+    ``*_rate`` and ``*_rate_std`` (1/s): the trend of each deviation over the window and its
+    1-sigma uncertainty (``inf``: not estimated). Where the rate is significant, the deviation is
+    the trend's value at the newest sample instead of the window mean (lag-compensated).
     """
 
     stiffness_deviation: np.ndarray
@@ -75,6 +89,19 @@ class IdentificationResult:
     window_s: float
     sample_count: int
     rotor: Rotor
+    stiffness_rate: np.ndarray = None
+    stiffness_rate_std: np.ndarray = None
+    damping_rate: np.ndarray = None
+    damping_rate_std: np.ndarray = None
+
+    def __post_init__(self):
+        n = self.stiffness_deviation.shape
+        for name in ("stiffness_rate", "damping_rate"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros(n))
+        for name in ("stiffness_rate_std", "damping_rate_std"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(n, np.inf))
 
 
 @dataclass(frozen=True)
@@ -122,16 +149,17 @@ class BladeEquations:
 
 class SlidingWindowIdentifier:
     """Sliding-window instrumental-variable estimate of ``theta_k = [dK_k, dC_k, dchi_k]`` per
-    blade, with a zero-mean Gaussian prior (see the module docstring).
+    blade and of its rate, with a zero-mean Gaussian prior (see the module docstring).
 
     ``window_s`` (s) of data time, held in a ring of ``blocks`` blocks of ``window_s / blocks`` s
     (plus the one being filled); ``prior_std``: 1-sigma width of the prior on each relative
     deviation; ``delay``: instrument delay in samples; ``model_sigma``: significance a deviation
-    needs to enter :attr:`IdentificationResult.rotor`.
+    needs to enter :attr:`IdentificationResult.rotor`; ``rate_sigma``: significance a rate needs
+    for the deviation to be reported at the newest sample (``inf``: always the window mean).
     """
 
     def __init__(self, rotor: Rotor, window_s: float, prior_std: float = 1.0, delay: int = 5,
-                 model_sigma: float = 3.0, blocks: int = 20):
+                 model_sigma: float = 3.0, blocks: int = 40, rate_sigma: float = 3.0):
         if not window_s > 0.0:
             raise ValueError(f"window_s: must be positive, got {window_s}")
         if not prior_std > 0.0:
@@ -140,36 +168,47 @@ class SlidingWindowIdentifier:
             raise ValueError(f"delay: must be an integer >= 1 (samples), got {delay}")
         if not model_sigma >= 0.0:
             raise ValueError(f"model_sigma: must be >= 0, got {model_sigma}")
+        if not rate_sigma >= 0.0:
+            raise ValueError(f"rate_sigma: must be >= 0, got {rate_sigma}")
         if blocks < 2:
             raise ValueError(f"blocks: need at least 2, got {blocks}")
         self.rotor = rotor
         self.model_sigma = float(model_sigma)
+        self.rate_sigma = float(rate_sigma)
         self.equations = BladeEquations.of(rotor)
         self.window_s = float(window_s)
         self.prior_std = float(prior_std)
+        self.rate_prior_std = self.prior_std / self.window_s
         self.delay = int(delay)
         self.block_s = self.window_s / blocks
-        slots, n, p = blocks + 2, rotor.n_blades, N_PARAMETERS
-        # per block, per blade (units N m and products of them)
-        self._sums = {"zphi": np.zeros((slots, n, p, p)), "zy": np.zeros((slots, n, p)), "zz": np.zeros((slots, n, p, p)),
-                      "phiphi": np.zeros((slots, n, p, p)), "phiy": np.zeros((slots, n, p)), "yy": np.zeros((slots, n))}
+        slots, n, q = blocks + 2, rotor.n_blades, 2 * N_PARAMETERS
+        # per block, per blade, augmented ([., . tau], tau from the block start): units N m and products
+        self._sums = {"zphi": np.zeros((slots, n, q, q)), "zy": np.zeros((slots, n, q)), "zz": np.zeros((slots, n, q, q)),
+                      "phiphi": np.zeros((slots, n, q, q)), "phiy": np.zeros((slots, n, q)), "yy": np.zeros((slots, n))}
         self._count = np.zeros(slots, dtype=np.int64)
         self._index = np.full(slots, -1, dtype=np.int64)  # block index floor(stamp / block_s); -1: empty
         self._t_first = np.zeros(slots)
         self._t_last = np.zeros(slots)
         self._newest = -np.inf
-        self._recent = np.zeros((0, n, p))  # regressors of the last `delay` samples: the next instruments
+        self._start = np.full(n, -np.inf)  # per blade: data before this stamp is forgotten (restart)
+        self._recent = np.zeros((0, n, N_PARAMETERS))  # regressors of the last `delay` samples: the next instruments
 
     def reset(self) -> None:
         """Forget all data (after a time reset of the stream)."""
         self._index[:] = -1
         self._count[:] = 0
         self._newest = -np.inf
+        self._start[:] = -np.inf
         self.break_continuity()
 
     def break_continuity(self) -> None:
         """The next sample does not follow the last one (a gap): restart the instruments."""
         self._recent = self._recent[:0]
+
+    def restart(self, stamp: float, blades) -> None:
+        """Forget the data of ``blades`` (0-based) before ``stamp`` (s; a block boundary, see
+        :meth:`block_sums`): their window starts again at an abrupt change."""
+        self._start[np.asarray(blades, dtype=int)] = float(stamp)
 
     def update(self, stamps, psi, omega, q, qd, qdd) -> None:
         """Add m consecutive samples (stamps (m,) in s, increasing across calls; other arrays as in
@@ -194,7 +233,10 @@ class SlidingWindowIdentifier:
                     arr[slot] = 0.0
                 self._count[slot] = 0
                 self._t_first[slot] = stamps[lo]
-            zs, ps, ys = z[lo:hi], phi[lo:hi], y[lo:hi]
+            tau = (stamps[lo:hi] - index[lo] * self.block_s)[:, None, None]
+            zs = np.concatenate([z[lo:hi], z[lo:hi] * tau], axis=2)
+            ps = np.concatenate([phi[lo:hi], phi[lo:hi] * tau], axis=2)
+            ys = y[lo:hi]
             self._sums["zphi"][slot] += np.einsum("mki,mkj->kij", zs, ps)
             self._sums["zy"][slot] += np.einsum("mki,mk->ki", zs, ys)
             self._sums["zz"][slot] += np.einsum("mki,mkj->kij", zs, zs)
@@ -207,46 +249,70 @@ class SlidingWindowIdentifier:
             self._newest = stamps[-1]
 
     def _live(self) -> np.ndarray:
-        """Mask of the blocks inside the window (their newest sample is within ``window_s``)."""
-        return (self._index >= 0) & (self._t_last > self._newest - self.window_s)
+        """Mask (slots, N) of the blocks inside each blade's window: newest sample within
+        ``window_s``, first sample not before the blade's restart."""
+        in_window = (self._index >= 0) & (self._t_last > self._newest - self.window_s)
+        return in_window[:, None] & (self._t_first[:, None] >= self._start[None, :])
 
     @property
     def sample_count(self) -> int:
-        return int(self._count[self._live()].sum())
+        """Samples in the window (of the blade with the most, after a restart)."""
+        return int((self._count[:, None] * self._live()).sum(axis=0).max(initial=0))
+
+    def block_sums(self) -> BlockSums:
+        """The window's blocks in time order, constant-model sums only (see :class:`BlockSums`)."""
+        in_window = (self._index >= 0) & (self._t_last > self._newest - self.window_s)
+        order = np.flatnonzero(in_window)[np.argsort(self._index[in_window])]
+        p = N_PARAMETERS
+        sums = {name: (arr[order][..., :p, :p] if arr.ndim == 4 else arr[order][..., :p] if arr.ndim == 3 else arr[order])
+                for name, arr in self._sums.items()}
+        live = self._t_first[order][:, None] >= self._start[None, :]
+        return BlockSums(self._index[order] * self.block_s, self._t_last[order], self._count[order], live, sums)
 
     def estimate(self) -> IdentificationResult:
         """The posterior mean and standard deviation over the current window."""
         live = self._live()
-        sums = {name: arr[live].sum(axis=0) for name, arr in self._sums.items()}
-        count = int(self._count[live].sum())
-        span = float(self._t_last[live].max() - self._t_first[live].min()) if count else 0.0
-        n = self.rotor.n_blades
-        informative = np.einsum("kii->ki", sums["phiphi"]) > 0.0  # (N, 3): columns with any signal
-        dof = count - informative.sum(axis=1)
-        # 2SLS normal equations, A^T S^-1 A and A^T S^-1 b; columns without signal get S = 1 there
-        zz = sums["zz"] + np.einsum("ki,ij->kij", (~informative).astype(float), np.eye(N_PARAMETERS))
-        weight = np.einsum("kji,kjl->kil", sums["zphi"], np.linalg.solve(zz, np.eye(N_PARAMETERS)[None]))
-        normal = np.einsum("kij,kjl->kil", weight, sums["zphi"])
-        rhs = np.einsum("kij,kj->ki", weight, sums["zy"])
-        known = dof > 0
-        theta = np.zeros((n, N_PARAMETERS))
-        floor = np.maximum(1e-24 * sums["yy"] / max(count, 1), 1e-300)  # exact (noise-free) data
-        for _ in range(2):  # residual variance at nominal first, then at the estimate
-            rss = (sums["yy"] - 2.0 * np.einsum("ki,ki->k", theta, sums["phiy"])
-                   + np.einsum("ki,kij,kj->k", theta, sums["phiphi"], theta))
-            noise_var = np.where(known, np.maximum(rss / np.maximum(dof, 1), floor), np.inf)
-            precision = normal / noise_var[:, None, None] + np.eye(N_PARAMETERS) / self.prior_std**2
-            cov = np.linalg.inv(precision)
-            theta = np.einsum("kij,kj->ki", cov, rhs / noise_var[:, None])
+        counts = (self._count[:, None] * live).sum(axis=0)  # (N,)
+        count = int(counts.max(initial=0))
+        any_live = live.any(axis=1)
+        span = float(self._t_last[any_live].max() - self._t_first[any_live].min()) if count else 0.0
+        p, q = N_PARAMETERS, 2 * N_PARAMETERS
+        # shift every block's moments to the newest sample: u(t - c) = T(delta) u(t - b), delta = b - c
+        delta = self._index * self.block_s - (self._newest if np.isfinite(self._newest) else 0.0)
+        shift = np.broadcast_to(np.eye(q), (delta.size, q, q)).copy()
+        shift[:, p:, :p] = delta[:, None, None] * np.eye(p)
+        w = live.astype(float)
+        shift_t = np.swapaxes(shift, 1, 2)[:, None]
+        shift = shift[:, None]
+        sums = {name: np.einsum("sk,sk...->k...", w, shift @ self._sums[name] @ shift_t) for name in ("zphi", "zz", "phiphi")}
+        sums.update({name: np.einsum("sk,sk...->k...", w, (shift @ self._sums[name][..., None])[..., 0])
+                     for name in ("zy", "phiy")})
+        sums["yy"] = np.einsum("sk,sk->k", w, self._sums["yy"])
+        constant = {name: (arr[..., :p, :p] if arr.ndim == 3 else arr[..., :p] if arr.ndim == 2 else arr)
+                    for name, arr in sums.items()}
+        theta, cov, noise_var = iv_posterior(constant, counts, np.full(p, self.prior_std))
+        trend, trend_cov, _ = iv_posterior(sums, counts, np.r_[np.full(p, self.prior_std),
+                                                               np.full(p, self.rate_prior_std)])
         std = np.sqrt(np.einsum("kii->ki", cov))
-        return self._result(theta, std, np.where(known, np.sqrt(noise_var), np.nan), span, count)
+        trend_std = np.sqrt(np.einsum("kii->ki", trend_cov))
+        rate, rate_std = trend[:, p:], trend_std[:, p:]
+        informative = np.einsum("kii->ki", constant["phiphi"]) > 0.0
+        rate_std = np.where(informative & (counts[:, None] > 0), rate_std, np.inf)
+        drifting = np.abs(rate) > self.rate_sigma * rate_std
+        theta = np.where(drifting, trend[:, :p], theta)
+        std = np.where(drifting, trend_std[:, :p], std)
+        known = np.isfinite(noise_var)
+        return self._result(theta, std, np.where(drifting, rate, 0.0), rate_std,
+                            np.where(known, np.sqrt(noise_var), np.nan), span, count)
 
-    def _result(self, theta, std, residual_std, span, count) -> IdentificationResult:
+    def _result(self, theta, std, rate, rate_std, residual_std, span, count) -> IdentificationResult:
         nominal = self.rotor
         deviation = np.maximum(theta, -1.0)  # a property cannot go negative
         slope_known = nominal.lag_damping > 0.0
         damping = np.where(slope_known, deviation[:, 1], deviation[:, 2])
         damping_std = np.where(slope_known, std[:, 1], std[:, 2])
+        damping_rate = np.where(slope_known, rate[:, 1], rate[:, 2])
+        damping_rate_std = np.where(slope_known, rate_std[:, 1], rate_std[:, 2])
         applied = np.where(np.abs(deviation) > self.model_sigma * std, deviation, 0.0)
         identified = nominal.replace(
             lag_stiffness=nominal.lag_stiffness * (1.0 + applied[:, 0]),
@@ -258,4 +324,57 @@ class SlidingWindowIdentifier:
             damping_deviation=damping, damping_std=damping_std,
             chi_bar_deviation=deviation[:, 2], chi_bar_std=std[:, 2],
             residual_std=residual_std, window_s=float(span), sample_count=int(count), rotor=identified,
+            stiffness_rate=rate[:, 0], stiffness_rate_std=rate_std[:, 0],
+            damping_rate=damping_rate, damping_rate_std=damping_rate_std,
         )
+
+
+@dataclass(frozen=True)
+class BlockSums:
+    """The identification window's blocks in time order (b blocks), for change detection.
+
+    ``start`` (b,) s: block start times (block boundaries); ``end`` (b,) s: newest sample of each;
+    ``count`` (b,) samples; ``live`` (b, N): the block is in that blade's window (not before its
+    restart); ``sums``: the constant-model IV sums per block and blade, as
+    :func:`iv_posterior` takes them with a leading block axis (``zphi`` (b, N, 3, 3), ...).
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+    count: np.ndarray
+    live: np.ndarray
+    sums: dict
+
+
+def iv_posterior(sums: dict, count, prior_std) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Two-stage least squares with a zero-mean Gaussian prior, batched over leading axes.
+
+    ``sums``: ``zphi, zz, phiphi`` (..., P, P), ``zy, phiy`` (..., P), ``yy`` (...) — the
+    instrument/regressor/target moment sums of the window; ``count`` (...) samples in them;
+    ``prior_std`` (P,) prior 1-sigma per parameter. Returns the posterior mean (..., P), its
+    covariance (..., P, P) and the residual variance (...) (``inf`` where there are no data).
+    Columns without signal (``phiphi`` diagonal 0) keep the prior.
+    """
+    prior_std = np.asarray(prior_std, dtype=float)
+    n_par = prior_std.size
+    eye = np.eye(n_par)
+    count = np.asarray(count)
+    informative = np.einsum("...ii->...i", sums["phiphi"]) > 0.0
+    dof = count - informative.sum(axis=-1)
+    # 2SLS normal equations, A^T S^-1 A and A^T S^-1 b; columns without signal get S = 1 there
+    zz = sums["zz"] + (~informative)[..., None] * eye
+    weight = np.swapaxes(np.linalg.solve(zz, sums["zphi"]), -1, -2)  # A^T S^-1 (S symmetric)
+    normal = weight @ sums["zphi"]
+    rhs = np.einsum("...ij,...j->...i", weight, sums["zy"])
+    known = dof > 0
+    theta = np.zeros(rhs.shape)
+    floor = np.maximum(1e-24 * sums["yy"] / np.maximum(count, 1), 1e-300)  # exact (noise-free) data
+    prior_precision = eye / prior_std**2
+    for _ in range(2):  # residual variance at nominal first, then at the estimate
+        rss = (sums["yy"] - 2.0 * np.einsum("...i,...i->...", theta, sums["phiy"])
+               + np.einsum("...i,...ij,...j->...", theta, sums["phiphi"], theta))
+        noise_var = np.where(known, np.maximum(rss / np.maximum(dof, 1), floor), np.inf)
+        precision = normal / noise_var[..., None, None] + prior_precision
+        cov = np.linalg.inv(precision)
+        theta = np.einsum("...ij,...j->...i", cov, rhs / noise_var[..., None])
+    return theta, cov, noise_var
