@@ -107,11 +107,16 @@ def test_not_a_bag(tmp_path):
     with pytest.raises(BagError, match="does not exist"):
         BagReader(tmp_path / "nowhere")
     (tmp_path / "empty").mkdir()
-    with pytest.raises(BagError, match="no metadata.yaml"):
+    with pytest.raises(BagError, match="is not a bag: it holds neither metadata.yaml nor .mcap files"):
         BagReader(tmp_path / "empty")
+    (tmp_path / "killed").mkdir()
+    (tmp_path / "killed" / "killed_0.mcap").write_bytes(b"\x89MCAP0\r\n")
+    with pytest.raises(BagError, match="no metadata.yaml"):
+        BagReader(tmp_path / "killed")
     (tmp_path / "text.mcap").write_text("hello, not an MCAP file at all\n" * 10)
-    with pytest.raises(BagError, match="not a complete MCAP file"):
+    with pytest.raises(BagError, match=r"is not an MCAP file \(it does not start with the MCAP magic\)") as err:
         BagReader(tmp_path / "text.mcap")
+    assert "recover" not in str(err.value)  # not a killed recording: no hint to recover it
     (tmp_path / "short.mcap").write_bytes(b"\x89MCAP0\r\n")
     with pytest.raises(BagError, match="not a complete MCAP file"):
         BagReader(tmp_path / "short.mcap")

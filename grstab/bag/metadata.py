@@ -130,6 +130,15 @@ def build(topics: Iterable[TopicInfo], files: Iterable[FileInfo], custom_data: M
     }
 
 
+def custom_data_of(stored: Mapping[str, Any] | None) -> dict[str, str] | None:
+    """The ``custom_data`` of a stored metadata mapping when it is a non-empty map of strings (else None)."""
+    custom = stored.get("custom_data") if isinstance(stored, Mapping) else None
+    if isinstance(custom, Mapping) and custom and all(isinstance(k, str) and isinstance(v, str)
+                                                      for k, v in custom.items()):
+        return dict(custom)
+    return None
+
+
 def dumps(info: Mapping[str, Any], wrap: bool = True) -> str:
     """YAML text of ``info``: the metadata.yaml document (``wrap``), or the bare mapping rosbag2 stores
     in the MCAP ``rosbag2`` metadata record (``serialized_metadata``)."""

@@ -13,11 +13,11 @@ import heapq
 import io
 import os
 import pathlib
+import re
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-import yaml
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Schema
 from mcap_ros2.decoder import DecoderFactory
@@ -25,6 +25,7 @@ from mcap_ros2.decoder import DecoderFactory
 from . import metadata
 from .errors import BagError
 from .qos import parse_profiles
+from .scan import looks_like_mcap, stored_metadata, summary_problem
 from .schemas import SCHEMA_ENCODING
 
 MESSAGE_ENCODING = "cdr"
@@ -43,6 +44,30 @@ class BagMessage:
     """The decoded message (attributes named like the .msg fields), or None when not decoded."""
 
 
+def bag_files(bag_dir: pathlib.Path) -> list[pathlib.Path]:
+    """The MCAP files of a bag directory, in split order: ``<bag>_<n>.mcap``; in a renamed directory the
+    ``<name>_<n>.mcap`` files of one other name; else any ``*.mcap`` (by name). BagError when the
+    directory holds the numbered files of more than one bag."""
+    numbered: dict[str, list[tuple[int, pathlib.Path]]] = {}
+    plain = []
+    for p in bag_dir.iterdir():
+        if not p.is_file() or p.suffix != ".mcap":
+            continue
+        m = re.match(r"^(.*)_(\d+)\.mcap$", p.name)
+        if m:
+            numbered.setdefault(m.group(1), []).append((int(m.group(2)), p))
+        else:
+            plain.append(p)
+    if bag_dir.name in numbered:
+        return [p for _, p in sorted(numbered[bag_dir.name])]
+    if len(numbered) > 1:
+        raise BagError(f"{bag_dir} holds the MCAP files of more than one bag "
+                       f"({', '.join(f'{n}_*.mcap' for n in sorted(numbered))})")
+    if numbered:
+        return [p for _, p in sorted(next(iter(numbered.values())))]
+    return sorted(plain)
+
+
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
     return f"{type(exc).__name__}: {text[0] if text else ''}".rstrip(": ")
@@ -58,21 +83,33 @@ class McapSource:
             self._stream = open(path, "rb")
         except FileNotFoundError:
             raise BagError(f"bag file {path} does not exist") from None
+        except IsADirectoryError:
+            raise BagError(f"{path} is a directory, not an MCAP file") from None
+        if not looks_like_mcap(self._stream.read(17)):
+            self.close()
+            raise BagError(f"{path} is not an MCAP file (it does not start with the MCAP magic), so not a "
+                           f"ROS 2 bag file")
         try:
+            self._stream.seek(0)
             self._reader = SeekingReader(self._stream, validate_crcs=True)
             header = self._reader.get_header()
-            summary = self._reader.get_summary()
+            problem = summary_problem(self._stream)
+            summary = self._reader.get_summary() if problem is None else None
         except Exception as exc:  # noqa: BLE001 - any failure to parse untrusted bytes is a bad file
             self.close()
             raise BagError(f"{path} is not a complete MCAP file ({_one_line(exc)}); if a recording was "
-                           f"killed, `python -m grstab.bag recover {path.parent}` restores it") from None
+                           f"killed, `grstab bag recover {path.parent}` restores it") from None
+        if problem is not None:
+            self.close()
+            raise BagError(f"{path}: {problem}; `grstab bag check {path}` says what is damaged, "
+                           f"`grstab bag recover {path.parent}` rebuilds the file from its intact chunks")
         if header.profile != "ros2":
             self.close()
             raise BagError(f"{path} is an MCAP file of profile {header.profile!r}, not a ROS 2 bag ('ros2')")
         if summary is None or summary.statistics is None:
             self.close()
             raise BagError(f"{path} has no summary (unfinished recording?); "
-                           f"`python -m grstab.bag recover {path.parent}` restores it")
+                           f"`grstab bag recover {path.parent}` restores it")
         self.summary = summary
         self.statistics = summary.statistics
         self.channels: dict[str, Channel] = {}
@@ -122,7 +159,9 @@ class McapSource:
             except StopIteration:
                 return
             except Exception as exc:  # noqa: BLE001 - corrupt chunks surface as many exception types
-                raise BagError(f"{self.path} is corrupt ({_one_line(exc)})") from None
+                raise BagError(f"{self.path} is corrupt ({_one_line(exc)}); `grstab bag check {self.path}` "
+                               f"says what is damaged, `grstab bag recover {self.path.parent}` salvages the "
+                               f"intact chunks") from None
             message = None
             if decode:
                 try:
@@ -137,9 +176,9 @@ class McapSource:
         """The bag metadata stored in the file's ``rosbag2`` metadata record (None when absent or unreadable)."""
         try:
             for record in self._reader.iter_metadata():
-                if record.name == "rosbag2" and "serialized_metadata" in record.metadata:
-                    stored = yaml.safe_load(record.metadata["serialized_metadata"])
-                    return stored if isinstance(stored, dict) else None
+                stored = stored_metadata(record)
+                if stored is not None:
+                    return stored
         except Exception:  # noqa: BLE001 - optional information from untrusted bytes
             return None
         return None
@@ -158,14 +197,17 @@ class BagReader:
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = pathlib.Path(path)
         if self.path.is_dir():
+            if not (self.path / metadata.FILE_NAME).exists() and not bag_files(self.path):
+                raise BagError(f"{self.path} is not a bag: it holds neither {metadata.FILE_NAME} nor .mcap files")
             info = metadata.read(self.path)
             if info["storage_identifier"] != metadata.STORAGE_IDENTIFIER:
                 raise BagError(f"{self.path} uses storage {info['storage_identifier']!r}; only "
                                f"{metadata.STORAGE_IDENTIFIER!r} bags are supported")
-            files = [self.path / pathlib.PurePath(p).name for p in info["relative_file_paths"]]
+            files = self._listed_files([pathlib.PurePath(p).name for p in info["relative_file_paths"]])
             listed = {t.name: t for t in metadata.topics_of(info)}
         elif self.path.is_file():
             files, listed = [self.path], None
+            self.renamed = {}
         else:
             raise BagError(f"{self.path} does not exist")
         self._sources: list[McapSource] = []
@@ -176,6 +218,28 @@ class BagReader:
         except BaseException:
             self.close()
             raise
+
+    def _listed_files(self, names: list[str]) -> list[pathlib.Path]:
+        """The files metadata.yaml names; in a bag whose files were all renamed consistently (same count, same
+        split numbers), the renamed ones (``renamed`` maps the old names to them; the topics and counts
+        are still checked against metadata.yaml)."""
+        self.renamed: dict[str, str] = {}
+        files = [self.path / n for n in names]
+        missing = [f.name for f in files if not f.exists()]
+        if not missing:
+            return files
+        try:
+            present = bag_files(self.path)
+        except BagError:
+            present = []
+        numbers = [re.findall(r"_(\d+)\.mcap$", p.name) for p in (*files, *present)]
+        if len(missing) == len(files) == len(present) and numbers[:len(files)] == numbers[len(files):] and all(numbers):
+            self.renamed = dict(zip(names, (p.name for p in present)))
+            return present
+        holds = ", ".join(p.name for p in present) or "no .mcap file"
+        raise BagError(f"{self.path}: metadata.yaml names {', '.join(missing)}, which "
+                       f"{'does' if len(missing) == 1 else 'do'} not exist in the bag directory (it holds {holds}); "
+                       f"`grstab bag recover {self.path}` rebuilds metadata.yaml from the files there")
 
     def _topics(self, listed: dict[str, metadata.TopicInfo] | None) -> dict[str, metadata.TopicInfo]:
         """Topics of the files' summaries, checked against metadata.yaml when there is one."""

@@ -1,11 +1,16 @@
-"""Recovering a bag whose recording was killed, and rebuilding metadata.yaml (``ros2 bag reindex``).
+"""Recovering a damaged bag or one whose recording was killed, and rebuilding metadata.yaml (``ros2 bag reindex``).
 
 A recorder killed without closing leaves ``<bag>_<n>.mcap`` files without summary and footer, and no
-metadata.yaml. :func:`recover` reads each unfinished file front to back with MCAP's non-indexed
-stream reader, keeps every record up to the last complete chunk (each chunk's CRC is checked), and
-writes them to a new, properly finished file under the original name; the original is kept as
-``<file>.unfinished`` (its unreadable tail is lost, nothing else). Finished files are kept as they
-are. Finally metadata.yaml is (re)built from the files' summaries.
+metadata.yaml; a damaged disk or copy leaves chunks whose CRC fails, a broken summary, a broken
+metadata.yaml. :func:`recover` checks every file record by record (:func:`grstab.bag.scan.scan_file`:
+chunk CRCs, data-section and summary CRCs, message indexes). A file that is intact is kept as it is.
+Any other file is rewritten from everything intact in it: every chunk whose CRC checks out (found
+through the framing, or by searching for the next valid chunk past a damaged stretch), with the
+schemas and channels from the data section and from the summary when its CRC checks out; the
+original is kept as ``<file>.damaged`` (or ``<file>.unfinished`` when it had no footer). Each
+:class:`FileRecovery` says how many messages were salvaged, how many were lost (when a trusted count
+of the original exists: its summary's statistics, or metadata.yaml) and which log-time ranges. Finally
+metadata.yaml is rebuilt from the files' summaries.
 """
 from __future__ import annotations
 
@@ -14,19 +19,20 @@ import dataclasses
 import errno
 import os
 import pathlib
-import re
 
-from mcap.records import Channel, Header, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Message
 from mcap.writer import CompressionType, Writer
 
 from . import metadata
+from .check import check
 from .errors import BagError
 from .qos import parse_profiles
-from .reader import McapSource
-from .writer import DEFAULT_CHUNK_SIZE
+from .reader import McapSource, bag_files
+from .scan import Damage, FileScan, record_at, stored_metadata, with_bytes
+from .writer import DEFAULT_CHUNK_SIZE, LIBRARY, PROFILE
 
 UNFINISHED_SUFFIX = ".unfinished"
+DAMAGED_SUFFIX = ".damaged"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,40 +41,78 @@ class FileRecovery:
 
     path: pathlib.Path
     rewritten: bool
-    """True when the file was unfinished and has been rebuilt (the original kept as .unfinished)."""
+    """True when the file was unfinished or damaged and has been rebuilt (the original kept beside it)."""
     message_count: int
+    """Messages in the file now."""
     dropped_bytes: int
     """Bytes at the end of an unfinished file that held no complete record (0 for a finished file)."""
+    original_count: int | None = None
+    """Messages the file held when written, when a trusted source says (summary statistics, metadata.yaml)."""
+    lost: tuple[Damage, ...] = ()
+    """What was damaged, with the lost log-time ranges where known."""
+    kept: pathlib.Path | None = None
+    """Where the original was kept."""
+    lost_after_ns: int | None = None
+    """An unfinished file: the log time of the last salvaged message (later ones were in the lost tail)."""
+
+    @property
+    def lost_count(self) -> int | None:
+        """original_count - message_count (None when the original count is not known)."""
+        if self.original_count is None or self.original_count < self.message_count:
+            return None
+        return self.original_count - self.message_count
+
+    def describe(self) -> str:
+        if not self.rewritten:
+            return f"{self.path}: {self.message_count} messages (intact, kept as it is)"
+        lost = self.lost_count
+        text = f"{self.path}: rebuilt, {self.message_count} messages salvaged"
+        text += f", {lost} lost" if lost is not None else ", an unknown number lost" if self.lost or self.dropped_bytes else ""
+        stretches = [d for d in self.lost if d.what in ("chunk", "data")]
+        ranges = [d for d in stretches if d.start_ns is not None and d.end_ns is not None]
+        if ranges:
+            text += "; lost log time " + ", ".join(f"{d.start_ns / 1e9:.3f}-{d.end_ns / 1e9:.3f} s" for d in ranges)
+        if len(stretches) > len(ranges):
+            text += f"; {len(stretches) - len(ranges)} damaged stretch(es) of unknown log time"
+        others = sorted({d.what for d in self.lost} - {"chunk", "data"})
+        if others:
+            text += f"; rebuilt from the data section: {', '.join(others)}"
+        if self.dropped_bytes:
+            text += f"; {self.dropped_bytes} unreadable bytes at the end dropped"
+            if self.lost_after_ns is not None:
+                text += f" (messages after log time {self.lost_after_ns / 1e9:.3f} s)"
+        return text + (f"; original kept as {self.kept.name}" if self.kept else "")
 
 
-def bag_files(bag_dir: pathlib.Path) -> list[pathlib.Path]:
-    """The ``<bag>_<n>.mcap`` files of a bag directory, in split order."""
-    pattern = re.compile(rf"^{re.escape(bag_dir.name)}_(\d+)\.mcap$")
-    numbered = [(int(m.group(1)), p) for p in bag_dir.iterdir() if (m := pattern.match(p.name))]
-    return [p for _, p in sorted(numbered)]
-
-
-def recover(bag_dir: str | os.PathLike) -> list[FileRecovery]:
-    """Make every file of ``bag_dir`` readable through its summary, then rewrite metadata.yaml."""
-    bag_dir = pathlib.Path(bag_dir)
-    if not bag_dir.is_dir():
-        raise BagError(f"{bag_dir} is not a bag directory")
-    files = bag_files(bag_dir)
-    if not files:
-        raise BagError(f"{bag_dir} holds no {bag_dir.name}_<n>.mcap files")
+def recover(path: str | os.PathLike) -> list[FileRecovery]:
+    """Make every file of a bag directory (or one .mcap file) readable, salvaging every intact chunk,
+    then rewrite metadata.yaml (for a single file: when its directory is a bag that lists it)."""
+    path = pathlib.Path(path)
+    if path.is_file():
+        bag_dir, files = path.parent, [path]
+    elif path.is_dir():
+        bag_dir, files = path, bag_files(path)
+        if not files:
+            raise BagError(f"{path} holds no .mcap files: nothing to recover")
+    else:
+        raise BagError(f"{path} does not exist")
+    found = check(bag_dir) if path.is_dir() else None
+    expected = found.expected_counts if found else {}
     report = []
-    for path in files:
-        dropped = None
+    scans = found.files if found else [check(path).files[0]]
+    for scan in scans:
+        if scan.intact:
+            report.append(FileRecovery(scan.path, False, scan.salvaged_count, 0, scan.original_count))
+        else:
+            report.append(_rebuild(scan, expected.get(scan.path.name)))
+    if path.is_dir():
+        metadata.write(bag_dir, reindex(files))
+    elif (bag_dir / metadata.FILE_NAME).exists() and path in bag_files(bag_dir):
         try:
-            McapSource(path).close()
-        except BagError:
-            dropped = _rebuild(path)
-        source = McapSource(path)
-        try:
-            report.append(FileRecovery(path, dropped is not None, source.statistics.message_count, dropped or 0))
-        finally:
-            source.close()
-    metadata.write(bag_dir, reindex(files))
+            metadata.write(bag_dir, reindex(bag_files(bag_dir)))
+        except BagError as exc:
+            raise BagError(f"{path} is recovered, but metadata.yaml of {bag_dir} cannot be rebuilt ({exc}); "
+                           f"`grstab bag recover {bag_dir}` recovers the whole bag") from None
     return report
 
 
@@ -81,10 +125,7 @@ def reindex(files: list[pathlib.Path]) -> dict:
     for path in files:
         source = McapSource(path)
         try:
-            stored = (source.stored_metadata() or {}).get("custom_data")
-            if isinstance(stored, dict) and stored and all(
-                    isinstance(k, str) and isinstance(v, str) for k, v in stored.items()):
-                custom_data = stored
+            custom_data = metadata.custom_data_of(source.stored_metadata()) or custom_data
             stats = source.statistics
             infos.append(metadata.FileInfo(path.name, stats.message_count,
                                            stats.message_start_time if stats.message_count else metadata.NO_MESSAGES_START_NS,
@@ -102,17 +143,17 @@ def reindex(files: list[pathlib.Path]) -> dict:
     return metadata.build(topics.values(), infos, custom_data)
 
 
-def _rebuild(path: pathlib.Path) -> int:
-    """Rewrite an unfinished MCAP file from its readable records; returns the bytes dropped at its end."""
-    kept = path.with_name(path.name + UNFINISHED_SUFFIX)
+def _rebuild(scan: FileScan, expected_count: int | None) -> FileRecovery:
+    """Rewrite a damaged or unfinished file from its intact records; the original is kept beside it."""
+    path = scan.path
+    kept = path.with_name(path.name + (DAMAGED_SUFFIX if scan.finished else UNFINISHED_SUFFIX))
     tmp = path.with_name(path.name + ".recovering")
     for existing in (kept, tmp):
         if existing.exists():
             raise FileExistsError(errno.EEXIST, "refusing to overwrite an earlier recovery's file", str(existing))
-    size = path.stat().st_size
     try:
-        with open(path, "rb") as src, open(tmp, "xb") as out:
-            good_end = _copy_records(src, out, path)
+        with open(tmp, "xb") as out:
+            count, last_ns = with_bytes(path, lambda data: _write_salvaged(scan, data, out))
             out.flush()
             os.fsync(out.fileno())
     except BaseException:
@@ -121,59 +162,59 @@ def _rebuild(path: pathlib.Path) -> int:
         raise
     os.replace(path, kept)
     os.replace(tmp, path)
-    return size - good_end
+    original = scan.original_count if scan.original_count is not None else expected_count
+    return FileRecovery(path, True, count, scan.tail_bytes, original, tuple(scan.damage), kept,
+                        last_ns if scan.tail_bytes else None)
 
 
-def _copy_records(src, out, path: pathlib.Path) -> int:
-    """Copy header, schemas, channels and messages from ``src`` until the first unreadable record into
-    a finished MCAP file written to ``out`` (with its ``rosbag2`` metadata record); returns the offset
-    just after the last record read."""
-    records = StreamReader(src, validate_crcs=True).records
-    writer: Writer | None = None
-    schemas: dict[int, tuple[int, str]] = {}  # old id -> (new id, type name)
-    channels: dict[int, tuple[int, str]] = {}  # old id -> (new id, topic)
+def _write_salvaged(scan: FileScan, data, out) -> tuple[int, int | None]:
+    """Write a finished MCAP file of every salvageable record of ``scan`` to ``out``: (messages, last log time)."""
+    header = scan.header
+    writer = Writer(out, chunk_size=DEFAULT_CHUNK_SIZE, compression=CompressionType.ZSTD, enable_crcs=True,
+                    enable_data_crcs=True)
+    writer.start(profile=PROFILE, library=header.library if header is not None else LIBRARY)
+    if header is not None and header.profile != PROFILE:
+        raise BagError(f"{scan.path} is an MCAP file of profile {header.profile!r}, not a ROS 2 bag")
+    schema_ids: dict[int, int] = {}
+    channel_ids: dict[int, int] = {}  # old id -> new id (one channel per topic: the first one known)
+    by_topic: dict[str, tuple[int, str]] = {}  # topic -> (new id, type name)
     topics: dict[str, metadata.TopicInfo] = {}
-    counts: dict[str, int] = {}
-    info = metadata.FileInfo(path.name)
-    good_end = 0
-    while True:
+    for old_id in sorted(scan.known_channels()):
+        channel = scan.channels[old_id]
+        schema = scan.schemas[channel.schema_id]
+        if channel.topic in by_topic:
+            if by_topic[channel.topic][1] == schema.name:
+                channel_ids[old_id] = by_topic[channel.topic][0]
+            continue  # a second channel of another type on the same topic: its messages are not kept
         try:
-            record = next(records)
-        except StopIteration:
-            break
-        except Exception:  # noqa: BLE001 - the unfinished tail ends in an arbitrary partial record
-            break
-        if isinstance(record, Header):
-            if record.profile != "ros2":
-                raise BagError(f"{path} is an MCAP file of profile {record.profile!r}, not a ROS 2 bag")
-            writer = Writer(out, chunk_size=DEFAULT_CHUNK_SIZE, compression=CompressionType.ZSTD, enable_crcs=True)
-            writer.start(profile=record.profile, library=record.library)
-        elif writer is None:
-            break
-        elif isinstance(record, Schema):
-            schemas[record.id] = (writer.register_schema(record.name, record.encoding, record.data), record.name)
-        elif isinstance(record, Channel) and record.schema_id in schemas:
-            schema_id, type_name = schemas[record.schema_id]
-            try:
-                qos = parse_profiles(record.metadata.get("offered_qos_profiles"))
-            except ValueError as exc:
-                raise BagError(f"{path}: topic {record.topic}: {exc}") from None
-            channels[record.id] = (writer.register_channel(record.topic, record.message_encoding, schema_id,
-                                                           record.metadata), record.topic)
-            topics[record.topic] = metadata.TopicInfo(record.topic, type_name, qos,
-                                                      record.metadata.get("topic_type_hash", ""),
-                                                      record.message_encoding)
-            counts.setdefault(record.topic, 0)
-        elif isinstance(record, Message) and record.channel_id in channels:
-            channel_id, topic = channels[record.channel_id]
-            writer.add_message(channel_id, record.log_time, record.data, record.publish_time, record.sequence)
-            counts[topic] += 1
-            info.add(record.log_time)
-        good_end = src.tell()
-    if writer is None:
-        raise BagError(f"{path} does not start with an MCAP header: nothing to recover")
+            qos = parse_profiles(channel.metadata.get("offered_qos_profiles"))
+        except ValueError:
+            continue  # a damaged channel record (from an unverified place): not kept
+        if channel.schema_id not in schema_ids:
+            schema_ids[channel.schema_id] = writer.register_schema(schema.name, schema.encoding, schema.data)
+        new_id = writer.register_channel(channel.topic, channel.message_encoding, schema_ids[channel.schema_id],
+                                         channel.metadata)
+        channel_ids[old_id] = new_id
+        by_topic[channel.topic] = (new_id, schema.name)
+        topics[channel.topic] = metadata.TopicInfo(channel.topic, schema.name, qos,
+                                                   channel.metadata.get("topic_type_hash", ""),
+                                                   channel.message_encoding)
+    counts = {name: 0 for name in topics}
+    names = {new_id: topic for topic, (new_id, _) in by_topic.items()}
+    info = metadata.FileInfo(scan.path.name)
+    stored_custom = None
+    pieces = [(c.offset, c) for c in scan.chunks if c.intact] + [(o, None) for o in scan.top_level_messages]
+    for offset, chunk in sorted(pieces, key=lambda p: p[0]):
+        for record in scan.chunk_records(chunk, data) if chunk else [record_at(data, offset)]:
+            if isinstance(record, Message) and record.channel_id in channel_ids:
+                new_id = channel_ids[record.channel_id]
+                writer.add_message(new_id, record.log_time, record.data, record.publish_time, record.sequence)
+                counts[names[new_id]] += 1
+                info.add(record.log_time)
+    for record in scan.metadata:
+        stored_custom = metadata.custom_data_of(stored_metadata(record)) or stored_custom
     described = [dataclasses.replace(t, message_count=counts[name]) for name, t in topics.items()]
-    writer.add_metadata("rosbag2", {"serialized_metadata": metadata.dumps(metadata.build(described, [info]),
-                                                                          wrap=False)})
+    writer.add_metadata("rosbag2", {"serialized_metadata": metadata.dumps(
+        metadata.build(described, [info], stored_custom), wrap=False)})
     writer.finish()
-    return good_end
+    return info.message_count, (info.end_ns if info.message_count else None)

@@ -5,9 +5,9 @@ closed, ``metadata.yaml`` (see :mod:`grstab.bag.metadata`). Each MCAP file follo
 storage plugin writes: profile ``ros2``; one ``ros2msg`` schema per type with the full dependency
 text (:mod:`grstab.bag.schemas`); one ``cdr`` channel per topic whose metadata holds
 ``offered_qos_profiles`` (YAML string) and ``topic_type_hash`` (RIHS01); chunked, compressed
-(zstd by default) chunks with CRCs and message indexes; a summary with schemas, channels, statistics,
-chunk and metadata indexes; and a ``rosbag2`` metadata record whose ``serialized_metadata`` is the
-bag's metadata at the time the file was closed.
+(zstd by default) chunks with CRCs and message indexes; a data-section CRC; a summary (schemas,
+channels, statistics, chunk and metadata indexes) with its CRC; and a ``rosbag2`` metadata record
+whose ``serialized_metadata`` is the bag's metadata at the time the file was closed.
 
 Crash safety: a chunk is written out (and the file flushed to the OS) when it reaches
 ``chunk_size`` bytes or when its oldest message is ``flush_interval_s`` old (checked on every write
@@ -98,7 +98,8 @@ class _McapFile:
         """Log time of the oldest message in the chunk being built (None: no message in it)."""
         self._pending_bytes = 0
         self._stream = open(path, "xb")
-        self._mcap = Writer(self._stream, chunk_size=chunk_size, compression=compression, enable_crcs=True)
+        self._mcap = Writer(self._stream, chunk_size=chunk_size, compression=compression, enable_crcs=True,
+                           enable_data_crcs=True)
         self._mcap.start(profile=PROFILE, library=LIBRARY)
 
     @property
