@@ -64,7 +64,7 @@ class FileRecovery:
 
     def describe(self) -> str:
         if not self.rewritten:
-            return f"{self.path}: {self.message_count} messages (intact, kept as it is)"
+            return f"{self.path}: {self.message_count} messages (complete): every CRC checks out, kept as it is"
         lost = self.lost_count
         text = f"{self.path}: rebuilt, {self.message_count} messages salvaged"
         text += f", {lost} lost" if lost is not None else ", an unknown number lost" if self.lost or self.dropped_bytes else ""
