@@ -119,9 +119,9 @@ class FoxgloveBridge(Node):
         self._by_channel_id: dict[int, str] = {}
         self._latest: dict[str, bytes] = {}  # latched topics: resolved topic -> latest message
         self._count: dict[str, int] = {}
-        self._subscriptions = []
+        self._topic_subscriptions = []
         self._pending: dict[str, str] = {}  # resolved topic outside the table -> the name as given
-        self._context = foxglove.Context()
+        self._foxglove_context = foxglove.Context()
         table = {self.resolve_topic_name(name): topic for name, topic in outputs.TOPICS.items()}
         for name in wanted:
             resolved = self.resolve_topic_name(name)
@@ -136,7 +136,7 @@ class FoxgloveBridge(Node):
             self._serve(resolved, topic.type_name, qos, latched=topic.qos.durability == "transient_local",
                         decimation=max(self._decimation, 1) if rotor_state else 1)
         self.server = foxglove.start_server(name=self.get_fully_qualified_name(), host=p["address"], port=p["port"],
-                                            context=self._context, server_listener=_Listener(self))
+                                            context=self._foxglove_context, server_listener=_Listener(self))
         self.get_logger().info(f"serving {', '.join(sorted(self._channels)) or 'nothing yet'} on "
                                f"ws://{p['address']}:{self.server.port}")
         if self._pending:
@@ -167,12 +167,12 @@ class FoxgloveBridge(Node):
         """Advertise the channel of ``resolved`` and subscribe to the topic, raw."""
         cls = message_class(type_name)
         channel = foxglove.Channel(resolved, schema=foxglove_schema(type_name), message_encoding="cdr",
-                                   context=self._context)
+                                   context=self._foxglove_context)
         with self._lock:
             self._by_channel_id[channel.id()] = resolved
         self._channels[resolved] = channel
         self._count[resolved] = 0
-        self._subscriptions.append(self.create_subscription(
+        self._topic_subscriptions.append(self.create_subscription(
             cls, resolved, functools.partial(self._on_message, resolved, latched, decimation), qos, raw=True))
 
     def _discover(self):
