@@ -6,8 +6,17 @@ exactly by the ``.msg`` field names, with stamps as ``{"sec", "nanosec"}``. Such
 :meth:`grstab.bag.BagWriter.write_message` serializes, and :func:`fill_message` copies it into a
 generated ROS message (without this module importing rclpy).
 
-:data:`TOPICS` is the suite's topic table: name -> :class:`Topic` (type, QoS offered by the
-publisher, what it carries). Report stamps are the data times of the samples used (s).
+:data:`TOPICS` is the suite's topic table, the one place that names the topics: key -> :class:`Topic`
+(the name every node uses, type, QoS offered by the publisher, what it carries); the nodes create
+their publishers and subscriptions from it (:mod:`grstab.ros.topics`). Names are **relative**
+(``gr/rotor_state``), so each node resolves them in its namespace (``/rotor1/gr/rotor_state`` for
+a node in ``/rotor1``) and every one can be remapped; ``/diagnostics`` and ``/clock`` are absolute,
+as ROS defines them. The keys (``ROTOR_STATE = "/gr/rotor_state"``, ...) are the names resolved in
+the root namespace: what a bag recorded there holds (the sample bags in ``bags/``), which is how
+``grstab analyze-bag`` and the report read bags. Report stamps are the data times of the samples
+used (s).
+
+Diagnostics status names are ``"<fully qualified node name>: <task>"`` (:func:`status_name`).
 """
 from __future__ import annotations
 
@@ -29,11 +38,15 @@ MARGIN = "/gr/stability/margin"
 BLADE_HEALTH = "/gr/blade_health"
 DIAGNOSTICS = "/diagnostics"
 DIAGNOSTICS_LATCHED = "/gr/monitor/diagnostics"
+CLOCK = "/clock"
+GLOBAL_TOPICS = (DIAGNOSTICS, CLOCK)
+"""Topics ROS defines as absolute names: every node publishes them at the root, whatever its namespace."""
 
 
 @dataclass(frozen=True)
 class Topic:
-    """One topic of the suite: ``type_name`` (``pkg/msg/Type``), the QoS its publisher offers
+    """One topic of the suite: ``name`` as the nodes use it (relative, or absolute for the
+    :data:`GLOBAL_TOPICS`), ``type_name`` (``pkg/msg/Type``), the QoS its publisher offers
     (:class:`grstab.bag.QosProfile`: rosbag2's representation, rclpy-free) and what it carries."""
 
     name: str
@@ -41,30 +54,67 @@ class Topic:
     qos: QosProfile
     description: str
 
+    @property
+    def key(self) -> str:
+        """The name resolved in the root namespace (the :data:`TOPICS` key)."""
+        return self.resolved("/")
+
+    def resolved(self, namespace: str) -> str:
+        """The fully qualified name in ``namespace`` (``/rotor1`` -> ``/rotor1/gr/rotor_state``)."""
+        if self.name.startswith("/"):
+            return self.name
+        return f"{namespace.rstrip('/')}/{self.name}"
+
 
 def _reliable(depth: int, durability: str) -> QosProfile:
     return QosProfile(history="keep_last", depth=depth, reliability="reliable", durability=durability)
 
 
-TOPICS: dict[str, Topic] = {t.name: t for t in (
-    Topic(ROTOR_STATE, "gr_stability_msgs/msg/RotorState",
+TOPICS: dict[str, Topic] = {t.key: t for t in (
+    Topic("gr/rotor_state", "gr_stability_msgs/msg/RotorState",
           QosProfile(history="keep_all", depth=0, reliability="reliable", durability="volatile"),
           "measured rotor motion, lossless: keep_all, a slow reader holds the simulator back"),
-    Topic(SIM_TRUTH, "gr_stability_msgs/msg/SimTruth", _reliable(1, "transient_local"),
+    Topic("gr/sim/truth", "gr_stability_msgs/msg/SimTruth", _reliable(1, "transient_local"),
           "simulator ground truth (tests and plots only; the monitor never uses it)"),
-    Topic(LCE, "gr_stability_msgs/msg/LyapunovSpectrum", _reliable(10, "volatile"),
+    Topic("gr/stability/lce", "gr_stability_msgs/msg/LyapunovSpectrum", _reliable(10, "volatile"),
           "sliding-window LCE every 1 / lce_rate_hz s of data time"),
-    Topic(MARGIN, "gr_stability_msgs/msg/StabilityMargin", _reliable(2, "transient_local"),
+    Topic("gr/stability/margin", "gr_stability_msgs/msg/StabilityMargin", _reliable(2, "transient_local"),
           "mu margin, one message per uncertain set per check (latched: the latest stiffness and damping)"),
-    Topic(BLADE_HEALTH, "gr_stability_msgs/msg/BladeHealth", _reliable(1, "transient_local"),
+    Topic("gr/blade_health", "gr_stability_msgs/msg/BladeHealth", _reliable(1, "transient_local"),
           "identified blade deviations with every LCE report (latched)"),
     Topic(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", _reliable(10, "volatile"),
           "REP-107 statuses at 1 Hz: stability, one per blade, input"),
-    Topic(DIAGNOSTICS_LATCHED, "diagnostic_msgs/msg/DiagnosticArray", _reliable(1, "transient_local"),
+    Topic("gr/monitor/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", _reliable(1, "transient_local"),
           "the same array latched, for dashboards that start late"),
+    Topic(CLOCK, "rosgraph_msgs/msg/Clock",
+          QosProfile(history="keep_last", depth=1, reliability="best_effort", durability="volatile"),
+          "sim time (simulator with real_time:=false, player with publish_clock:=true); the profile ROS time "
+          "sources subscribe with"),
 )}
 RESULT_TOPICS = (LCE, MARGIN, BLADE_HEALTH, DIAGNOSTICS)
 """The topics ``grstab analyze-bag`` writes (the node's outputs, without the latched copy)."""
+RECORDED_TOPICS = (ROTOR_STATE, SIM_TRUTH, *RESULT_TOPICS)
+"""What ``gr_recorder_node`` records by default (its ``topics``: these names, resolved in its namespace)."""
+MONITOR_OUTPUTS = (LCE, MARGIN, BLADE_HEALTH, DIAGNOSTICS, DIAGNOSTICS_LATCHED)
+"""What ``gr_monitor_node`` publishes."""
+SIM_OUTPUTS = (ROTOR_STATE, SIM_TRUTH, CLOCK)
+"""What ``gr_sim_node`` publishes (``/clock`` only in sim time)."""
+
+
+def status_name(node_name: str, name: str) -> str:
+    """A pipeline status name (``"gr_monitor: stability"``, :mod:`grstab.diagnostics`) as the node
+    publishes it: ``"<fully qualified node name>: <task>"`` (``"/rotor1/gr_monitor: stability"``)."""
+    _, _, task = name.partition(": ")
+    return f"{node_name}: {task or name}"
+
+
+def pipeline_status_name(name: str) -> str:
+    """The inverse of :func:`status_name`: ``"/rotor1/gr_monitor: blade 3"`` -> ``"gr_monitor: blade 3"``
+    (names recorded before statuses carried the node name pass unchanged)."""
+    head, sep, task = name.rpartition(": ")
+    if not sep or not head.rsplit("/", 1)[-1] == "gr_monitor":
+        return name
+    return f"gr_monitor: {task}"
 
 
 # --- fields ----------------------------------------------------------------------------------
@@ -119,11 +169,16 @@ def margin_fields(report: MarginReport) -> dict:
             "compute_time": float(r.seconds)}
 
 
-def diagnostics_fields(statuses: Iterable[Status], stamp_s: float, hardware_id: str) -> dict:
+def diagnostics_fields(statuses: Iterable[Status], stamp_s: float, hardware_id: str,
+                       node_name: str | None = None) -> dict:
     """``diagnostic_msgs/DiagnosticArray`` of :class:`grstab.diagnostics.Status` es stamped
-    ``stamp_s`` (``level`` as an int; :func:`fill_message` makes it the ``byte`` rclpy wants)."""
+    ``stamp_s`` (``level`` as an int; :func:`fill_message` makes it the ``byte`` rclpy wants).
+    With ``node_name`` (fully qualified) the status names are :func:`status_name` s."""
+    def name(s):
+        return s.name if node_name is None else status_name(node_name, s.name)
+
     return {"header": header_fields(stamp_s, ""),
-            "status": [{"level": int(s.level), "name": s.name, "message": s.message, "hardware_id": hardware_id,
+            "status": [{"level": int(s.level), "name": name(s), "message": s.message, "hardware_id": hardware_id,
                         "values": [{"key": k, "value": v} for k, v in s.values]} for s in statuses]}
 
 

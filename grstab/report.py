@@ -19,7 +19,7 @@ from .bag import BagReader
 from .bag.errors import BagError
 from .floquet import max_multiplier, monodromy
 from .model import Rotor
-from .outputs import BLADE_HEALTH, DIAGNOSTICS, LCE, MARGIN, ROTOR_STATE, SIM_TRUTH, TOPICS
+from .outputs import BLADE_HEALTH, DIAGNOSTICS, LCE, MARGIN, ROTOR_STATE, SIM_TRUTH, TOPICS, pipeline_status_name
 from .presets import PRESETS, preset
 
 SERIES_TOPICS = (ROTOR_STATE, SIM_TRUTH, LCE, MARGIN, BLADE_HEALTH, DIAGNOSTICS)
@@ -145,8 +145,9 @@ def _series_from_rows(rows: dict, state_total: int) -> BagSeries:
     data_t = []
     for m in rows.get(DIAGNOSTICS, []):
         for s in m.status:
-            statuses.setdefault(s.name, []).append((_stamp_s(m.header), int(_level(s.level)), s.message))
-            if s.name == diagnostics.STABILITY:
+            name = pipeline_status_name(s.name)  # "/rotor1/gr_monitor: stability" as recorded -> "gr_monitor: stability"
+            statuses.setdefault(name, []).append((_stamp_s(m.header), int(_level(s.level)), s.message))
+            if name == diagnostics.STABILITY:
                 out.stability_messages.append(s.message)
                 values = {kv.key: kv.value for kv in s.values}
                 data_t.append(float(values["data_stamp_s"]) if "data_stamp_s" in values else _stamp_s(m.header))

@@ -40,13 +40,30 @@ def test_generated_tables_cover_every_declared_parameter():
     """Each node's table has one row per declaration (nothing silently dropped by the reader)."""
     from grstab.pipeline import PARAMETERS
 
+    from gr_monitor import monitor_node
+
     monitor = [p.name for p in param_table.monitor_parameters()]
     assert monitor[:5] == ["preset", "damper_law", "cl_ratio", "hardware_id", "margin_timeout_s"]
     assert monitor[5:] == [s.name for s in PARAMETERS]
+    assert monitor == [s.name for s in monitor_node.MonitorNode.PARAMETERS]
     sim = [p.name for p in param_table.sim_parameters()]
     assert len(sim) == len(set(sim)) and {"preset", "stiffness_aging", "rate_hz", "time_scale"} <= set(sim)
     assert [p.name for p in param_table.player_parameters()][0] == "bag"
     assert "queue_depth" in [p.name for p in param_table.recorder_parameters()]
+
+
+def test_no_document_points_outside_the_repository():
+    """A user's clone has only the repository: no link (or path in prose) may leave it."""
+    outside = []
+    for doc in DOCS:
+        text = doc.read_text()
+        if "../shared" in text or "shared/spec" in text:
+            outside.append(str(doc.relative_to(ROOT)))
+        for target in _relative_links(doc):
+            resolved = (doc.parent / target.partition("#")[0]).resolve()
+            if ROOT not in resolved.parents and resolved != ROOT:
+                outside.append(f"{doc.relative_to(ROOT)}: {target}")
+    assert not outside, outside
 
 
 def test_replace_block():

@@ -134,7 +134,7 @@ def test_stale_before_input_and_parameters_validated(monitor):
     assert harness.level("stability") == "STALE" and "no valid rotor state yet" in harness.status("stability").message
     assert harness.level("input") == "STALE"
     blade_names = sorted(s.name for s in harness.get("diagnostics")[-1].status if "blade" in s.name)
-    assert blade_names == [f"gr_monitor: blade {k}" for k in range(1, 5)]
+    assert blade_names == [f"/gr_monitor: blade {k}" for k in range(1, 5)]  # "<fully qualified node name>: <task>"
     assert {s.hardware_id for s in harness.get("diagnostics")[-1].status} == {"sanches2013"}
     # run-time changes: validated by the core, rejected with the reason
     ok, = harness.set_parameters(margin_warn=0.07)

@@ -134,15 +134,41 @@ def test_stamp_fields_round_to_the_nanosecond():
 
 
 def test_topic_table_types_are_installed_and_latched_where_late_joiners_need_it():
-    for name, topic in outputs.TOPICS.items():
-        assert topic.name == name and name.startswith("/")
+    for key, topic in outputs.TOPICS.items():
+        assert topic.key == key and key.startswith("/")
         package, namespace, type_ = split_type_name(topic.type_name)
         assert hasattr(importlib.import_module(f"{package}.{namespace}"), type_)
         assert message_definition(topic.type_name).type_hash.startswith("RIHS01_")
-        assert topic.qos.reliability == "reliable"
+        assert topic.qos.reliability == ("best_effort" if key == outputs.CLOCK else "reliable")
         assert topic.qos.depth >= 1 or topic.qos.history == "keep_all"
     assert outputs.TOPICS[outputs.ROTOR_STATE].qos.history == "keep_all"  # as the simulator offers it
     latched = {n for n, t in outputs.TOPICS.items() if t.qos.durability == "transient_local"}
     assert latched == {outputs.SIM_TRUTH, outputs.MARGIN, outputs.BLADE_HEALTH, outputs.DIAGNOSTICS_LATCHED}
     assert set(outputs.RESULT_TOPICS) <= set(outputs.TOPICS)
     assert not set(outputs.RESULT_TOPICS) & {outputs.ROTOR_STATE, outputs.SIM_TRUTH}
+    assert set(outputs.RECORDED_TOPICS) | set(outputs.MONITOR_OUTPUTS) | set(outputs.SIM_OUTPUTS) == set(outputs.TOPICS)
+
+
+def test_topic_names_are_relative_except_the_ones_ros_defines_absolute():
+    """Each node resolves the names in its namespace; /diagnostics and /clock stay at the root."""
+    for key, topic in outputs.TOPICS.items():
+        assert topic.name.startswith("/") == (key in outputs.GLOBAL_TOPICS), topic.name
+        assert topic.resolved("/") == key
+    assert outputs.TOPICS[outputs.ROTOR_STATE].name == "gr/rotor_state"
+    assert outputs.TOPICS[outputs.ROTOR_STATE].resolved("/rotor1") == "/rotor1/gr/rotor_state"
+    assert outputs.TOPICS[outputs.MARGIN].resolved("/fleet/rotor2/") == "/fleet/rotor2/gr/stability/margin"
+    assert outputs.TOPICS[outputs.DIAGNOSTICS].resolved("/rotor1") == "/diagnostics"
+    assert outputs.TOPICS[outputs.CLOCK].resolved("/rotor1") == "/clock"
+
+
+def test_status_names_carry_the_fully_qualified_node_name(reports):
+    fields = outputs.diagnostics_fields(reports["statuses"], 1.0, "rotor1", "/rotor1/gr_monitor")
+    names = [s["name"] for s in fields["status"]]
+    assert names[0] == "/rotor1/gr_monitor: stability" and names[-1] == "/rotor1/gr_monitor: input"
+    assert "/rotor1/gr_monitor: blade 1" in names
+    assert {s["hardware_id"] for s in fields["status"]} == {"rotor1"}
+    assert [outputs.pipeline_status_name(n) for n in names] == [s.name for s in reports["statuses"]]
+    assert outputs.pipeline_status_name("gr_monitor: blade 2") == "gr_monitor: blade 2"  # the sample bags' names
+    assert outputs.pipeline_status_name("other_node: stability") == "other_node: stability"
+    unqualified = outputs.diagnostics_fields(reports["statuses"], 1.0, "x")  # grstab analyze-bag
+    assert [s["name"] for s in unqualified["status"]] == [s.name for s in reports["statuses"]]

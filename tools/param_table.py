@@ -4,16 +4,14 @@
     . ros2_ws/env.sh && python tools/param_table.py --write    # put them into the docs
     . ros2_ws/env.sh && python tools/param_table.py --check    # exit 1 if a doc is out of date
 
-Sources, so that the tables say what the nodes declare:
-
-- ``gr_monitor_node``: its own ``preset``, ``damper_law``, ``cl_ratio``, ``hardware_id`` and ``margin_timeout_s``
-  (the ``self.declare_parameter("name", ...)`` calls of ``MonitorNode.__init__``, read with
-  ``ast`` and evaluated in the module's namespace) and every
-  :class:`grstab.pipeline.ParameterSpec` of ``grstab.pipeline.PARAMETERS`` with the descriptor
-  the node builds from it (``gr_monitor.monitor_node.descriptor``);
-- ``gr_sim_node``, ``gr_recorder_node``, ``gr_player_node``: their ``_declare_parameters``
-  method, run on a stand-in that records each ``declare_parameter(name, default, descriptor)``
-  call (no ``rclpy.init``, no node, no DDS; the modules are imported from the source tree).
+Sources, so that the tables say what the nodes declare: each node's ``PARAMETERS`` table
+(:class:`grstab.pipeline.ParameterSpec` rows, which the node declares through
+:func:`grstab.ros.params.declare`), shown with the descriptor built from each row
+(:func:`grstab.ros.params.descriptor`): ``gr_monitor.monitor_node.PARAMETERS`` (its own and every
+``grstab.pipeline.PARAMETERS`` entry), ``gr_sim.sim_node.PARAMETERS``,
+``gr_monitor.recorder_node.PARAMETERS``, ``gr_monitor.player_node.PARAMETERS`` (the modules are
+imported from the source tree; no ``rclpy.init``, no node, no DDS). The topic tables come from
+``grstab.outputs.TOPICS``.
 
 A generated block sits in a document between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``
 lines (see :data:`BLOCKS`); ``tests/test_docs.py`` fails when one is out of date.
@@ -21,21 +19,16 @@ lines (see :data:`BLOCKS`); ``tests/test_docs.py`` fails when one is out of date
 from __future__ import annotations
 
 import argparse
-import ast
 import importlib
-import inspect
 import pathlib
 import re
 import sys
-import textwrap
 from dataclasses import dataclass
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 for _path in (ROOT, ROOT / "gr_sim", ROOT / "gr_monitor"):  # the source tree, not an older install
     if str(_path) not in sys.path:
         sys.path.insert(0, str(_path))
-
-READ_ONLY_SUFFIX = " Read-only (set at start)."  # what the sim/recorder/player helpers append
 
 
 @dataclass(frozen=True)
@@ -52,37 +45,12 @@ class Param:
 
 # --- reading the declarations ----------------------------------------------------------------
 
-class _Recorder:
-    """Stands in for the node in ``_declare_parameters``: records the declarations."""
+def _declared(module_name: str) -> list[tuple]:
+    """(name, default, descriptor) of every row of ``module_name.PARAMETERS``."""
+    from grstab.ros.params import descriptor
 
-    def __init__(self):
-        self.declared = []
-
-    def declare_parameter(self, name, value=None, descriptor=None, ignore_override=False):
-        self.declared.append((name, value, descriptor))
-
-
-def _declared_by_method(module_name: str, class_name: str) -> list[tuple]:
     module = importlib.import_module(module_name)
-    recorder = _Recorder()
-    getattr(module, class_name)._declare_parameters(recorder)
-    return recorder.declared
-
-
-def _declared_inline(module_name: str, class_name: str) -> list[tuple]:
-    """``self.declare_parameter("literal name", default, descriptor)`` calls in ``__init__``."""
-    module = importlib.import_module(module_name)
-    init = getattr(module, class_name).__init__
-    tree = ast.parse(textwrap.dedent(inspect.getsource(init)))
-    found = []
-    for node in ast.walk(tree):
-        if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
-                and node.func.attr == "declare_parameter" and node.args
-                and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)):
-            values = [eval(compile(ast.Expression(arg), module.__file__, "eval"), vars(module))  # noqa: S307
-                      for arg in node.args[1:]]
-            found.append((node.lineno, (node.args[0].value, *values)))
-    return [declaration for _, declaration in sorted(found, key=lambda item: item[0])]
+    return [(spec.name, spec.default, descriptor(spec)) for spec in module.PARAMETERS]
 
 
 # --- formatting ------------------------------------------------------------------------------
@@ -132,7 +100,9 @@ def _type_name(default) -> str:
 
 def _from_descriptor(name, default, descriptor) -> Param:
     typed_only = not isinstance(default, (bool, int, float, str, list, tuple))  # a Parameter.Type
-    if descriptor.floating_point_range:
+    if descriptor.additional_constraints.startswith("one of: "):  # choices: shorter in the table
+        valid = " / ".join(f"`{c}`" if c != "''" else '`""`' for c in descriptor.additional_constraints[8:].split(", "))
+    elif descriptor.floating_point_range:
         r = descriptor.floating_point_range[0]
         valid = f"[{_bound(r.from_value)}, {_bound(r.to_value)}]"
     elif descriptor.integer_range:
@@ -143,8 +113,6 @@ def _from_descriptor(name, default, descriptor) -> Param:
     else:
         valid = "–"
     description = descriptor.description
-    if descriptor.read_only and description.endswith(READ_ONLY_SUFFIX):
-        description = description[:-len(READ_ONLY_SUFFIX)]
     return Param(name=name, type=_type_name(default), default="unset" if typed_only else _value(default),
                  valid=valid, live=not descriptor.read_only, description=description)
 
@@ -164,39 +132,29 @@ def markdown(params: list[Param]) -> str:
 # --- the nodes -------------------------------------------------------------------------------
 
 def monitor_parameters() -> list[Param]:
-    node = importlib.import_module("gr_monitor.monitor_node")
-    from grstab.pipeline import PARAMETERS
-
-    own = [_from_descriptor(*args) for args in _declared_inline("gr_monitor.monitor_node", "MonitorNode")]
-    specs = []
-    for spec in PARAMETERS:
-        p = _from_descriptor(spec.name, spec.default, node.descriptor(spec))
-        if spec.choices:  # the descriptor says "one of: a, b"; the table keeps it shorter
-            p = Param(**{**p.__dict__, "valid": " / ".join(f"`{c}`" for c in spec.choices)})
-        specs.append(p)
-    return own + specs
+    return [_from_descriptor(*args) for args in _declared("gr_monitor.monitor_node")]
 
 
 def sim_parameters() -> list[Param]:
-    return [_from_descriptor(*args) for args in _declared_by_method("gr_sim.sim_node", "SimNode")]
+    return [_from_descriptor(*args) for args in _declared("gr_sim.sim_node")]
 
 
 def recorder_parameters() -> list[Param]:
-    return [_from_descriptor(*args) for args in _declared_by_method("gr_monitor.recorder_node", "RecorderNode")]
+    return [_from_descriptor(*args) for args in _declared("gr_monitor.recorder_node")]
 
 
 def player_parameters() -> list[Param]:
-    return [_from_descriptor(*args) for args in _declared_by_method("gr_monitor.player_node", "PlayerNode")]
+    return [_from_descriptor(*args) for args in _declared("gr_monitor.player_node")]
 
 
-def monitor_topics() -> str:
-    """The monitor's topics with type and offered QoS, from ``grstab.outputs.TOPICS``."""
+def topic_rows(keys, offered_by: str) -> str:
+    """Topics with type and offered QoS, from ``grstab.outputs.TOPICS`` (names as the nodes use them:
+    relative ones resolve in the node's namespace)."""
     from grstab import outputs
 
-    rows = ["| topic | type | QoS (offered by the monitor) | what |", "|---|---|---|---|"]
-    for name in (outputs.LCE, outputs.MARGIN, outputs.BLADE_HEALTH, outputs.DIAGNOSTICS,
-                 outputs.DIAGNOSTICS_LATCHED):
-        t = outputs.TOPICS[name]
+    rows = [f"| topic | type | QoS (offered by the {offered_by}) | what |", "|---|---|---|---|"]
+    for key in keys:
+        t = outputs.TOPICS[key]
         q = t.qos
         history = "keep_all" if q.history == "keep_all" else f"keep_last {q.depth}"
         rows.append(f"| `{t.name}` | `{t.type_name.replace('/msg/', '/')}` | {q.reliability}, {history}, {q.durability} | "
@@ -204,13 +162,27 @@ def monitor_topics() -> str:
     return "\n".join(rows)
 
 
+def monitor_topics() -> str:
+    """The monitor's topics."""
+    from grstab import outputs
+
+    return topic_rows(outputs.MONITOR_OUTPUTS, "monitor")
+
+
+def sim_topics() -> str:
+    """The simulator's topics."""
+    from grstab import outputs
+
+    return topic_rows(outputs.SIM_OUTPUTS, "simulator")
+
+
 BLOCKS: dict[str, dict[str, callable]] = {
-    "docs/gr_sim.md": {"params": lambda: markdown(sim_parameters())},
+    "docs/gr_sim.md": {"params": lambda: markdown(sim_parameters()), "topics-sim": sim_topics},
     "docs/gr_monitor.md": {"params": lambda: markdown(monitor_parameters()),
                            "params-recorder": lambda: markdown(recorder_parameters()),
                            "params-player": lambda: markdown(player_parameters()),
                            "topics-monitor": monitor_topics},
-    "README.md": {"topics-monitor": monitor_topics},
+    "README.md": {"topics-sim": sim_topics, "topics-monitor": monitor_topics},
 }
 """Document (relative to the repository) -> block name -> generator of the block's text."""
 

@@ -147,7 +147,7 @@ def wait_for_monitor(domain_id: int, duration_s: float, timeout_s: float) -> str
 
         def on_diagnostics(msg):
             for status in msg.status:
-                if status.name == "gr_monitor: stability":
+                if status.name.endswith("gr_monitor: stability"):  # "/gr_monitor: stability"
                     seen.update({kv.key: kv.value for kv in status.values if kv.key in seen})
 
         node.create_subscription(DiagnosticArray, "/gr/monitor/diagnostics", on_diagnostics, qos)

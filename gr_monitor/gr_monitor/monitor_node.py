@@ -5,22 +5,24 @@ identification, sliding-window LCE, μ scheduling and the diagnostics levels all
 ``grstab`` core; see docs/gr_monitor.md). This node converts messages, declares the parameters
 and runs the μ checks in a single worker process.
 
-Topics and QoS:
+Topics and QoS (names and QoS from the one table, :data:`grstab.outputs.TOPICS`: ``gr/...``
+names are relative, resolved in the node's namespace; ``/diagnostics`` is absolute, as REP-107
+defines it, and the status names say which monitor: ``"<fully qualified node name>: <task>"``):
 
-- in ``/gr/rotor_state`` (gr_stability_msgs/RotorState): **reliable, keep_all**, volatile: every
+- in ``gr/rotor_state`` (gr_stability_msgs/RotorState): **reliable, keep_all**, volatile: every
   sample matters to the identification and the LCE. The simulator publishes keep_all in bursts
   (one batch per tick); a keep_all reader that falls behind holds the writer back (back-pressure)
   instead of losing samples, so bursts and a slow moment never cost data. (A keep_last publisher
   bounds what is kept by its own depth.)
-- out ``/gr/stability/lce`` (LyapunovSpectrum) every ``1 / lce_rate_hz`` s of data time:
+- out ``gr/stability/lce`` (LyapunovSpectrum) every ``1 / lce_rate_hz`` s of data time:
   **reliable, volatile, depth 10** (a stream; a late subscriber waits for the next one).
-- out ``/gr/stability/margin`` (StabilityMargin), one per uncertain set per check:
+- out ``gr/stability/margin`` (StabilityMargin), one per uncertain set per check:
   **reliable, transient_local, depth 2** (one per set, so a late dashboard gets the latest
   stiffness *and* damping margin).
-- out ``/gr/blade_health`` (BladeHealth) with every LCE report: **reliable, transient_local, depth 1**.
+- out ``gr/blade_health`` (BladeHealth) with every LCE report: **reliable, transient_local, depth 1**.
 - out ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at 1 Hz: **reliable, volatile, depth 10**
   (the REP-107 convention, what diagnostic_aggregator and rqt_robot_monitor subscribe to), and
-  the same array latched on ``/gr/monitor/diagnostics``: **reliable, transient_local, depth 1**
+  the same array latched on ``gr/monitor/diagnostics``: **reliable, transient_local, depth 1**
   (a dashboard that starts late sees the last levels at once).
 
 The 1 Hz diagnostics timer runs on the steady clock, so that STALE is reported when input (and
@@ -35,21 +37,18 @@ import multiprocessing
 import time
 from concurrent.futures.process import BrokenProcessPool
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from gr_stability_msgs.msg import BladeHealth, LyapunovSpectrum, RotorState, StabilityMargin
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from gr_stability_msgs.msg import RotorState
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from grstab import outputs
+from grstab import outputs, pipeline
 from grstab.model import DAMPER_LAWS, RotorDescriptionError
-from grstab.pipeline import PARAMETERS, EventReport, MarginReport, MonitorConfig, MonitorPipeline, margin_worker_init
+from grstab.pipeline import EventReport, MarginReport, MonitorConfig, MonitorPipeline, ParameterSpec, margin_worker_init
 from grstab.presets import load_rotor
+from grstab.ros import node_main, params, topics
 
 DIAGNOSTICS_PERIOD_S = 1.0  # REP-107: about 1 Hz
 MAX_SAMPLES_PER_WAKEUP = 250  # a quarter of a second of 1 kHz input per executor wake-up
@@ -112,78 +111,68 @@ class MarginWorker:
         self._executor.shutdown(wait=False, cancel_futures=True)
 
 
-def descriptor(spec) -> ParameterDescriptor:
-    """The ROS descriptor of a :class:`grstab.pipeline.ParameterSpec`."""
-    unit = "" if spec.unit == "-" else f" [{spec.unit}]"
-    d = ParameterDescriptor(description=spec.description + unit, read_only=spec.read_only)
-    if spec.choices:
-        d.additional_constraints = "one of: " + ", ".join(spec.choices)
-    elif isinstance(spec.default, int):
-        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
-    else:
-        d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
-    return d
+NODE_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("preset", "sanches2013", "-", "Rotor description: a preset name (sanches2013, hammond1974) or "
+                  "the path of a YAML rotor description; the blade count follows from it", read_only=True),
+    ParameterSpec("damper_law", "", "-", "Lag damper law of every blade; empty = as in the rotor description",
+                  choices=("", *DAMPER_LAWS), read_only=True),
+    ParameterSpec("cl_ratio", 1.0, "-", "Saturated damper: zero-rate slope C_L as a fraction of the linear C_d",
+                  0.0, 1.0, read_only=True),
+    ParameterSpec("hardware_id", "", "-", "hardware_id of the diagnostics statuses (which rotor); empty = the "
+                  "node's namespace (rotor1 for /rotor1), in the root namespace the rotor description's name",
+                  read_only=True),
+    ParameterSpec("margin_timeout_s", 120.0, "s", "Wall time after which a running mu check is abandoned (its "
+                  "worker process restarted)", 1.0, 3600.0),
+)
+"""The node's own parameters (the rotor, the diagnostics' hardware_id, the worker's timeout)."""
+PARAMETERS = NODE_PARAMETERS + pipeline.PARAMETERS
+"""Everything the node declares: its own parameters and the pipeline's (:data:`grstab.pipeline.PARAMETERS`)."""
 
 
-def rclpy_qos(profile) -> QoSProfile:
-    """The rclpy QoSProfile of a :class:`grstab.bag.QosProfile` (history, depth, reliability, durability)."""
-    return QoSProfile(history=HistoryPolicy[profile.history.upper()], depth=profile.depth,
-                      reliability=ReliabilityPolicy[profile.reliability.upper()],
-                      durability=DurabilityPolicy[profile.durability.upper()])
+def default_hardware_id(namespace: str, rotor_name: str) -> str:
+    """The rotor a monitor in ``namespace`` watches: the namespace without its leading slash
+    (``/rotor1`` -> ``rotor1``), or the rotor description's name in the root namespace."""
+    return namespace.strip("/") or rotor_name
 
 
 class MonitorNode(Node):
     """Subscribes the measured rotor state, publishes stability, margin, blade health, diagnostics."""
 
+    NODE_NAME = "gr_monitor"
+    EXECUTABLE = "gr_monitor_node"
+    PARAMETERS = PARAMETERS
+    SUMMARY = ("The ground-resonance stability monitor: subscribes gr/rotor_state, publishes gr/stability/lce, "
+               "gr/stability/margin, gr/blade_health, /diagnostics and gr/monitor/diagnostics.")
+
     def __init__(self):
-        super().__init__("gr_monitor")
-        self.declare_parameter("preset", "sanches2013", ParameterDescriptor(
-            description="Rotor description: a preset name (sanches2013, hammond1974) or the path of a YAML rotor "
-                        "description; the blade count follows from it", read_only=True))
-        self.declare_parameter("damper_law", "", ParameterDescriptor(
-            description="Lag damper law of every blade; empty = as in the rotor description",
-            additional_constraints="one of: '', " + ", ".join(DAMPER_LAWS), read_only=True))
-        self.declare_parameter("cl_ratio", 1.0, ParameterDescriptor(
-            description="Saturated damper: zero-rate slope C_L as a fraction of the linear C_d", read_only=True,
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1.0, step=0.0)]))
-        self.declare_parameter("hardware_id", "", ParameterDescriptor(
-            description="hardware_id of the diagnostics statuses; empty = the rotor description's name", read_only=True))
-        self.declare_parameter("margin_timeout_s", 120.0, ParameterDescriptor(
-            description="Wall time after which a running mu check is abandoned (its worker process restarted) [s]",
-            floating_point_range=[FloatingPointRange(from_value=1.0, to_value=3600.0, step=0.0)]))
-        for spec in PARAMETERS:
-            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+        super().__init__(self.NODE_NAME)
+        params.declare(self, self.PARAMETERS)
         law = self.get_parameter("damper_law").value
-        if law and law not in DAMPER_LAWS:
-            raise ValueError(f"damper_law: must be empty or one of {list(DAMPER_LAWS)}, got {law!r}")
         try:
             rotor = load_rotor(self.get_parameter("preset").value)
             if law:
                 rotor = rotor.with_damper(law, self.get_parameter("cl_ratio").value)
         except RotorDescriptionError as exc:
             raise ValueError(f"preset: {exc}") from None
-        config = MonitorConfig.from_parameters({s.name: self.get_parameter(s.name).value for s in PARAMETERS})
-        self.hardware_id = self.get_parameter("hardware_id").value or rotor.name
+        config = MonitorConfig.from_parameters({s.name: self.get_parameter(s.name).value for s in pipeline.PARAMETERS})
+        self.hardware_id = self.get_parameter("hardware_id").value or default_hardware_id(self.get_namespace(),
+                                                                                          rotor.name)
+        self.node_name = self.get_fully_qualified_name()
         self.worker = MarginWorker()
         self.pipeline = MonitorPipeline(rotor, config, margin_executor=self.worker)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        # QoS as documented in grstab.outputs.TOPICS (the same table the bags record)
+        # names and QoS from grstab.outputs.TOPICS (the same table the bags record)
         self.publishers_by_topic = {
-            topic: self.create_publisher(msg_type, topic, rclpy_qos(outputs.TOPICS[topic].qos),
-                                         event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
-            for topic, msg_type in ((outputs.LCE, LyapunovSpectrum), (outputs.MARGIN, StabilityMargin),
-                                    (outputs.BLADE_HEALTH, BladeHealth), (outputs.DIAGNOSTICS, DiagnosticArray),
-                                    (outputs.DIAGNOSTICS_LATCHED, DiagnosticArray))}
-        self.message_types = {outputs.LCE: LyapunovSpectrum, outputs.MARGIN: StabilityMargin,
-                              outputs.BLADE_HEALTH: BladeHealth}
-        state_qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                               durability=DurabilityPolicy.VOLATILE)
+            topic: topics.publisher(self, topic, event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+            for topic in outputs.MONITOR_OUTPUTS}
+        self.message_types = {key: topics.message_class(outputs.TOPICS[key].type_name)
+                              for key in (outputs.LCE, outputs.MARGIN, outputs.BLADE_HEALTH)}
         # No default QoS-event handlers (incompatible QoS warnings): each is one more waitable that
         # rclpy's executor re-adds to its wait set for every message, which at 1 kHz costs more
         # CPU than the monitor's own work (bench/bench_monitor.py).
-        self.state_sub = self.create_subscription(
-            RotorState, "/gr/rotor_state", self._on_state, state_qos,
+        self.state_sub = topics.subscription(
+            self, outputs.ROTOR_STATE, self._on_state,
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=steady)
@@ -264,7 +253,8 @@ class MonitorNode(Node):
         self._publish(self.pipeline.poll())
         statuses = self.pipeline.statuses(message_age_s=now - self._last_message, valid_age_s=now - self._last_valid)
         stamp = self.get_clock().now().nanoseconds * 1e-9
-        msg = outputs.fill_message(DiagnosticArray(), outputs.diagnostics_fields(statuses, stamp, self.hardware_id))
+        msg = outputs.fill_message(DiagnosticArray(), outputs.diagnostics_fields(statuses, stamp, self.hardware_id,
+                                                                                  self.node_name))
         self.publishers_by_topic[outputs.DIAGNOSTICS].publish(msg)
         self.publishers_by_topic[outputs.DIAGNOSTICS_LATCHED].publish(msg)
         rejected = sum(self.pipeline.rejected.values())
@@ -274,27 +264,13 @@ class MonitorNode(Node):
                                       f"(in total: {counts})")
             self._logged_rejections = rejected
 
-    def close(self) -> None:
+    def close(self, code: int) -> int:
         self.worker.close()
+        return code
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MonitorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:  # invalid start-up parameters or rotor description
-        rclpy.logging.get_logger("gr_monitor").error(str(exc))
-        return 1
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return node_main.run(MonitorNode, args)
 
 
 if __name__ == "__main__":

@@ -21,23 +21,36 @@ import time
 
 import rclpy
 from builtin_interfaces.msg import Time
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.exceptions import NameValidationException, ParameterException, ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
+from grstab import outputs
 from grstab.bag import BagReader, QosProfile
 from grstab.bag.errors import BagError
-
-from .recorder_node import message_class
+from grstab.pipeline import ParameterSpec
+from grstab.ros import node_main, params, topics
+from grstab.ros.topics import message_class
 
 TICK_S = 0.001
 ACK_TIMEOUT_S = 5.0
+
+PARAMETERS: tuple[ParameterSpec, ...] = tuple(ParameterSpec(name, default, "-", text, low, high, read_only=True)
+                                              for name, default, text, low, high in (
+    ("bag", "", "Path of the bag to play: a bag directory or one .mcap file.", None, None),
+    ("rate", 1.0, "Playback speed as a multiple of the recorded timing (dimensionless).", 0.01, 1000.0),
+    ("topics", Parameter.Type.STRING_ARRAY, "Topics to play, as recorded (fully qualified); unset = every topic "
+     "of the bag. They are published under the recorded names, like ros2 bag play (remap to move one: "
+     "-r /gr/rotor_state:=/rotor1/gr/rotor_state).", None, None),
+    ("publish_clock", False, "Publish /clock with each message's log time before the message.", None, None),
+    ("loop", False, "Start over at the end instead of exiting.", None, None),
+    ("queue_depth", 1000, "keep_last depth of the playback publishers (messages).", 1, 100000),
+    ("wait_for_subscribers", 0, "Publish nothing until every played topic has this many subscribers.", 0, 1000),
+))
+"""Every parameter of the node (its descriptors, the docs' table, --help and the launch checks)."""
 
 
 def playback_profile(offered: tuple[QosProfile, ...], depth: int) -> QoSProfile:
@@ -55,19 +68,22 @@ def playback_profile(offered: tuple[QosProfile, ...], depth: int) -> QoSProfile:
 class PlayerNode(Node):
     """Plays one bag (see the module docstring)."""
 
+    NODE_NAME = "gr_player"
+    EXECUTABLE = "gr_player_node"
+    PARAMETERS = PARAMETERS
+    SUMMARY = "Plays a bag's topics with their recorded timing, like ros2 bag play."
+
     def __init__(self):
-        super().__init__("gr_player")
-        self._declare_parameters()
+        super().__init__(self.NODE_NAME)
+        self.reader = None
+        declared = params.declare(self, self.PARAMETERS)
         p = self._value
         if not p("bag"):
             raise ValueError("bag: the path of the bag to play is required (-p bag:=PATH)")
         self.reader = BagReader(p("bag"))
         self.rate = p("rate")
         self.loop = p("loop")
-        try:
-            selected = p("topics") or list(self.reader.topics)
-        except ParameterUninitializedException:
-            selected = list(self.reader.topics)
+        selected = declared["topics"] or list(self.reader.topics)  # None: unset
         self.topics = list(dict.fromkeys(selected))
         missing = [t for t in self.topics if t not in self.reader.topics]
         if missing:
@@ -82,8 +98,7 @@ class PlayerNode(Node):
                 raise BagError(f"cannot play {name}: its type {info.type} is not installed ({exc})") from None
             self.publishers_by_topic[name] = self.create_publisher(
                 cls, name, playback_profile(info.offered_qos_profiles, p("queue_depth")))
-        self.clock_pub = self.create_publisher(
-            Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)) if p("publish_clock") else None
+        self.clock_pub = topics.publisher(self, outputs.CLOCK) if p("publish_clock") else None
         self._wait_for_subscribers = p("wait_for_subscribers")
         self.finished = Future()
         self.published = 0
@@ -91,26 +106,6 @@ class PlayerNode(Node):
         self.create_timer(TICK_S, self._tick)
         self.get_logger().info(f"playing {', '.join(self.topics)} from {self.reader.path} at {self.rate:g} x"
                                + (" with /clock" if self.clock_pub else "") + (", looping" if self.loop else ""))
-
-    def _declare_parameters(self):
-        def declare(name, default, description, *, low=None, high=None):
-            """``default`` may be a Parameter.Type: declared with that type and no value."""
-            descriptor = ParameterDescriptor(description=description + " Read-only (set at start).", read_only=True)
-            if isinstance(default, int) and not isinstance(default, bool):
-                descriptor.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
-            elif isinstance(default, float):
-                descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
-            self.declare_parameter(name, default, descriptor)
-
-        declare("bag", "", "Path of the bag to play: a bag directory or one .mcap file.")
-        declare("rate", 1.0, "Playback speed as a multiple of the recorded timing (dimensionless).", low=0.01,
-                high=1000.0)
-        declare("topics", Parameter.Type.STRING_ARRAY, "Topics to play; unset = every topic of the bag.")
-        declare("publish_clock", False, "Publish /clock with each message's log time before the message.")
-        declare("loop", False, "Start over at the end instead of exiting.")
-        declare("queue_depth", 1000, "keep_last depth of the playback publishers (messages).", low=1, high=100000)
-        declare("wait_for_subscribers", 0, "Publish nothing until every played topic has this many subscribers.",
-                low=0, high=1000)
 
     def _value(self, name):
         return self.get_parameter(name).value
@@ -152,30 +147,18 @@ class PlayerNode(Node):
         for pub in self.publishers_by_topic.values():
             pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
 
+    def on_finished(self):
+        self.wait_for_acks()
+        rclpy.logging.get_logger(self.NODE_NAME).info(f"played {self.published} messages")
+
+    def close(self, code: int) -> int:
+        if self.reader is not None:
+            self.reader.close()
+        return code
+
 
 def main(args=None):
-    rclpy.init(args=args)
-    logger = rclpy.logging.get_logger("gr_player")
-    node = None
-    code = 0
-    try:
-        node = PlayerNode()
-        rclpy.spin_until_future_complete(node, node.finished)
-        if node.finished.done():
-            node.wait_for_acks()
-            logger.info(f"played {node.published} messages")
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, OSError, ParameterException, NameValidationException) as exc:
-        # bad parameters, a bag that cannot be read (BagError), a topic name ROS does not accept
-        logger.error(str(exc))
-        code = 1
-    finally:
-        if node is not None:
-            node.reader.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return node_main.run(PlayerNode, args)
 
 
 if __name__ == "__main__":

@@ -4,8 +4,12 @@ A thin ROS 2 adapter around :class:`grstab.bag.BagWriter` (layout, schemas, QoS 
 flushing and recovery all live in the ``grstab`` core; see docs/bags.md). The bag is
 ``<output_dir>/<bag_name>`` and is never overwritten: the node refuses to start when it exists.
 
-Topics: every name in ``topics`` is subscribed as soon as a publisher of it shows up in the graph
-(polled every ``discovery_period_s``), so topics that appear later are recorded too. Messages are
+Topics: every name in ``topics`` is resolved in the node's namespace (the default, the suite's
+topics from :data:`grstab.outputs.RECORDED_TOPICS`, are relative: a recorder in ``/rotor1``
+records ``/rotor1/gr/rotor_state`` ...; ``/diagnostics`` and any absolute name stay as they are;
+remapping applies) and subscribed as soon as a publisher of it shows up in the graph (polled every
+``discovery_period_s``), so topics that appear later are recorded too. The bag holds the fully
+qualified names. Messages are
 taken **raw** (the CDR bytes as received, exactly what rosbag2 stores) and logged at the node
 clock's time of receipt (sim time with ``use_sim_time:=true``); the publisher's source timestamp is
 kept as the publish time.
@@ -29,24 +33,47 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import functools
-import importlib
 import pathlib
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from grstab import outputs
 from grstab.bag import BagError, BagWriter, QosProfile, message_definition
-from grstab.bag.schemas import split_type_name
 from grstab.bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S
+from grstab.pipeline import ParameterSpec
+from grstab.ros import node_main, params
+from grstab.ros.topics import message_class
 
-DEFAULT_TOPICS = ["/gr/rotor_state", "/gr/sim/truth", "/gr/stability/lce", "/gr/stability/margin",
-                  "/gr/blade_health", "/diagnostics"]
+DEFAULT_TOPICS = tuple(outputs.TOPICS[key].name for key in outputs.RECORDED_TOPICS)
 FLUSH_CHECK_PERIOD_S = 0.1
 """How often the open chunk's age is checked when no message arrives (adds to the crash loss bound)."""
+
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("output_dir", ".", "-", "Directory in which the bag directory is created.", read_only=True),
+    ParameterSpec("bag_name", "", "-", "Name of the bag directory (and prefix of its .mcap files); empty = "
+                  "grstab_<date>-<time>. An existing bag is never overwritten.", read_only=True),
+    ParameterSpec("topics", DEFAULT_TOPICS, "-", "Topics to record, resolved in the node's namespace (relative "
+                  "names follow it, absolute ones do not); each is subscribed when a publisher of it appears.",
+                  read_only=True),
+    ParameterSpec("compression", "zstd", "-", "Chunk compression.", choices=tuple(COMPRESSION), read_only=True),
+    ParameterSpec("chunk_size_bytes", DEFAULT_CHUNK_SIZE, "-", "Uncompressed bytes per MCAP chunk.", 1024, 2**30,
+                  read_only=True),
+    ParameterSpec("flush_interval_s", DEFAULT_FLUSH_INTERVAL_S, "-", "A chunk is written out once its oldest "
+                  f"message is this old (s): the data lost to a SIGKILL is at most this + {FLUSH_CHECK_PERIOD_S:g} s.",
+                  0.01, 3600.0),
+    ParameterSpec("max_file_size_bytes", 0, "-", "Start a new .mcap file when the current one reaches this size in "
+                  "bytes (0 = never).", 0, 2**62, read_only=True),
+    ParameterSpec("max_file_duration_s", 0.0, "-", "Start a new .mcap file when the current one spans this much "
+                  "log time in s (0 = never).", 0.0, 1e7, read_only=True),
+    ParameterSpec("queue_depth", 0, "-", "keep_last depth of the recording subscriptions (messages); 0 = keep_all "
+                  "(lossless).", 0, 100000, read_only=True),
+    ParameterSpec("discovery_period_s", 0.5, "-", "How often the graph is polled for publishers of topics not yet "
+                  "recorded (s).", 0.01, 60.0, read_only=True),
+)
+"""Every parameter of the node (its descriptors, the docs' table, --help and the launch checks)."""
 
 
 def offered_profile(qos: QoSProfile) -> QosProfile:
@@ -67,25 +94,25 @@ def request_profile(offered: list[QosProfile], depth: int) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
-def message_class(type_name: str):
-    """The generated Python class of ``pkg/msg/Type``."""
-    package, namespace, name = split_type_name(type_name)
-    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
-
-
 class RecorderNode(Node):
     """Records the configured topics into one bag (see the module docstring)."""
 
+    NODE_NAME = "gr_recorder"
+    EXECUTABLE = "gr_recorder_node"
+    PARAMETERS = PARAMETERS
+    SUMMARY = "Records topics into an MCAP bag (rosbag2 layout), like ros2 bag record."
+
     def __init__(self):
-        super().__init__("gr_recorder")
-        self._declare_parameters()
+        super().__init__(self.NODE_NAME)
+        params.declare(self, self.PARAMETERS)
         p = self._value
         name = p("bag_name") or datetime.datetime.now().strftime("grstab_%Y_%m_%d-%H_%M_%S")
         if pathlib.PurePath(name).name != name:
             raise ValueError(f"bag_name: must be a plain directory name, got {name!r}")
-        self.wanted = list(dict.fromkeys(p("topics")))
-        if not self.wanted or not all(t.startswith("/") for t in self.wanted):
-            raise ValueError(f"topics: must be a non-empty list of absolute topic names, got {self.wanted}")
+        if not p("topics"):
+            raise ValueError("topics: must name at least one topic")
+        # fully qualified, as the graph reports them (namespace and remapping applied)
+        self.wanted = list(dict.fromkeys(self.resolve_topic_name(t) for t in p("topics")))
         self.writer = BagWriter(pathlib.Path(p("output_dir")) / name, compression=p("compression"),
                                 chunk_size=p("chunk_size_bytes"), flush_interval_s=p("flush_interval_s"),
                                 max_file_size=p("max_file_size_bytes"), max_file_duration_s=p("max_file_duration_s"))
@@ -99,35 +126,6 @@ class RecorderNode(Node):
         self._discover()
 
     # --- parameters -------------------------------------------------------------------------
-
-    def _declare_parameters(self):
-        def declare(name, default, description, *, live=False, low=None, high=None):
-            descriptor = ParameterDescriptor(description=description + ("" if live else " Read-only (set at start)."),
-                                             read_only=not live)
-            if isinstance(default, int) and not isinstance(default, bool):
-                descriptor.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
-            elif isinstance(default, float):
-                descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
-            self.declare_parameter(name, default, descriptor)
-
-        declare("output_dir", ".", "Directory in which the bag directory is created.")
-        declare("bag_name", "", "Name of the bag directory (and prefix of its .mcap files); empty = "
-                "grstab_<date>-<time>. An existing bag is never overwritten.")
-        declare("topics", DEFAULT_TOPICS, "Absolute names of the topics to record; each is subscribed when a "
-                "publisher of it appears.")
-        declare("compression", "zstd", f"Chunk compression: one of {', '.join(COMPRESSION)}.")
-        declare("chunk_size_bytes", DEFAULT_CHUNK_SIZE, "Uncompressed bytes per MCAP chunk.", low=1024, high=2**30)
-        declare("flush_interval_s", DEFAULT_FLUSH_INTERVAL_S, "A chunk is written out once its oldest message is this "
-                f"old (s): the data lost to a SIGKILL is at most this + {FLUSH_CHECK_PERIOD_S:g} s.", live=True,
-                low=0.01, high=3600.0)
-        declare("max_file_size_bytes", 0, "Start a new .mcap file when the current one reaches this size in bytes "
-                "(0 = never).", low=0, high=2**62)
-        declare("max_file_duration_s", 0.0, "Start a new .mcap file when the current one spans this much log time "
-                "in s (0 = never).", low=0.0, high=1e7)
-        declare("queue_depth", 0, "keep_last depth of the recording subscriptions (messages); 0 = keep_all "
-                "(lossless).", low=0, high=100000)
-        declare("discovery_period_s", 0.5, "How often the graph is polled for publishers of topics not yet "
-                "recorded (s).", low=0.01, high=60.0)
 
     def _value(self, name):
         return self.get_parameter(name).value
@@ -191,32 +189,20 @@ class RecorderNode(Node):
         counts = ", ".join(f"{t.name} {t.message_count}" for t in self.writer.topics.values()) or "no topics"
         return f"bag {self.writer.path} finished: {counts}"
 
+    def close(self, code: int) -> int:
+        """Finalise the bag and log what it holds (not with the node's logger: after SIGINT/SIGTERM
+        the context is shut down and rosout is gone); a failure to finalise makes the exit code 1."""
+        logger = rclpy.logging.get_logger(self.NODE_NAME)
+        try:
+            summary = self.finish()
+        except (ValueError, OSError) as exc:
+            summary, code = str(exc), 1
+        (logger.info if code == 0 else logger.error)(summary)
+        return code
+
 
 def main(args=None):
-    rclpy.init(args=args)
-    # Not the node's logger: after SIGINT/SIGTERM the context is shut down and rosout is gone.
-    logger = rclpy.logging.get_logger("gr_recorder")
-    node = None
-    code = 0
-    try:
-        node = RecorderNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, OSError, ParameterException) as exc:
-        # bad parameters (BagError too), an existing bag, a disk or permission error
-        logger.error(str(exc))
-        code = 1
-    finally:
-        if node is not None:
-            try:
-                summary = node.finish()
-            except (ValueError, OSError) as exc:
-                summary, code = str(exc), 1
-            node.destroy_node()
-            (logger.info if code == 0 else logger.error)(summary)
-        rclpy.try_shutdown()
-    return code
+    return node_main.run(RecorderNode, args)
 
 
 if __name__ == "__main__":

@@ -4,16 +4,18 @@ A thin ROS 2 adapter around :class:`grstab.simulate.RotorSimulator` (the model, 
 and noise all live in the ``grstab`` core). Parameters are documented in their descriptors and in
 docs/gr_sim.md.
 
-Topics and QoS (chosen for what each consumer needs):
+Topics and QoS (chosen for what each consumer needs; names and QoS from the one table,
+:data:`grstab.outputs.TOPICS`; ``gr/...`` names are relative, so they resolve in the node's
+namespace, e.g. ``/rotor1/gr/rotor_state`` with ``-r __ns:=/rotor1``):
 
-- ``/gr/rotor_state`` (gr_stability_msgs/RotorState), ``rate_hz`` samples per sim second:
+- ``gr/rotor_state`` (gr_stability_msgs/RotorState), ``rate_hz`` samples per sim second:
   **reliable, keep_all**, volatile. The monitor identifies the rotor from consecutive samples
   and needs every one, and so does a bag recorder: with keep_all the writer keeps each sample
   until every reliable reader has acknowledged it, so a keep_all reader that falls behind (the
   monitor, the recorder) slows the publisher down (back-pressure: the simulator falls behind its
   pace, and says so) instead of losing samples. A reader that asks for keep_last (a dashboard)
   acknowledges on receipt and never holds the simulator back; it may lose its oldest samples.
-- ``/gr/sim/truth`` (gr_stability_msgs/SimTruth), ``truth_rate_hz``: **reliable, transient_local,
+- ``gr/sim/truth`` (gr_stability_msgs/SimTruth), ``truth_rate_hz``: **reliable, transient_local,
   depth 1**: a late joiner (plot, test, bag recorder) gets the current truth at once.
 - ``/clock`` (rosgraph_msgs/Clock), only with ``real_time:=false``: **best effort, keep_last 1,
   volatile**, the profile rclpy's and rclcpp's time sources subscribe with (rclcpp::ClockQoS).
@@ -39,18 +41,20 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from gr_stability_msgs.msg import RotorState, SimTruth
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError  # what a publish that timed out raises
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
+from grstab import outputs
 from grstab.aging import parse_blade_profiles
 from grstab.excitation import ExcitationSettings
+from grstab.model import DAMPER_LAWS
+from grstab.pipeline import ParameterSpec
 from grstab.presets import load_rotor
+from grstab.ros import node_main, params, topics
 from grstab.simulate import CHANNELS, RotorSimulator, SpeedProfile
 
 # Real-time / paced tick, s of wall time.
@@ -76,8 +80,63 @@ def noise_parameter(channel: str) -> str:
     return f"noise_{channel}_{NOISE_UNITS[channel]}"
 
 
-def _float_range(low: float, high: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+def _spec(name, default, description, *, live=False, low=None, high=None, choices=()):
+    """A row of :data:`PARAMETERS` (units are in the descriptions)."""
+    return ParameterSpec(name, default, "-", description, low, high, tuple(choices), read_only=not live)
+
+
+_BIG = 1e7
+_AGING = ("one profile string per blade or one for all: 'const:0.05', 'drift:start=10,rate=0.001' (start s, "
+          "rate 1/s), 'step:t=30,value=-1' (t s); times are sim time.")
+
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    _spec("preset", "sanches2013", "Rotor description: a preset name (sanches2013, hammond1974) or the path of a "
+          "YAML rotor file."),
+    _spec("omega_rad_s", 0.0, "Rotor speed (start speed of a run-up) in rad/s; 0 = the rotor description's "
+          "nominal speed.", low=0.0, high=1000.0),
+    _spec("runup_omega_end_rad_s", 0.0, "Run-up: speed in rad/s reached at the end of the ramp; 0 = constant "
+          "speed. Speed changes are quasi-steady (no Omega' terms).", low=0.0, high=1000.0),
+    _spec("runup_start_s", 0.0, "Run-up: sim time in s at which the ramp starts.", low=0.0, high=_BIG),
+    _spec("runup_duration_s", 0.0, "Run-up: ramp duration in s (0 = a speed step).", low=0.0, high=_BIG),
+    _spec("damper_law", "", "Lag damper law of every blade; empty = as in the rotor description.",
+          choices=("", *DAMPER_LAWS)),
+    _spec("cl_ratio", 1.0, "Saturated damper: zero-rate slope C_L as a fraction of the linear C_d "
+          "(dimensionless).", low=0.0, high=1.0),
+    _spec("stiffness_aging", ("const:0",), f"Aging of the lag stiffness dK (relative, dimensionless), {_AGING}",
+          live=True),
+    _spec("damping_aging", ("const:0",), f"Aging of the lag damper dC (relative, dimensionless), {_AGING}", live=True),
+    _spec("force_std_n", 200.0, "Band-limited random hub force: standard deviation per axis in N (0 = off).",
+          live=True, low=0.0, high=_BIG),
+    _spec("force_cutoff_hz", 20.0, "Band-limited random hub force: Butterworth low-pass cutoff in Hz "
+          "(below rate_hz / 2).", live=True, low=0.01, high=1e5),
+    _spec("kick_amplitude_n", 0.0, "Periodic hub kicks: amplitude in N (0 = off).", live=True, low=0.0, high=_BIG),
+    _spec("kick_period_s", 5.0, "Periodic hub kicks: period in s (first kick after one period).", live=True,
+          low=1e-3, high=_BIG),
+    _spec("kick_duration_s", 0.02, "Periodic hub kicks: duration of each kick in s (at most the period).",
+          live=True, low=1e-6, high=_BIG),
+    _spec("kick_direction_rad", math.pi / 4, "Periodic hub kicks: direction in rad from the hub x axis.",
+          live=True, low=-2 * math.pi, high=2 * math.pi),
+    *(_spec(noise_parameter(channel), NOISE_DEFAULTS[channel],
+            f"Measurement noise on {channel.replace('_', ' ')}: standard deviation in "
+            f"{NOISE_UNITS[channel].replace('_s2', '/s^2').replace('_s', '/s')} (0 = none).",
+            live=True, low=0.0, high=_BIG) for channel in CHANNELS),
+    _spec("initial_lag_rad", 0.01, "Initial lag angle of blade 1 in rad (the others start at rest).",
+          low=-0.5, high=0.5),
+    _spec("seed", 0, "Seed of the random hub force and the measurement noise.", low=0, high=2**31 - 1),
+    _spec("duration_s", 0.0, "Sim time in s after which the node exits cleanly; 0 = run until stopped.",
+          low=0.0, high=_BIG),
+    _spec("rate_hz", 1000.0, "Rotor-state samples per sim second (Hz); the integration step is 1 / rate_hz.",
+          low=1.0, high=1e5),
+    _spec("truth_rate_hz", 10.0, "Sim-truth messages per sim second (Hz), at most rate_hz.", low=0.01, high=1e5),
+    _spec("substeps", 1, "RK4 steps per sample interval.", low=1, high=100),
+    _spec("real_time", True, "true: publish in real time (wall timer); false: as fast as possible (or paced by "
+          "time_scale), publishing /clock."),
+    _spec("wait_for_subscribers", 0, "Publish nothing until gr/rotor_state has this many subscribers "
+          "(so that a bag recorder or test gets the first sample); the run starts then.", low=0, high=1000),
+    _spec("time_scale", 0.0, "With real_time false: pace at this multiple of real time; 0 = unpaced "
+          "(dimensionless).", low=0.0, high=1e4),
+)
+"""Every parameter of the node (its descriptors, the docs' table, --help and the launch checks)."""
 
 
 def _stamp(nanoseconds: int) -> Time:
@@ -87,9 +146,14 @@ def _stamp(nanoseconds: int) -> Time:
 class SimNode(Node):
     """Publishes the simulated rotor's motion and ground truth (see the module docstring)."""
 
+    NODE_NAME = "gr_sim"
+    EXECUTABLE = "gr_sim_node"
+    PARAMETERS = PARAMETERS
+    SUMMARY = "The ground-resonance rotor simulator: publishes gr/rotor_state and gr/sim/truth (and /clock in sim time)."
+
     def __init__(self):
-        super().__init__("gr_sim")
-        self._declare_parameters()
+        super().__init__(self.NODE_NAME)
+        params.declare(self, self.PARAMETERS)
         p = self._values
         rotor = load_rotor(p("preset"))
         if p("damper_law"):
@@ -123,14 +187,10 @@ class SimNode(Node):
         self._behind_since = None
         self._stalled_writes = 0
 
-        state_qos = QoSProfile(history=HistoryPolicy.KEEP_ALL,
-                               reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-        truth_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.state_pub = self.create_publisher(RotorState, "/gr/rotor_state", state_qos)
-        self.truth_pub = self.create_publisher(SimTruth, "/gr/sim/truth", truth_qos)
-        self.clock_pub = None if self.real_time else self.create_publisher(
-            Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        # names (relative: in the node's namespace; /clock absolute) and QoS from grstab.outputs.TOPICS
+        self.state_pub = topics.publisher(self, outputs.ROTOR_STATE)
+        self.truth_pub = topics.publisher(self, outputs.SIM_TRUTH)
+        self.clock_pub = None if self.real_time else topics.publisher(self, outputs.CLOCK)
         self._wait_for_subscribers = p("wait_for_subscribers")
         self._wall_start = time.monotonic()
         paced = self.time_scale > 0.0
@@ -143,71 +203,13 @@ class SimNode(Node):
 
     # --- parameters -------------------------------------------------------------------------
 
-    def _declare_parameters(self):
-        big = 1e7
-
-        def declare(name, default, description, *, live=False, low=None, high=None, choices=None):
-            extra = f" One of {choices}." if choices else ""
-            descriptor = ParameterDescriptor(
-                description=description + extra + ("" if live else " Read-only (set at start)."), read_only=not live)
-            if isinstance(default, bool):
-                pass
-            elif isinstance(default, int):
-                descriptor.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
-            elif isinstance(default, float):
-                descriptor.floating_point_range = _float_range(low, high)
-            self.declare_parameter(name, default, descriptor)
-
-        declare("preset", "sanches2013", "Rotor description: a preset name (sanches2013, hammond1974) or the path of a "
-                "YAML rotor file.")
-        declare("omega_rad_s", 0.0, "Rotor speed (start speed of a run-up) in rad/s; 0 = the rotor description's "
-                "nominal speed.", low=0.0, high=1000.0)
-        declare("runup_omega_end_rad_s", 0.0, "Run-up: speed in rad/s reached at the end of the ramp; 0 = constant "
-                "speed. Speed changes are quasi-steady (no Omega' terms).", low=0.0, high=1000.0)
-        declare("runup_start_s", 0.0, "Run-up: sim time in s at which the ramp starts.", low=0.0, high=big)
-        declare("runup_duration_s", 0.0, "Run-up: ramp duration in s (0 = a speed step).", low=0.0, high=big)
-        declare("damper_law", "", "Lag damper law of every blade; empty = as in the rotor description.",
-                choices=["", "linear", "saturated"])
-        declare("cl_ratio", 1.0, "Saturated damper: zero-rate slope C_L as a fraction of the linear C_d "
-                "(dimensionless).", low=0.0, high=1.0)
-        for name, what in (("stiffness_aging", "lag stiffness dK"), ("damping_aging", "lag damper dC")):
-            declare(name, ["const:0"], f"Aging of the {what} (relative, dimensionless), one profile string per blade "
-                    "or one for all: 'const:0.05', 'drift:start=10,rate=0.001' (start s, rate 1/s), "
-                    "'step:t=30,value=-1' (t s); times are sim time.", live=True)
-        declare("force_std_n", 200.0, "Band-limited random hub force: standard deviation per axis in N (0 = off).",
-                live=True, low=0.0, high=big)
-        declare("force_cutoff_hz", 20.0, "Band-limited random hub force: Butterworth low-pass cutoff in Hz "
-                "(below rate_hz / 2).", live=True, low=0.01, high=1e5)
-        declare("kick_amplitude_n", 0.0, "Periodic hub kicks: amplitude in N (0 = off).", live=True, low=0.0, high=big)
-        declare("kick_period_s", 5.0, "Periodic hub kicks: period in s (first kick after one period).", live=True,
-                low=1e-3, high=big)
-        declare("kick_duration_s", 0.02, "Periodic hub kicks: duration of each kick in s (at most the period).",
-                live=True, low=1e-6, high=big)
-        declare("kick_direction_rad", math.pi / 4, "Periodic hub kicks: direction in rad from the hub x axis.",
-                live=True, low=-2 * math.pi, high=2 * math.pi)
-        for channel in CHANNELS:
-            unit = NOISE_UNITS[channel].replace("_s2", "/s^2").replace("_s", "/s")
-            declare(noise_parameter(channel), NOISE_DEFAULTS[channel],
-                    f"Measurement noise on {channel.replace('_', ' ')}: standard deviation in {unit} (0 = none).",
-                    live=True, low=0.0, high=big)
-        declare("initial_lag_rad", 0.01, "Initial lag angle of blade 1 in rad (the others start at rest).",
-                low=-0.5, high=0.5)
-        declare("seed", 0, "Seed of the random hub force and the measurement noise.", low=0, high=2**31 - 1)
-        declare("duration_s", 0.0, "Sim time in s after which the node exits cleanly; 0 = run until stopped.",
-                low=0.0, high=big)
-        declare("rate_hz", 1000.0, "Rotor-state samples per sim second (Hz); the integration step is 1 / rate_hz.",
-                low=1.0, high=1e5)
-        declare("truth_rate_hz", 10.0, "Sim-truth messages per sim second (Hz), at most rate_hz.", low=0.01, high=1e5)
-        declare("substeps", 1, "RK4 steps per sample interval.", low=1, high=100)
-        declare("real_time", True, "true: publish in real time (wall timer); false: as fast as possible (or paced by "
-                "time_scale), publishing /clock.")
-        declare("wait_for_subscribers", 0, "Publish nothing until /gr/rotor_state has this many subscribers "
-                "(so that a bag recorder or test gets the first sample); the run starts then.", low=0, high=1000)
-        declare("time_scale", 0.0, "With real_time false: pace at this multiple of real time; 0 = unpaced "
-                "(dimensionless).", low=0.0, high=1e4)
-
     def _values(self, name):
         return self.get_parameter(name).value
+
+    def on_finished(self):
+        """Duration reached: let reliable subscribers catch up (up to 5 s) before exiting."""
+        self.state_pub.wait_for_all_acked(Duration(seconds=5.0))
+        self.get_logger().info(f"finished after {self.sim.time:g} s of sim time")
 
     def _excitation_settings(self, changes: dict) -> ExcitationSettings:
         return ExcitationSettings(**{field: float(changes.get(name, self._values(name)))
@@ -336,24 +338,7 @@ class SimNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        rclpy.spin_until_future_complete(node, node.finished)
-        if node.finished.done():  # duration reached: let reliable subscribers catch up before exiting
-            node.state_pub.wait_for_all_acked(Duration(seconds=5.0))
-            node.get_logger().info(f"finished after {node.sim.time:g} s of sim time")
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:  # invalid start-up parameters (rotor description, aging, rates ...)
-        rclpy.logging.get_logger("gr_sim").error(str(exc))
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return node_main.run(SimNode, args)
 
 
 if __name__ == "__main__":

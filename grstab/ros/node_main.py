@@ -1,0 +1,83 @@
+"""The one ``main()`` of every node of the suite.
+
+    def main(args=None):
+        return node_main.run(SimNode, args)
+
+``run`` handles what every node does the same way:
+
+- ``-h`` / ``--help`` (before ``--ros-args``) prints the usage and the node's parameters (from its
+  ``PARAMETERS`` table, :func:`grstab.ros.params.help_text`) and returns 0 without initialising
+  ROS or creating anything; another argument outside ``--ros-args`` is a one-line error (exit 2);
+- start-up errors (a parameter of the wrong type or out of range, an invalid rotor description,
+  an existing bag, an unreadable file, an invalid name) are logged as **one line** and return 1,
+  never a traceback;
+- SIGINT (Ctrl-C) and SIGTERM end the spin; the node's ``close`` runs in every case.
+
+The node class provides ``NODE_NAME`` (its default name), ``EXECUTABLE``, ``PARAMETERS`` (a tuple
+of :class:`grstab.pipeline.ParameterSpec`), ``SUMMARY`` (one line for ``--help``), optionally a
+``finished`` future (spin until it completes, then ``on_finished()``) and ``close(code) -> code``.
+"""
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from rclpy.exceptions import NameValidationException, ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.utilities import remove_ros_args
+
+from .params import help_text
+
+STARTUP_ERRORS = (ValueError, OSError, ParameterException, NameValidationException)
+"""What an invalid start-up configuration raises (ValueError covers StartupError, the rotor
+description, aging and excitation errors and BagError)."""
+
+
+def one_line(exc: BaseException) -> str:
+    """``exc``'s message on one line (rclpy's name errors span three)."""
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def run(node_class, args=None) -> int:
+    """Run one node of ``node_class`` (see the module docstring); returns the exit code."""
+    argv = list(sys.argv if args is None else args)
+    program = node_class.EXECUTABLE
+    extra = remove_ros_args(args=argv)[1:]
+    if "-h" in extra or "--help" in extra:
+        sys.stdout.write(help_text(program, "/" + node_class.NODE_NAME, node_class.PARAMETERS,
+                                   getattr(node_class, "SUMMARY", "")))
+        return 0
+    if extra:
+        sys.stderr.write(f"{program}: unknown argument {extra[0]!r} (node options go after --ros-args; "
+                         f"see {program} --help)\n")
+        return 2
+    logger = rclpy.logging.get_logger(node_class.NODE_NAME)  # not the node's: usable after shutdown
+    try:
+        rclpy.init(args=argv)
+    except Exception as exc:  # noqa: BLE001  malformed --ros-args (rcl's own message)
+        sys.stderr.write(f"{program}: {one_line(exc)}\n")
+        return 2
+    node = None
+    code = 0
+    try:
+        node = node_class()
+        finished = getattr(node, "finished", None)
+        if finished is None:
+            rclpy.spin(node)
+        else:
+            rclpy.spin_until_future_complete(node, finished)
+            if finished.done():
+                node.on_finished()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except STARTUP_ERRORS as exc:
+        logger.error(one_line(exc))
+        code = 1
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                code = close(code)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
