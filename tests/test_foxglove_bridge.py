@@ -26,6 +26,8 @@ NAMESPACE = "/rotor1"
 EXTRA_TOPIC = "gr_test/extra"  # outside the topic table: served once a publisher appears
 DECIMATION = 3
 ROTOR_SAMPLES = 10
+SERVED = (*outputs.RESULT_TOPICS, outputs.DIAGNOSTICS_LATCHED)
+"""The table keys of the bridge's default topics (the monitor's outputs)."""
 
 
 def _bridge_module():
@@ -91,12 +93,12 @@ class Publishers(DdsPeer):
         bridge = _bridge_module()
         self.ns_node = rclpy.create_node("gr_test_publisher", namespace=NAMESPACE, context=self.context)
         self.pubs = {}
-        for name in (*bridge.DEFAULT_TOPICS, outputs.ROTOR_STATE):
-            topic = outputs.TOPICS[name]
-            self.pubs[name] = self.ns_node.create_publisher(bridge.message_class(topic.type_name), name,
-                                                            bridge.rclpy_qos(topic.qos))
+        for key in (*SERVED, outputs.ROTOR_STATE):  # keyed by the table's key, named as the nodes name them
+            topic = outputs.TOPICS[key]
+            self.pubs[key] = self.ns_node.create_publisher(bridge.message_class(topic.type_name), topic.name,
+                                                           bridge.rclpy_qos(topic.qos))
         self.pubs[EXTRA_TOPIC] = self.ns_node.create_publisher(String, EXTRA_TOPIC, 10)
-        self.resolved = {name: self.ns_node.resolve_topic_name(name) for name in self.pubs}
+        self.resolved = {key: pub.topic_name for key, pub in self.pubs.items()}
 
     def all_matched(self) -> bool:
         return all(pub.get_subscription_count() >= 1 for pub in self.pubs.values())
@@ -172,7 +174,7 @@ def test_client_decodes_what_was_published(tmp_path):
     peer.start()
     proc, log, url = start_bridge(tmp_path, domain, topics, f"rotor_state_decimation:={DECIMATION}")
     try:
-        served = {peer.resolved[n] for n in (*bridge.DEFAULT_TOPICS, outputs.ROTOR_STATE)}
+        served = {peer.resolved[key] for key in (*SERVED, outputs.ROTOR_STATE)}
         # the table's topics are advertised at start; the extra one once its publisher is seen
         assert wait_until(lambda: f"serving {peer.resolved[EXTRA_TOPIC]} (std_msgs/msg/String)" in log.read_text(),
                           30.0), log.read_text()
@@ -196,10 +198,10 @@ def test_client_decodes_what_was_published(tmp_path):
         info = client.of("serverInfo")[0]
         assert info["subprotocol"] == "foxglove.sdk.v1" and info["name"] == f"{NAMESPACE}/gr_foxglove_bridge"
         by_topic = {e["topic"]: e for e in client.of("subscribed")}
-        for name in (*bridge.DEFAULT_TOPICS, outputs.ROTOR_STATE):
-            channel = by_topic[peer.resolved[name]]
+        for key in (*SERVED, outputs.ROTOR_STATE):
+            channel = by_topic[peer.resolved[key]]
             assert channel["encoding"] == "cdr" and channel["schemaEncoding"] == "ros2msg"
-            assert channel["schemaName"] == outputs.TOPICS[name].type_name
+            assert channel["schemaName"] == outputs.TOPICS[key].type_name
         received: dict[str, list] = {}
         for event in client.of("message"):
             received.setdefault(event["topic"], []).append(event["message"])

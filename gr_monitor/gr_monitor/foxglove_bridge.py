@@ -46,8 +46,9 @@ from grstab.bag.schemas import split_type_name
 from grstab.pipeline import ParameterSpec
 
 NODE_NAME = "gr_foxglove_bridge"
-DEFAULT_TOPICS = tuple(dict.fromkeys((*outputs.RESULT_TOPICS, outputs.DIAGNOSTICS_LATCHED)))
-"""The monitor's outputs, as the topic table names them (relative names resolve in the namespace)."""
+DEFAULT_TOPICS = tuple(dict.fromkeys(outputs.TOPICS[key].name
+                                     for key in (*outputs.RESULT_TOPICS, outputs.DIAGNOSTICS_LATCHED)))
+"""The monitor's outputs, named as the nodes use them (relative names resolve in the namespace)."""
 ROTOR_STATE_DEPTH = 100
 """keep_last depth of the rotor-state subscription (a reliable keep_last reader never blocks the
 keep_all simulator: a full history drops its oldest sample instead)."""
@@ -110,8 +111,9 @@ class FoxgloveBridge(Node):
         p = self._declare_parameters()
         self._decimation = p["rotor_state_decimation"]
         wanted = list(dict.fromkeys(p["topics"]))
+        rotor_state_name = self.resolve_topic_name(outputs.TOPICS[outputs.ROTOR_STATE].name)
         if self._decimation > 0:
-            wanted.append(outputs.ROTOR_STATE)
+            wanted.append(rotor_state_name)
         if not wanted:
             raise ValueError("topics: nothing to serve (give topics or rotor_state_decimation >= 1)")
         self._lock = threading.Lock()
@@ -122,7 +124,7 @@ class FoxgloveBridge(Node):
         self._topic_subscriptions = []
         self._pending: dict[str, str] = {}  # resolved topic outside the table -> the name as given
         self._foxglove_context = foxglove.Context()
-        table = {self.resolve_topic_name(name): topic for name, topic in outputs.TOPICS.items()}
+        table = {self.resolve_topic_name(topic.name): topic for topic in outputs.TOPICS.values()}
         for name in wanted:
             resolved = self.resolve_topic_name(name)
             if resolved in self._channels or resolved in self._pending:
@@ -131,7 +133,7 @@ class FoxgloveBridge(Node):
             if topic is None:
                 self._pending[resolved] = name
                 continue
-            rotor_state = resolved == self.resolve_topic_name(outputs.ROTOR_STATE)
+            rotor_state = resolved == rotor_state_name
             qos = rclpy_qos(topic.qos, ROTOR_STATE_DEPTH if rotor_state else None)
             self._serve(resolved, topic.type_name, qos, latched=topic.qos.durability == "transient_local",
                         decimation=max(self._decimation, 1) if rotor_state else 1)
