@@ -86,10 +86,15 @@ def _split(first, second, direction: str = "row", percent: float = 50.0) -> dict
     return {"first": first, "second": second, "direction": direction, "splitPercentage": percent}
 
 
-def build(namespace: str = "/", blades: int = 4, hardware_id: str = "sanches2013",
+def build(namespace: str = "/", blades: int = 4, hardware_id: str | None = None, preset: str = "sanches2013",
           thresholds: diagnostics.Thresholds | None = None) -> dict:
-    """The layout for a monitor ``gr_monitor`` in ``namespace`` on a rotor of ``blades`` blades."""
+    """The layout for a monitor ``gr_monitor`` in ``namespace`` on a rotor of ``blades`` blades
+    (``hardware_id``: the monitor's, by default what it uses in ``namespace`` for ``preset``)."""
     th = thresholds or diagnostics.Thresholds()
+    if hardware_id is None:
+        from gr_monitor.monitor_node import default_hardware_id  # the monitor's own rule
+
+        hardware_id = default_hardware_id(namespace, preset)
     diag = topic_name(outputs.DIAGNOSTICS, namespace)
     lce = topic_name(outputs.LCE, namespace)
     margin = topic_name(outputs.MARGIN, namespace)
@@ -184,14 +189,17 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--namespace", default="/", help="namespace of the monitor (default: /)")
     parser.add_argument("--blades", type=int, default=4, help="blade count of the rotor (default: 4)")
-    parser.add_argument("--hardware-id", default="sanches2013",
-                        help="hardware_id of the statuses, for the detail panel's first selection")
+    parser.add_argument("--hardware-id", default=None,
+                        help="hardware_id of the statuses, for the detail panel's first selection (default: the "
+                             "monitor's: the namespace, or in the root namespace the rotor's name)")
+    parser.add_argument("--preset", default="sanches2013", help="the monitor's rotor (default: sanches2013)")
     parser.add_argument("-o", "--output", type=pathlib.Path, default=LAYOUT_PATH,
                         help=f"where to write it (default: {LAYOUT_PATH.relative_to(ROOT)})")
     args = parser.parse_args(argv)
     if not args.namespace.startswith("/") or args.blades < 1:
         parser.error("--namespace must be absolute and --blades at least 1")
-    args.output.write_text(render(build(args.namespace, args.blades, args.hardware_id)), encoding="utf-8")
+    layout = build(args.namespace, args.blades, args.hardware_id, args.preset)
+    args.output.write_text(render(layout), encoding="utf-8")
     print(args.output)
     return 0
 

@@ -19,6 +19,7 @@ import yaml
 
 from dashboards import make_layout
 from grstab import diagnostics, outputs
+from gr_monitor.monitor_node import default_hardware_id
 from grstab.bag.schemas import PRIMITIVE_TYPES, interface_file, split_type_name
 
 AGGREGATOR_YAML = make_layout.ROOT / "dashboards" / "diagnostic_aggregator.yaml"
@@ -272,10 +273,7 @@ def published_status_names(namespace: str, blades: int = 4) -> list[str]:
     statuses = [diagnostics.Status(diagnostics.STABILITY, diagnostics.STALE, ""),
                 *diagnostics.blade_statuses(None, blades, diagnostics.Thresholds()),
                 diagnostics.Status(diagnostics.INPUT, diagnostics.STALE, "")]
-    try:
-        fields = outputs.diagnostics_fields(statuses, 0.0, "sanches2013", node_name=make_layout.node_name(namespace))
-    except TypeError:
-        pytest.skip("status names do not carry the node name yet (issue 9, item 1)")
+    fields = outputs.diagnostics_fields(statuses, 0.0, "sanches2013", node_name=make_layout.node_name(namespace))
     return [s["name"] for s in fields["status"]]
 
 
@@ -289,7 +287,9 @@ def test_status_filters_are_the_names_the_monitor_publishes(namespace):
                    for s in layout["configById"]["StateTransitions!levels"]["paths"]]
     assert sorted(transitions) == sorted(published)  # every status has its row
     assert set(filtered) <= set(published)
-    assert layout["configById"]["DiagnosticStatusPanel!detail"]["selectedName"] in published
+    detail = layout["configById"]["DiagnosticStatusPanel!detail"]
+    assert detail["selectedName"] in published
+    assert detail["selectedHardwareId"] == default_hardware_id(namespace, "sanches2013")
 
 
 # --- the diagnostic_aggregator analyzers -----------------------------------------------------

@@ -90,13 +90,14 @@ class Publishers(DdsPeer):
         import rclpy
         from std_msgs.msg import String
 
-        bridge = _bridge_module()
+        from grstab.ros.topics import message_class, rclpy_qos
+
         self.ns_node = rclpy.create_node("gr_test_publisher", namespace=NAMESPACE, context=self.context)
         self.pubs = {}
         for key in (*SERVED, outputs.ROTOR_STATE):  # keyed by the table's key, named as the nodes name them
             topic = outputs.TOPICS[key]
-            self.pubs[key] = self.ns_node.create_publisher(bridge.message_class(topic.type_name), topic.name,
-                                                           bridge.rclpy_qos(topic.qos))
+            self.pubs[key] = self.ns_node.create_publisher(message_class(topic.type_name), topic.name,
+                                                           rclpy_qos(topic.qos))
         self.pubs[EXTRA_TOPIC] = self.ns_node.create_publisher(String, EXTRA_TOPIC, 10)
         self.resolved = {key: pub.topic_name for key, pub in self.pubs.items()}
 
@@ -244,3 +245,16 @@ def test_bad_parameters_exit_1(tmp_path, param):
     proc = start_node("gr_monitor", "gr_foxglove_bridge", isolated_ros_env(74), "-p", param, log_path=log)
     assert proc.wait(30) == 1, log.read_text()
     assert "Traceback" not in log.read_text() and "ERROR" in log.read_text(), log.read_text()
+
+
+def test_help_prints_the_parameters_and_starts_nothing(tmp_path):
+    from gr_monitor.foxglove_bridge import FoxgloveBridge
+    from ros_helpers import executable_path
+
+    result = subprocess.run([str(executable_path("gr_monitor", "gr_foxglove_bridge")), "--help"],
+                            env=isolated_ros_env(74), capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    listed = [line.split()[0] for line in result.stdout.splitlines() if line.startswith("  ") and
+              not line.startswith("      ")]
+    assert listed == [spec.name for spec in FoxgloveBridge.PARAMETERS]
+    assert "[INFO]" not in result.stdout + result.stderr  # no node, no server

@@ -27,25 +27,21 @@ a reliable keep_last subscription that never holds the simulator back.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
-import importlib
 import threading
 
 import foxglove
-import rclpy
 from foxglove.websocket import ServerListener
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from grstab import outputs
 from grstab.bag import BagError, message_definition
-from grstab.bag.schemas import split_type_name
 from grstab.pipeline import ParameterSpec
+from grstab.ros import node_main, params
+from grstab.ros.topics import message_class, rclpy_qos
 
-NODE_NAME = "gr_foxglove_bridge"
 DEFAULT_TOPICS = tuple(dict.fromkeys(outputs.TOPICS[key].name
                                      for key in (*outputs.RESULT_TOPICS, outputs.DIAGNOSTICS_LATCHED)))
 """The monitor's outputs, named as the nodes use them (relative names resolve in the namespace)."""
@@ -55,33 +51,17 @@ keep_all simulator: a full history drops its oldest sample instead)."""
 
 PARAMETERS = (
     ParameterSpec("address", "127.0.0.1", "-", "Address the WebSocket server listens on (0.0.0.0: every "
-                  "interface).", read_only=True),
-    ParameterSpec("port", 8765, "-", "TCP port of the WebSocket server (0: any free port, logged at start).",
+                  "interface); not empty", read_only=True),
+    ParameterSpec("port", 8765, "-", "TCP port of the WebSocket server (0: any free port, logged at start)",
                   low=0, high=65535, read_only=True),
     ParameterSpec("topics", DEFAULT_TOPICS, "-", "Topics to serve, resolved in the node's namespace "
                   "(default: the monitor's outputs); topics not in the suite's table are served once a "
-                  "publisher appears.", read_only=True),
+                  "publisher appears", read_only=True),
     ParameterSpec("rotor_state_decimation", 0, "-", "Also serve the rotor state, every k-th sample "
-                  "(0: not served).", low=0, high=100000, read_only=True),
+                  "(0: not served)", low=0, high=100000, read_only=True),
     ParameterSpec("discovery_period_s", 1.0, "s", "How often the graph is polled for publishers of topics "
-                  "outside the table.", low=0.05, high=60.0, read_only=True),
+                  "outside the table", low=0.05, high=60.0, read_only=True),
 )
-
-
-def rclpy_qos(profile, depth: int | None = None) -> QoSProfile:
-    """The rclpy QoS of a :class:`grstab.bag.QosProfile` from the topic table; keep_all becomes
-    keep_last ``depth`` when ``depth`` is given."""
-    keep_all = profile.history == "keep_all" and depth is None
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
-                      depth=max(int(depth if depth is not None else profile.depth), 1),
-                      reliability=ReliabilityPolicy[profile.reliability.upper()],
-                      durability=DurabilityPolicy[profile.durability.upper()])
-
-
-def message_class(type_name: str):
-    """The generated Python class of ``pkg/msg/Type``."""
-    package, namespace, name = split_type_name(type_name)
-    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
 
 
 def foxglove_schema(type_name: str) -> foxglove.Schema:
@@ -106,9 +86,18 @@ class _Listener(ServerListener):
 class FoxgloveBridge(Node):
     """The node (see the module docstring)."""
 
+    NODE_NAME = "gr_foxglove_bridge"
+    EXECUTABLE = "gr_foxglove_bridge"
+    PARAMETERS = PARAMETERS
+    SUMMARY = ("Serves the monitor's topics (and, decimated, the rotor state) to the Foxglove app over the "
+               "Foxglove WebSocket protocol.")
+
     def __init__(self):
-        super().__init__(NODE_NAME)
-        p = self._declare_parameters()
+        super().__init__(self.NODE_NAME)
+        p = params.declare(self, self.PARAMETERS)
+        if not p["address"]:
+            raise params.StartupError("address: must not be empty")
+        self.server = None
         self._decimation = p["rotor_state_decimation"]
         wanted = list(dict.fromkeys(p["topics"]))
         rotor_state_name = self.resolve_topic_name(outputs.TOPICS[outputs.ROTOR_STATE].name)
@@ -134,34 +123,22 @@ class FoxgloveBridge(Node):
                 self._pending[resolved] = name
                 continue
             rotor_state = resolved == rotor_state_name
-            qos = rclpy_qos(topic.qos, ROTOR_STATE_DEPTH if rotor_state else None)
+            offered = dataclasses.replace(topic.qos, history="keep_last", depth=ROTOR_STATE_DEPTH) \
+                if rotor_state else topic.qos
+            qos = rclpy_qos(offered)
             self._serve(resolved, topic.type_name, qos, latched=topic.qos.durability == "transient_local",
                         decimation=max(self._decimation, 1) if rotor_state else 1)
-        self.server = foxglove.start_server(name=self.get_fully_qualified_name(), host=p["address"], port=p["port"],
-                                            context=self._foxglove_context, server_listener=_Listener(self))
+        try:
+            self.server = foxglove.start_server(name=self.get_fully_qualified_name(), host=p["address"],
+                                                port=p["port"], context=self._foxglove_context,
+                                                server_listener=_Listener(self))
+        except RuntimeError as exc:  # the SDK's error for an address it cannot listen on
+            raise OSError(f"cannot serve on {p['address']}:{p['port']}: {exc}") from None
         self.get_logger().info(f"serving {', '.join(sorted(self._channels)) or 'nothing yet'} on "
                                f"ws://{p['address']}:{self.server.port}")
         if self._pending:
             self.get_logger().info(f"waiting for publishers of {', '.join(sorted(self._pending))}")
             self.create_timer(p["discovery_period_s"], self._discover)
-
-    # --- parameters -------------------------------------------------------------------------
-
-    def _declare_parameters(self) -> dict:
-        values = {}
-        for spec in PARAMETERS:
-            descriptor = ParameterDescriptor(name=spec.name, description=spec.description, read_only=spec.read_only)
-            default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
-            if isinstance(default, int) and not isinstance(default, bool):
-                descriptor.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
-            elif isinstance(default, float):
-                descriptor.floating_point_range = [FloatingPointRange(from_value=spec.low, to_value=spec.high,
-                                                                      step=0.0)]
-            self.declare_parameter(spec.name, default, descriptor)
-            values[spec.name] = self.get_parameter(spec.name).value
-        if not values["address"]:
-            raise ValueError("address: must not be empty")
-        return values
 
     # --- topics -----------------------------------------------------------------------------
 
@@ -225,30 +202,14 @@ class FoxgloveBridge(Node):
         if latest is not None:
             self._channels[resolved].log(latest, log_time=self.get_clock().now().nanoseconds)
 
-    def close(self):
-        self.server.stop()
+    def close(self, code: int) -> int:
+        if self.server is not None:
+            self.server.stop()
+        return code
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    logger = rclpy.logging.get_logger(NODE_NAME)
-    node = None
-    code = 0
-    try:
-        node = FoxgloveBridge()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, OSError, RuntimeError, ParameterException) as exc:
-        # bad parameters, a port in use (the SDK raises RuntimeError), a type that is not installed
-        logger.error(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
-        code = 1
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return node_main.run(FoxgloveBridge, args)
 
 
 if __name__ == "__main__":
