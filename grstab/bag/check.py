@@ -96,7 +96,7 @@ def check(path) -> BagCheck:
         if info is None:
             raise BagError(f"{path} is not a bag: it holds neither {metadata.FILE_NAME} nor .mcap files")
         problems.append(f"it holds no .mcap file")
-    scans = [scan_file(f) for f in files]
+    scans = [scan_file(f, lenient=True) for f in files]
     if info is not None:
         listed = [pathlib.PurePath(p).name for p in info["relative_file_paths"]]
         counts = [f.get("message_count") for f in info.get("files") or []]

@@ -41,7 +41,7 @@ from typing import Any
 import yaml
 
 from .errors import BagError
-from .qos import QosProfile, parse_profiles
+from .qos import QosProfile, load_yaml, parse_profiles
 
 FILE_NAME = "metadata.yaml"
 ROOT_KEY = "rosbag2_bagfile_information"
@@ -164,7 +164,7 @@ def read(bag_dir: pathlib.Path) -> dict[str, Any]:
     """The validated ``rosbag2_bagfile_information`` mapping of ``bag_dir/metadata.yaml``."""
     path = pathlib.Path(bag_dir) / FILE_NAME
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        doc = load_yaml(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise BagError(f"{bag_dir} is not a finished bag: it has no {FILE_NAME} (if a recording was "
                        f"killed, `python -m grstab.bag recover {bag_dir}` rebuilds it)") from None

@@ -15,6 +15,13 @@ from typing import Any
 
 import yaml
 
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def load_yaml(text: str):
+    """``yaml.safe_load`` with libyaml's parser when PyYAML has it (the same documents, ~10x faster)."""
+    return yaml.load(text, Loader=_LOADER)  # noqa: S506 - a safe loader
+
 INFINITE_NS = 2**63 - 1
 """RMW_DURATION_INFINITE in nanoseconds."""
 
@@ -121,7 +128,7 @@ def parse_profiles(value: str | list | None) -> tuple[QosProfile, ...]:
         return ()
     if isinstance(value, str):
         try:
-            value = yaml.safe_load(value)
+            value = load_yaml(value)
         except yaml.YAMLError as exc:
             raise ValueError(f"offered_qos_profiles is not valid YAML: {str(exc).splitlines()[0]}") from None
         if value is None:

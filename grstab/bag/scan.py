@@ -33,6 +33,7 @@ from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkInde
                           MessageIndex, Metadata, MetadataIndex, Schema, Statistics, SummaryOffset)
 
 from .errors import BagError
+from .qos import load_yaml
 
 MAGIC = b"\x89MCAP0\r\n"
 RECORD_PREFIX = 9
@@ -50,8 +51,19 @@ _READERS = {
 }
 
 
+_SUMMARY_RECORDS = (Footer, Statistics, ChunkIndex, SummaryOffset, MetadataIndex, AttachmentIndex)
+
+
 class _Bad(Exception):
     """A record that does not parse (internal)."""
+
+
+class _Short(_Bad):
+    """A record whose fields end before its length field says (internal): ``end`` where they end."""
+
+    def __init__(self, end: int, record: Any) -> None:
+        super().__init__("the record's length field disagrees with its fields")
+        self.end, self.record = end, record
 
 
 @dataclasses.dataclass
@@ -165,7 +177,7 @@ class FileScan:
 
     def chunk_records(self, chunk: ChunkScan, data: bytes | mmap.mmap) -> list[Any]:
         """The Schema, Channel and Message records of an intact chunk (``data``: the file's bytes)."""
-        return [r for _, r in _chunk_records(_parse(data, chunk.offset, chunk.end)[1])]
+        return [r for _, r in _chunk_records(_parse(data, chunk.offset, len(data), strict=False)[1])]
 
 
 def stored_metadata(record: Metadata) -> dict[str, Any] | None:
@@ -173,7 +185,7 @@ def stored_metadata(record: Metadata) -> dict[str, Any] | None:
     if record.name != "rosbag2" or "serialized_metadata" not in record.metadata:
         return None
     try:
-        stored = yaml.safe_load(record.metadata["serialized_metadata"])
+        stored = load_yaml(record.metadata["serialized_metadata"])
     except yaml.YAMLError:
         return None
     return stored if isinstance(stored, dict) else None
@@ -191,7 +203,7 @@ def stored_file_count(record: Metadata, file_name: str) -> int | None:
 def record_at(data, offset: int) -> Any:
     """The record at ``offset`` of a file's bytes (BagError when it does not parse)."""
     try:
-        return _parse(data, offset, len(data))[1]
+        return _parse(data, offset, len(data), strict=False)[1]
     except _Bad as exc:
         raise BagError(f"no record at byte {offset} ({exc})") from None
 
@@ -238,12 +250,20 @@ def summary_problem(stream) -> str | None:
     return None
 
 
-def scan_file(path: str | pathlib.Path) -> FileScan:
-    """Check every record of one MCAP file (BagError when it is not an MCAP file at all)."""
+def scan_file(path: str | pathlib.Path, lenient: bool = False) -> FileScan:
+    """Check every record of one MCAP file. A file that is not MCAP at all (no magic, no valid chunk) is a
+    BagError, or with ``lenient`` (a file of a bag directory) a scan that finds nothing but that damage."""
     path = pathlib.Path(path)
     stream, data = open_bytes(path)
     try:
-        return _scan(path, data)
+        try:
+            return _scan(path, data)
+        except BagError:
+            if not lenient:
+                raise
+            scan = FileScan(path, len(data))
+            scan.damage.append(Damage("file", 0, "not an MCAP file (no MCAP magic, no valid chunk)"))
+            return scan
     finally:
         if isinstance(data, mmap.mmap):
             data.close()
@@ -263,7 +283,7 @@ def with_bytes(path: pathlib.Path, use):
 
 # --- parsing ------------------------------------------------------------------------------------
 
-def _parse(data, offset: int, limit: int) -> tuple[int, Any]:
+def _parse(data, offset: int, limit: int, strict: bool = True) -> tuple[int, Any]:
     """The record at ``offset`` (it must end by ``limit``): (end offset, record); _Bad when it does not parse."""
     if offset + RECORD_PREFIX > limit:
         raise _Bad("truncated record")
@@ -285,6 +305,8 @@ def _parse(data, offset: int, limit: int) -> tuple[int, Any]:
         raise _Bad(f"{type(exc).__name__}") from None
     if stream.tell() > length:
         raise _Bad("record fields run past its length")
+    if strict and stream.tell() < length:  # the writers pad nothing: a length field grown by damage would skip records
+        raise _Short(offset + RECORD_PREFIX + stream.tell(), record)
     return end, record
 
 
@@ -378,7 +400,7 @@ def _resync(data, offset: int, limit: int) -> tuple[int, int, Chunk] | None:
 
 def _scan(path: pathlib.Path, data) -> FileScan:
     scan = FileScan(path, len(data))
-    if not looks_like_mcap(data):
+    if not looks_like_mcap(data) and _resync(data, len(MAGIC), len(data)) is None:
         raise BagError(f"{path} is not an MCAP file (it does not start with the MCAP magic)")
     if bytes(data[:len(MAGIC)]) != MAGIC:
         scan.damage.append(Damage("magic", 0, "damaged MCAP magic"))
@@ -499,16 +521,28 @@ def _walk(scan: FileScan, data, limit: int) -> None:
     while offset < limit:
         if offset == scan.summary_start:
             break  # the summary begins here (checked on its own)
+        problem = None
         try:
             end, record = _parse(data, offset, limit)
+        except _Short as short:  # a chunk whose CRC checks out is kept; anything else is broken framing
+            end, record = short.end, short.record
+            if isinstance(record, Chunk):
+                scan.damage.append(Damage("record", offset, "the chunk's length field disagrees with its fields"))
+            else:
+                problem = f"a {type(record).__name__} record's length field disagrees with its fields"
         except _Bad as exc:
+            problem = f"record framing broken ({exc})"
+        if problem is None and isinstance(record, _SUMMARY_RECORDS + (Header,)) and not (
+                isinstance(record, Header) and offset == len(MAGIC)):
+            problem = f"a {type(record).__name__} record inside the data section"
+        if problem is not None:
             if scan.summary_state == "absent" and _resync(data, offset + 1, limit) is None:
                 close_chunk()
                 scan.tail_bytes = limit - offset  # an unfinished recording ends in a partial record
                 return
             if scan.header is None and offset == len(MAGIC):
-                scan.damage.append(Damage("header", offset, f"does not parse ({exc})"))
-            next_offset = damaged_stretch(offset, f"record framing broken ({exc})")
+                scan.damage.append(Damage("header", offset, problem))
+            next_offset = damaged_stretch(offset, problem)
             if next_offset is None:
                 return
             offset = next_offset
@@ -560,8 +594,6 @@ def _walk(scan: FileScan, data, limit: int) -> None:
                     if scan.data_crc == "mismatch":
                         scan.damage.append(Damage("data section", 0, "data-section CRC mismatch"))
                 break
-            elif isinstance(record, (Footer, Statistics, ChunkIndex, SummaryOffset, MetadataIndex)):
-                break  # the summary (a DataEnd record was damaged or missing)
         offset = end
     close_chunk()
     if scan.data_end is None and scan.summary_state != "absent":
@@ -589,6 +621,12 @@ def _walk(scan: FileScan, data, limit: int) -> None:
 def _count(scan: FileScan) -> None:
     """Salvageable messages: those of intact chunks (and outside chunks) whose channel and schema are known."""
     known = scan.known_channels()
+    if scan.top_level_messages and scan.chunks and scan.data_crc != "ok":
+        # a chunked file holds no message outside chunks unless damage made one up (a message index whose opcode
+        # lost a bit reads as a message): without a data-section CRC to vouch for them they are not kept
+        scan.damage.append(Damage("data", min(scan.top_level_messages), f"{len(scan.top_level_messages)} message "
+                                  f"record(s) outside the chunks of a chunked file, of unverifiable integrity"))
+        scan.top_level_messages = {}
     for chunk in scan.chunks:
         for channel_id, n in chunk.channel_counts.items():
             if channel_id in known:
