@@ -73,6 +73,11 @@ def run(node_class, args=None) -> int:
     except STARTUP_ERRORS as exc:
         logger.error(one_line(exc))
         code = 1
+    except RuntimeError:
+        # rclpy race: the signal handler shut the context down while spin was building its wait set
+        # (RCLError "failed to initialize wait set: the given context is not valid"): a shutdown too
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             close = getattr(node, "close", None)
