@@ -11,6 +11,7 @@ A YAML description names a preset to start from (optional) and overrides any fie
 from __future__ import annotations
 
 import dataclasses
+import numbers
 import pathlib
 
 import numpy as np
@@ -73,39 +74,160 @@ def preset(name: str) -> Rotor:
         raise RotorDescriptionError(f"preset: unknown preset {name!r}; known: {sorted(PRESETS)}") from None
 
 
-def rotor_from_dict(description: dict) -> Rotor:
-    """Build a rotor from a mapping (the parsed YAML). Unknown keys are an error."""
-    if not isinstance(description, dict):
-        raise RotorDescriptionError("rotor description: expected a mapping of field names to values")
-    desc = dict(description)
-    base = preset(desc.pop("preset")) if "preset" in desc else None
-    damper = desc.pop("damper", None)
-    fields = {f.name for f in dataclasses.fields(Rotor)}
-    unknown = sorted(set(desc) - fields)
-    if unknown:
-        raise RotorDescriptionError(f"{unknown[0]}: unknown field; known: {sorted(fields | {'preset', 'damper'})}")
+MAX_DESCRIPTION_BYTES = 64 * 1024
+"""Largest rotor description file :func:`load_rotor` reads (bytes). A description is a short
+mapping (a few hundred bytes for four blades); the bound is checked before the file is read, so a
+huge or endless file is refused at once instead of after minutes of parsing."""
+
+# Field kinds of a description (the Rotor fields, plus ``preset`` and ``damper``).
+_PER_BLADE = ("static_moment", "inertia", "lag_stiffness", "lag_damping", "damper_chi_bar")
+_HUB = ("hub_mass", "hub_damping", "hub_stiffness")
+_SCALAR = ("hinge_offset", "omega_nominal", "damper_v_limit")
+_DAMPER_KEYS = ("law", "cl_ratio")
+
+
+def _describe(value) -> str:
+    """A short, one-line rendering of a YAML value for an error message."""
+    text = repr(value).replace("\n", " ")
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _key(key) -> str:
+    """A field name as it can be printed on one line."""
+    text = str(key)
+    return text if text.isidentifier() else _describe(key)
+
+
+def _number(value, field: str) -> float:
+    """A real number of the description (not a boolean, a string or a date); NaN/inf are left to
+    :func:`grstab.model.validate`, which names the field too."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise RotorDescriptionError(f"{field}: expected a number, got {_describe(value)}")
     try:
-        rotor = base.replace(**desc) if base is not None else Rotor(**desc)
-    except TypeError as exc:  # a required field is missing when no preset is given
-        raise RotorDescriptionError(f"rotor description: {exc}") from None
+        return float(value)
+    except OverflowError:
+        raise RotorDescriptionError(f"{field}: {_describe(value)} is too large for a number") from None
+
+
+def _numbers(value, field: str):
+    """A number (every blade or both hub axes) or a flat list of numbers."""
+    if isinstance(value, (list, tuple)):
+        return [_number(v, f"{field}[{i}]") for i, v in enumerate(value)]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise RotorDescriptionError(f"{field}: expected a number or a list of numbers, got {_describe(value)}")
+    return _number(value, field)
+
+
+def _string(value, field: str) -> str:
+    if not isinstance(value, str):
+        raise RotorDescriptionError(f"{field}: expected a string, got {_describe(value)}")
+    return value
+
+
+def _checked_fields(desc: dict) -> dict:
+    """The Rotor keyword arguments of ``desc`` (without preset/damper), each of the right kind."""
+    out = {}
+    for key, value in desc.items():
+        if key in _PER_BLADE or key in _HUB:
+            out[key] = _numbers(value, key)
+        elif key in _SCALAR:
+            out[key] = _number(value, key)
+        elif key == "name":
+            out[key] = _string(value, key)
+        elif key == "damper_law":
+            out[key] = _string(value, key) if not isinstance(value, (list, tuple)) else \
+                tuple(_string(v, f"{key}[{i}]") for i, v in enumerate(value))
+        else:  # a Rotor field the description format does not know yet
+            raise RotorDescriptionError(f"{key}: not settable in a rotor description")
+    return out
+
+
+def rotor_from_dict(description: dict) -> Rotor:
+    """Build a rotor from a mapping (the parsed YAML). Unknown keys and values of the wrong kind
+    (a string, a boolean, a nested list where a number is expected) raise
+    :class:`~grstab.model.RotorDescriptionError` naming the field."""
+    if not isinstance(description, dict):
+        raise RotorDescriptionError(f"expected a mapping of field names to values, got {_describe(description)}")
+    desc = dict(description)
+    fields = {f.name for f in dataclasses.fields(Rotor)}
+    known = sorted(fields | {"preset", "damper"})
+    unknown = sorted(_key(key) for key in desc if key not in known)
+    if unknown:
+        raise RotorDescriptionError(f"{unknown[0]}: unknown field; known: {known}")
+    base = preset(_string(desc.pop("preset"), "preset")) if "preset" in desc else None
+    damper = desc.pop("damper", None)
+    kwargs = _checked_fields(desc)
+    one_law = kwargs.pop("damper_law") if isinstance(kwargs.get("damper_law"), str) else None
+    try:
+        rotor = base.replace(**kwargs) if base is not None else Rotor(**kwargs)
+    except TypeError:  # a required field is missing when no preset is given
+        missing = [f.name for f in dataclasses.fields(Rotor) if f.name not in kwargs
+                   and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+        raise RotorDescriptionError(f"{', '.join(missing)}: missing (give them, or start from a preset with "
+                                    "'preset: NAME')") from None
+    if one_law is not None:  # one law for every blade
+        rotor = rotor.replace(damper_law=(one_law,) * rotor.n_blades)
     if damper is not None:
         if not isinstance(damper, dict) or "law" not in damper:
-            raise RotorDescriptionError("damper: expected a mapping with 'law' (and 'cl_ratio' for 'saturated')")
-        rotor = rotor.with_damper(damper["law"], damper.get("cl_ratio"))
+            raise RotorDescriptionError("damper: expected a mapping with 'law' (and 'cl_ratio' for 'saturated'), "
+                                        f"got {_describe(damper)}")
+        extra = sorted(_key(key) for key in damper if key not in _DAMPER_KEYS)
+        if extra:
+            raise RotorDescriptionError(f"damper.{extra[0]}: unknown key; known: {list(_DAMPER_KEYS)}")
+        cl_ratio = damper.get("cl_ratio")
+        rotor = rotor.with_damper(_string(damper["law"], "damper.law"),
+                                  None if cl_ratio is None else _number(cl_ratio, "damper.cl_ratio"))
     return rotor
 
 
+def _read_description(path: pathlib.Path):
+    """The parsed YAML of ``path``, size-bounded; RotorDescriptionError (one line) otherwise."""
+    try:
+        size = path.stat().st_size
+        if size > MAX_DESCRIPTION_BYTES:
+            raise RotorDescriptionError(f"the file has {size} bytes, more than a rotor description may have "
+                                        f"({MAX_DESCRIPTION_BYTES // 1024} KiB): is it the right file?")
+        with path.open("rb") as stream:
+            data = stream.read(MAX_DESCRIPTION_BYTES + 1)  # it may have grown since the stat
+    except OSError as exc:
+        raise RotorDescriptionError(f"cannot read it: {exc.strerror or exc}") from None
+    if len(data) > MAX_DESCRIPTION_BYTES:
+        raise RotorDescriptionError(f"more than a rotor description may have ({MAX_DESCRIPTION_BYTES // 1024} KiB)")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise RotorDescriptionError(f"not UTF-8 text (byte {exc.start})") from None
+    try:
+        return yaml.load(text, Loader=_LOADER)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise RotorDescriptionError(f"not valid YAML: {exc.problem or exc.context}{where}") from None
+    except (yaml.YAMLError, ValueError, RecursionError) as exc:  # e.g. an integer of 5000 digits
+        raise RotorDescriptionError(f"not valid YAML: {' '.join(str(exc).split())[:200]}") from None
+
+
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when the wheel has it: ~7x faster
+
+
 def load_rotor(source: str | pathlib.Path) -> Rotor:
-    """A preset name or the path of a YAML rotor description."""
+    """A preset name or the path of a YAML rotor description (at most :data:`MAX_DESCRIPTION_BYTES`).
+
+    Every problem is one :class:`~grstab.model.RotorDescriptionError` line naming the file and,
+    where there is one, the field: ``rotor file r.yaml: hub_mass: expected a number ..., got 'abc'``.
+    """
     if str(source) in PRESETS:
         return preset(str(source))
     path = pathlib.Path(source)
     if not path.is_file():
-        raise RotorDescriptionError(f"rotor: {source!r} is neither a preset ({sorted(PRESETS)}) nor a YAML file")
+        raise RotorDescriptionError(f"rotor: {str(source)!r} is neither a preset ({', '.join(sorted(PRESETS))}) "
+                                    "nor a YAML file")
     try:
-        description = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise RotorDescriptionError(f"rotor: {path} is not valid YAML: {exc}") from None
-    description = dict(description or {})
-    description.setdefault("name", path.stem)
-    return rotor_from_dict(description)
+        description = _read_description(path)
+        if description is None:
+            description = {}
+        if isinstance(description, dict):
+            description = {"name": path.stem, **description}
+        return rotor_from_dict(description)
+    except RotorDescriptionError as exc:
+        raise RotorDescriptionError(f"rotor file {path}: {exc}") from None
