@@ -5,7 +5,7 @@ VENV := .venv
 STAMP_VENV := $(VENV)/.grstab-setup
 STAMP_WS := ros2_ws/install/.grstab-built
 STAMP_NODE := tools/ts-verify/node_modules/.grstab-lock.sha256
-WS_SOURCES := $(shell find gr_stability_msgs gr_sim gr_monitor -type f -not -name '*.pyc' 2>/dev/null)
+WS_SOURCES := $(shell find gr_stability_msgs gr_sim gr_monitor ros2_ws/src/grstab -type f -not -name '*.pyc' 2>/dev/null)
 RUN := . ros2_ws/env.sh &&
 PYTEST_ARGS ?=
 

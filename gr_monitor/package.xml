@@ -13,6 +13,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>gr_stability_msgs</exec_depend>
+  <exec_depend>grstab</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <!-- gr_foxglove_bridge: the foxglove-sdk PyPI package (no rosdep key yet: pip install foxglove-sdk, see docs/dashboards.md) -->
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>

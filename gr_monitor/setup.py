@@ -1,3 +1,5 @@
+import glob
+
 from setuptools import setup
 
 package_name = "gr_monitor"
@@ -9,6 +11,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/launch", sorted(glob.glob("launch/*.launch.py") + glob.glob("launch/*.launch.xml"))),
+        ("share/" + package_name + "/config", sorted(glob.glob("config/*.yaml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -12,6 +12,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>gr_stability_msgs</exec_depend>
+  <exec_depend>grstab</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <export>

@@ -34,6 +34,7 @@ class Scenario:
     sim: dict = field(default_factory=dict)
     monitor: dict = field(default_factory=dict)
     time_scale: float = 2.0  # 2 cores: sim, monitor, recorder and the mu worker must all keep up
+    params_files: dict = field(default_factory=dict)  # node ("sim"/"monitor") -> installed config file
 
 
 FOUR = lambda profile: [profile] * 4  # noqa: E731  (one aging profile per blade)
@@ -45,9 +46,9 @@ SCENARIOS = {
     "stiffness_drift": Scenario(
         "sanches2013, all four lag stiffnesses drift +0.15 %/s from t = 5 s (true onset near +8.3 %, t ~ 60 s)",
         duration_s=70.0,
-        sim={"preset": "sanches2013", "stiffness_aging": FOUR("drift:start=5,rate=0.0015")},
-        # a 5 s identification window (lag 2.5 s behind the drift) and a check every 4 s of data
-        monitor={"preset": "sanches2013", "id_window_s": 5.0, "margin_period_s": 4.0}),
+        # the demo's installed params files (what `ros2 launch gr_monitor grstab.launch.py` takes too):
+        # the drift; a 5 s identification window (lag 2.5 s behind the drift) and a check every 4 s of data
+        params_files={"sim": ("gr_sim", "sim_demo.yaml"), "monitor": ("gr_monitor", "monitor_demo.yaml")}),
     "damper_failure": Scenario(
         "sanches2013, blade 3's lag damper fails (dC = -1) at t = 10 s",
         duration_s=35.0,
@@ -83,8 +84,18 @@ def _ros_value(value) -> str:
     return str(value)
 
 
-def _node(package: str, executable: str, params: dict, env: dict, log: pathlib.Path) -> subprocess.Popen:
+def params_file(package: str, name: str) -> str:
+    """An installed params file, ``share/<package>/config/<name>``."""
+    from ament_index_python.packages import get_package_share_directory
+
+    return str(pathlib.Path(get_package_share_directory(package)) / "config" / name)
+
+
+def _node(package: str, executable: str, params: dict, env: dict, log: pathlib.Path,
+          file: tuple | None = None) -> subprocess.Popen:
     cmd = [_executable(package, executable), "--ros-args"]
+    if file:
+        cmd += ["--params-file", params_file(*file)]  # before the -p values, which then override it
     for name, value in params.items():
         cmd += ["-p", f"{name}:={_ros_value(value)}"]
     return subprocess.Popen(cmd, env=env, stdout=open(log, "wb"), stderr=subprocess.STDOUT)
@@ -188,7 +199,7 @@ def run(name: str, bag_dir: pathlib.Path, domain_id: int = 87, time_scale: float
                      {"output_dir": str(bag_dir.parent), "bag_name": bag_dir.name},
                      env, logs / "recorder.log")
     monitor = _node("gr_monitor", "gr_monitor_node", {"use_sim_time": True, **scenario.monitor}, env,
-                    logs / "monitor.log")
+                    logs / "monitor.log", scenario.params_files.get("monitor"))
     # the recorder subscribes to a topic when it sees its publisher: wait until it has every
     # monitor output (volatile topics lose what is published before), then start the simulator
     seen = wait_for_subscribers(domain_id, RECORDED_OUTPUTS, timeout_s=60.0)
@@ -198,7 +209,7 @@ def run(name: str, bag_dir: pathlib.Path, domain_id: int = 87, time_scale: float
     sim_params = {"real_time": False, "time_scale": scale, "duration_s": scenario.duration_s, "seed": seed,
                   "wait_for_subscribers": 2, **scenario.sim}
     say(f"{scenario.description}; {scenario.duration_s:g} s of sim time at {scale:g} x real time")
-    sim = _node("gr_sim", "gr_sim_node", sim_params, env, logs / "sim.log")
+    sim = _node("gr_sim", "gr_sim_node", sim_params, env, logs / "sim.log", scenario.params_files.get("sim"))
     started = time.monotonic()
     limit = 60.0 + 3.0 * scenario.duration_s / max(scale, 0.1)
     try:
