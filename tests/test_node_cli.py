@@ -90,3 +90,14 @@ def test_other_nodes_bad_start_values_are_one_line(executable, value, reason, tm
     assert result.returncode == 1
     assert reason in _one_error_line(result)
     assert not (tmp_path / "b").exists()  # the recorder refused before creating its bag
+
+
+def test_grstab_version_is_the_package_version():
+    import pathlib
+    import shutil
+    import tomllib
+
+    pyproject = tomllib.loads((pathlib.Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    result = subprocess.run([shutil.which("grstab"), "--version"], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == f"grstab {pyproject['project']['version']}"

@@ -27,9 +27,21 @@ class CliError(Exception):
     """A user-facing error: printed as ``grstab: <message>`` with exit code 2."""
 
 
+def version() -> str:
+    """The installed grstab version (the distribution's metadata: pip or colcon)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as distribution_version
+
+    try:
+        return distribution_version("grstab")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="grstab", description="Ground-resonance stability analysis.")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser.add_argument("--version", action="version", version=f"grstab {version()}")
     for name in SUBCOMMAND_MODULES:
         importlib.import_module(f"grstab.cli.{name}").register(subparsers)
     return parser
