@@ -53,9 +53,11 @@ def node_name(namespace: str, node: str = MONITOR_NODE) -> str:
     return f"{namespace.rstrip('/')}/{node}"
 
 
-def status_name(namespace: str, task: str) -> str:
-    """A status name as the monitor publishes it: ``"<fully qualified node name>: <task>"``."""
-    return f"{node_name(namespace)}: {task}"
+def status_name(namespace: str, task: str, legacy: bool = False) -> str:
+    """A status name as the monitor publishes it: ``"<fully qualified node name>: <task>"``; with
+    ``legacy``, as recordings made before the names carried the node name have it
+    (``"gr_monitor: <task>"``, the committed sample bags)."""
+    return f"{MONITOR_NODE}: {task}" if legacy else f"{node_name(namespace)}: {task}"
 
 
 def status_tasks(blades: int) -> list[str]:
@@ -87,9 +89,10 @@ def _split(first, second, direction: str = "row", percent: float = 50.0) -> dict
 
 
 def build(namespace: str = "/", blades: int = 4, hardware_id: str | None = None, preset: str = "sanches2013",
-          thresholds: diagnostics.Thresholds | None = None) -> dict:
+          thresholds: diagnostics.Thresholds | None = None, legacy_status_names: bool = False) -> dict:
     """The layout for a monitor ``gr_monitor`` in ``namespace`` on a rotor of ``blades`` blades
-    (``hardware_id``: the monitor's, by default what it uses in ``namespace`` for ``preset``)."""
+    (``hardware_id``: the monitor's, by default what it uses in ``namespace`` for ``preset``;
+    ``legacy_status_names``: see :func:`status_name`)."""
     th = thresholds or diagnostics.Thresholds()
     if hardware_id is None:
         from gr_monitor.monitor_node import default_hardware_id  # the monitor's own rule
@@ -103,7 +106,7 @@ def build(namespace: str = "/", blades: int = 4, hardware_id: str | None = None,
     tasks = status_tasks(blades)
 
     def level(task: str) -> str:
-        return f'{diag}.status[:]{{name=="{status_name(namespace, task)}"}}.level'
+        return f'{diag}.status[:]{{name=="{status_name(namespace, task, legacy_status_names)}"}}.level'
 
     colors = [BLADE_COLORS[k % len(BLADE_COLORS)] for k in range(blades)]
     config = {
@@ -154,7 +157,7 @@ def build(namespace: str = "/", blades: int = 4, hardware_id: str | None = None,
             "hardwareIdFilter": "", "sortByLevel": True},
         "DiagnosticStatusPanel!detail": {
             TITLE: "Diagnostic detail", "topicToRender": diag, "selectedHardwareId": hardware_id,
-            "selectedName": status_name(namespace, "stability"), "collapsedSections": []},
+            "selectedName": status_name(namespace, "stability", legacy_status_names), "collapsedSections": []},
         "Plot!hub": _plot("Hub displacement (rotor state)", [
             _series(f"{rotor}.hub_displacement[0]", "x", "#4e98e2"),
             _series(f"{rotor}.hub_displacement[1]", "y", "#f5774d"),
@@ -193,12 +196,16 @@ def main(argv=None) -> int:
                         help="hardware_id of the statuses, for the detail panel's first selection (default: the "
                              "monitor's: the namespace, or in the root namespace the rotor's name)")
     parser.add_argument("--preset", default="sanches2013", help="the monitor's rotor (default: sanches2013)")
+    parser.add_argument("--legacy-status-names", action="store_true",
+                        help="status names without the node (\"gr_monitor: stability\"), as in bags recorded "
+                             "before they carried it: the committed sample bags")
     parser.add_argument("-o", "--output", type=pathlib.Path, default=LAYOUT_PATH,
                         help=f"where to write it (default: {LAYOUT_PATH.relative_to(ROOT)})")
     args = parser.parse_args(argv)
     if not args.namespace.startswith("/") or args.blades < 1:
         parser.error("--namespace must be absolute and --blades at least 1")
-    layout = build(args.namespace, args.blades, args.hardware_id, args.preset)
+    layout = build(args.namespace, args.blades, args.hardware_id, args.preset,
+                   legacy_status_names=args.legacy_status_names)
     args.output.write_text(render(layout), encoding="utf-8")
     print(args.output)
     return 0

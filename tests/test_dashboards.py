@@ -292,6 +292,17 @@ def test_status_filters_are_the_names_the_monitor_publishes(namespace):
     assert detail["selectedHardwareId"] == default_hardware_id(namespace, "sanches2013")
 
 
+def test_legacy_status_names_are_the_pipeline_names():
+    # bags recorded before the status names carried the node name (bags/*) have the pipeline's names
+    layout = make_layout.build(legacy_status_names=True)
+    check_layout(layout, "/")
+    transitions = [re.search(r'\{name=="([^"]*)"\}', s["value"]).group(1)
+                   for s in layout["configById"]["StateTransitions!levels"]["paths"]]
+    assert transitions == [diagnostics.STABILITY, *(diagnostics.blade_status_name(k) for k in range(4)),
+                           diagnostics.INPUT]
+    assert all(outputs.pipeline_status_name(name) == name for name in transitions)
+
+
 # --- the diagnostic_aggregator analyzers -----------------------------------------------------
 
 def output_name(name: str) -> str:
