@@ -66,8 +66,9 @@ class BagSeries:
 def read_series(bag_path, *, with_rotor_state: bool = True) -> BagSeries:
     """Read a bag's suite topics into a :class:`BagSeries` (topics it lacks stay empty).
 
-    Raises :class:`grstab.bag.errors.BagError` for a bag that cannot be read, and for one whose
-    suite topics hold other types or messages without the expected fields.
+    Raises :class:`grstab.bag.errors.BagError` for a bag that cannot be read, for one without a
+    message on the suite topics, and for one whose suite topics hold other types or messages without
+    the expected fields.
     """
     with BagReader(bag_path) as reader:
         wanted = [t for t in SERIES_TOPICS if t in reader.topics]
@@ -78,6 +79,9 @@ def read_series(bag_path, *, with_rotor_state: bool = True) -> BagSeries:
         for topic in wanted:
             if reader.topics[topic].type != TOPICS[topic].type_name:
                 raise BagError(f"{bag_path}: {topic} holds {reader.topics[topic].type}, not {TOPICS[topic].type_name}")
+        if not any(reader.topics[t].message_count for t in wanted):  # a figure of empty axes would hide it
+            raise BagError(f"{bag_path} has no message on its grstab topics ({', '.join(wanted)}): "
+                           f"an empty recording?")
         state_total = reader.topics[ROTOR_STATE].message_count if ROTOR_STATE in wanted else 0
         stride = max(1, math.ceil(state_total / PLOT_SAMPLES))
         rows: dict[str, list] = {t: [] for t in wanted}

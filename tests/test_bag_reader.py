@@ -81,7 +81,8 @@ def test_missing_topic_is_reported_before_reading(sample_bag):
             reader.messages(["/gr/rotor_state", "/gr/nope"])
 
 
-def _copy(bag, tmp_path, name="bad"):
+def copy_bag(bag, tmp_path, name="bad"):
+    """A copy of ``bag`` named ``name`` (files and metadata.yaml renamed as rosbag2 names them)."""
     target = tmp_path / name
     shutil.copytree(bag, target)
     for path in target.glob(f"{bag.name}_*.mcap"):
@@ -123,7 +124,7 @@ def test_not_a_bag(tmp_path):
 
 
 def test_truncated_file_points_to_recover(sample_bag, tmp_path):
-    bag = _copy(sample_bag[0], tmp_path)
+    bag = copy_bag(sample_bag[0], tmp_path)
     path = bag / "bad_0.mcap"
     path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
     with pytest.raises(BagError, match="recover"):
@@ -131,15 +132,15 @@ def test_truncated_file_points_to_recover(sample_bag, tmp_path):
 
 
 def test_bad_metadata(sample_bag, tmp_path):
-    bag = _copy(sample_bag[0], tmp_path, "a")
+    bag = copy_bag(sample_bag[0], tmp_path, "a")
     _edit_metadata(bag, lambda info: info["topics_with_message_count"][0].update(message_count=999))
     with pytest.raises(BagError, match="not valid rosbag2 metadata"):
         BagReader(bag)
-    bag = _copy(sample_bag[0], tmp_path, "b")
+    bag = copy_bag(sample_bag[0], tmp_path, "b")
     (bag / "b_1.mcap").unlink()
     with pytest.raises(BagError, match="does not exist"):
         BagReader(bag)
-    bag = _copy(sample_bag[0], tmp_path, "c")
+    bag = copy_bag(sample_bag[0], tmp_path, "c")
     (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: [unclosed\n")
     with pytest.raises(BagError, match="not valid YAML"):
         BagReader(bag)
@@ -148,7 +149,7 @@ def test_bad_metadata(sample_bag, tmp_path):
         entries = info["topics_with_message_count"]
         entries[0]["message_count"] -= 1
         entries[1]["message_count"] += 1
-    bag = _copy(sample_bag[0], tmp_path, "d")
+    bag = copy_bag(sample_bag[0], tmp_path, "d")
     _edit_metadata(bag, move_count)
     with pytest.raises(BagError, match="metadata.yaml says /gr/rotor_state has 199 messages"):
         BagReader(bag)

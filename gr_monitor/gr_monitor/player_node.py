@@ -80,7 +80,10 @@ class PlayerNode(Node):
         p = self._value
         if not p("bag"):
             raise ValueError("bag: the path of the bag to play is required (-p bag:=PATH)")
-        self.reader = BagReader(p("bag"))
+        try:
+            self.reader = BagReader(p("bag"))
+        except BagError as exc:  # one line naming the parameter; the reader's message says what the path is
+            raise BagError(f"bag: {exc}") from None
         self.rate = p("rate")
         self.loop = p("loop")
         selected = declared["topics"] or list(self.reader.topics)  # None: unset

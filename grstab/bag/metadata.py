@@ -167,13 +167,16 @@ def read(bag_dir: pathlib.Path) -> dict[str, Any]:
         doc = load_yaml(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise BagError(f"{bag_dir} is not a finished bag: it has no {FILE_NAME} (if a recording was "
-                       f"killed, `python -m grstab.bag recover {bag_dir}` rebuilds it)") from None
+                       f"killed, `grstab bag recover {bag_dir}` rebuilds it)") from None
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise BagError(f"{path} is not valid YAML: {str(exc).splitlines()[0]}") from None
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise BagError(f"{path} is not valid YAML: {first}; `grstab bag recover {bag_dir}` rebuilds it from the "
+                       f"bag files") from None
     problems = validate(doc)
     if problems:
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise BagError(f"{path} is not valid rosbag2 metadata: {problems[0]}{more}")
+        raise BagError(f"{path} is not valid rosbag2 metadata: {problems[0]}{more}; `grstab bag recover {bag_dir}` "
+                       f"rebuilds it from the bag files")
     return doc[ROOT_KEY]
 
 

@@ -77,8 +77,10 @@ class McapSource:
     """One .mcap file of a bag, opened through its summary (BagError when it has none or is not a
     ROS 2 MCAP file). Used by :class:`BagReader` and by :mod:`grstab.bag.recover`."""
 
-    def __init__(self, path: pathlib.Path) -> None:
+    def __init__(self, path: pathlib.Path, bag: pathlib.Path | None = None) -> None:
+        """``bag``: the path the user gave (the bag directory or this file), named in the hints."""
         self.path = path
+        self._bag = bag = bag or path
         try:
             self._stream = open(path, "rb")
         except FileNotFoundError:
@@ -98,18 +100,18 @@ class McapSource:
         except Exception as exc:  # noqa: BLE001 - any failure to parse untrusted bytes is a bad file
             self.close()
             raise BagError(f"{path} is not a complete MCAP file ({_one_line(exc)}); if a recording was "
-                           f"killed, `grstab bag recover {path.parent}` restores it") from None
+                           f"killed, `grstab bag recover {bag}` restores it") from None
         if problem is not None:
             self.close()
             raise BagError(f"{path}: {problem}; `grstab bag check {path}` says what is damaged, "
-                           f"`grstab bag recover {path.parent}` rebuilds the file from its intact chunks")
+                           f"`grstab bag recover {bag}` rebuilds the file from its intact chunks")
         if header.profile != "ros2":
             self.close()
             raise BagError(f"{path} is an MCAP file of profile {header.profile!r}, not a ROS 2 bag ('ros2')")
         if summary is None or summary.statistics is None:
             self.close()
             raise BagError(f"{path} has no summary (unfinished recording?); "
-                           f"`grstab bag recover {path.parent}` restores it")
+                           f"`grstab bag recover {bag}` restores it")
         self.summary = summary
         self.statistics = summary.statistics
         self.channels: dict[str, Channel] = {}
@@ -160,7 +162,7 @@ class McapSource:
                 return
             except Exception as exc:  # noqa: BLE001 - corrupt chunks surface as many exception types
                 raise BagError(f"{self.path} is corrupt ({_one_line(exc)}); `grstab bag check {self.path}` "
-                               f"says what is damaged, `grstab bag recover {self.path.parent}` salvages the "
+                               f"says what is damaged, `grstab bag recover {self._bag}` salvages the "
                                f"intact chunks") from None
             message = None
             if decode:
@@ -213,7 +215,7 @@ class BagReader:
         self._sources: list[McapSource] = []
         try:
             for file in files:
-                self._sources.append(McapSource(file))
+                self._sources.append(McapSource(file, self.path))
             self.topics = self._topics(listed)
         except BaseException:
             self.close()
