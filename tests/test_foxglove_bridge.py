@@ -148,9 +148,9 @@ def rotor_states():
         for k in range(ROTOR_SAMPLES)]
 
 
-def start_bridge(tmp_path, domain_id, *params, name="bridge"):
+def start_bridge(tmp_path, domain_id, *params, name="bridge", ros_args=()):
     log = tmp_path / f"{name}.log"
-    args = ["-r", f"__ns:={NAMESPACE}", "-p", "port:=0"]
+    args = ["-r", f"__ns:={NAMESPACE}", *ros_args, "-p", "port:=0"]
     for p in params:
         args += ["-p", p]
     proc = start_node("gr_monitor", "gr_foxglove_bridge", isolated_ros_env(domain_id), *args, log_path=log)
@@ -222,6 +222,28 @@ def test_client_decodes_what_was_published(tmp_path):
         code = stop_node(proc)
         peer.close()
     assert code == 0, log.read_text()
+
+
+def test_remapped_topics_are_served_under_their_new_names(tmp_path):
+    domain = next(DOMAINS)
+    lce = outputs.TOPICS[outputs.LCE].name
+    proc, log, url = start_bridge(tmp_path, domain, "rotor_state_decimation:=5",
+                                  ros_args=["-r", f"{lce}:=/elsewhere/lce", "-r", "/diagnostics:=diag_copy"])
+    try:
+        client = Client(url, "--channels", "--timeout", "30")
+        assert client.finish(30.0) == 0, client.stderr
+        channels = {c["topic"]: c["schemaName"] for c in client.of("advertise")[0]["channels"]}
+    finally:
+        assert stop_node(proc) == 0, log.read_text()
+    resolved = {key: make_resolved(outputs.TOPICS[key].name) for key in (*SERVED, outputs.ROTOR_STATE)}
+    resolved[outputs.LCE] = "/elsewhere/lce"
+    resolved[outputs.DIAGNOSTICS] = f"{NAMESPACE}/diag_copy"
+    assert channels == {resolved[key]: outputs.TOPICS[key].type_name for key in resolved}
+
+
+def make_resolved(name: str) -> str:
+    """``name`` resolved in :data:`NAMESPACE` (relative names; absolute ones stay)."""
+    return name if name.startswith("/") else f"{NAMESPACE}/{name}"
 
 
 def test_port_in_use_is_a_one_line_error(tmp_path):

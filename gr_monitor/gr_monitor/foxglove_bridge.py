@@ -188,10 +188,12 @@ class FoxgloveBridge(Node):
         if count % decimation:
             return
         channel = self._channels[resolved]
-        if latched:
-            with self._lock:
-                self._latest[resolved] = data
-        channel.log(data, log_time=self.get_clock().now().nanoseconds)
+        if not latched:
+            channel.log(data, log_time=self.get_clock().now().nanoseconds)
+            return
+        with self._lock:  # so that a resend to a new subscriber cannot overtake a newer message
+            self._latest[resolved] = data
+            channel.log(data, log_time=self.get_clock().now().nanoseconds)
 
     def on_client_subscribed(self, client_id: int, channel_id: int, topic: str):
         """A Foxglove client subscribed: log it, and resend a latched topic's latest message."""
@@ -199,8 +201,8 @@ class FoxgloveBridge(Node):
         with self._lock:
             resolved = self._by_channel_id.get(channel_id)
             latest = self._latest.get(resolved) if resolved else None
-        if latest is not None:
-            self._channels[resolved].log(latest, log_time=self.get_clock().now().nanoseconds)
+            if latest is not None:
+                self._channels[resolved].log(latest, log_time=self.get_clock().now().nanoseconds)
 
     def close(self, code: int) -> int:
         if self.server is not None:

@@ -4,11 +4,13 @@
 // channels and decodes every message the way the Foxglove app does for ROS 2 data: CDR with a
 // ros2msg schema, parsed with @foxglove/rosmsg and decoded with @foxglove/rosmsg2-serialization.
 //
-// usage: node ws_client.js URL [--topic TOPIC]... [--messages N] [--timeout S]
+// usage: node ws_client.js URL [--topic TOPIC]... [--messages N] [--timeout S] [--channels]
 //   URL          ws://127.0.0.1:8765
 //   --topic      subscribe only to these topics (repeatable; default: every advertised channel)
 //   --messages   exit 0 once N messages in total have been decoded (default: run until killed)
 //   --timeout    exit 1 after S seconds (default 60)
+//   --channels   print the first advertisement and exit 0, subscribing to nothing:
+//                {"event": "advertise", "channels": [{"topic", "encoding", "schemaName", "schemaEncoding"}]}
 //
 // Prints one JSON document per line on stdout, in the order events happen:
 //   {"event": "serverInfo", "name", "capabilities", "subprotocol"}
@@ -46,7 +48,7 @@ function plain(value) {
 }
 
 function parseArgs(argv) {
-  const args = { url: undefined, topics: [], messages: Infinity, timeout: 60 };
+  const args = { url: undefined, topics: [], messages: Infinity, timeout: 60, channels: false };
   for (let i = 0; i < argv.length; i++) {
     const arg = argv[i];
     if (arg === "--topic") {
@@ -55,6 +57,8 @@ function parseArgs(argv) {
       args.messages = Number(argv[++i]);
     } else if (arg === "--timeout") {
       args.timeout = Number(argv[++i]);
+    } else if (arg === "--channels") {
+      args.channels = true;
     } else if (args.url === undefined && !arg.startsWith("--")) {
       args.url = arg;
     } else {
@@ -62,7 +66,7 @@ function parseArgs(argv) {
     }
   }
   if (args.url === undefined || !(args.messages > 0) || !(args.timeout > 0)) {
-    throw new Error("usage: node ws_client.js URL [--topic TOPIC]... [--messages N] [--timeout S]");
+    throw new Error("usage: node ws_client.js URL [--topic TOPIC]... [--messages N] [--timeout S] [--channels]");
   }
   return args;
 }
@@ -96,6 +100,12 @@ function run(args) {
       emit({ event: "serverInfo", name: info.name, capabilities: info.capabilities, subprotocol: ws.protocol });
     });
     client.on("advertise", (channels) => {
+      if (args.channels) {
+        emit({ event: "advertise", channels: channels.map(({ topic, encoding, schemaName, schemaEncoding }) =>
+          ({ topic, encoding, schemaName, schemaEncoding })) });
+        finish();
+        return;
+      }
       for (const channel of channels) {
         if (args.topics.length > 0 && !args.topics.includes(channel.topic)) {
           continue;
