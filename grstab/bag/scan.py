@@ -42,6 +42,8 @@ FOOTER_RECORD = RECORD_PREFIX + 8 + 8 + 4
 MAX_INFLATE = 1 << 30
 """A chunk that claims to decompress to more than this many bytes is treated as damaged."""
 COMPRESSIONS = ("", "zstd", "lz4")
+_MESSAGE_FIELDS = struct.Struct("<HIQQ")
+"""A Message record's fields before its data: channel id, sequence, log time, publish time."""
 _READERS = {
     Opcode.HEADER: Header.read, Opcode.FOOTER: Footer.read, Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read,
     Opcode.CHUNK: Chunk.read, Opcode.MESSAGE_INDEX: MessageIndex.read, Opcode.CHUNK_INDEX: ChunkIndex.read,
@@ -292,6 +294,15 @@ def _parse(data, offset: int, limit: int, strict: bool = True) -> tuple[int, Any
     end = offset + RECORD_PREFIX + length
     if end > limit:
         raise _Bad(f"record of {length} bytes runs past the end")
+    if opcode == Opcode.MESSAGE_INDEX and length >= 6:  # one per channel and chunk, long: read directly
+        channel_id, entries = struct.unpack_from("<HI", data, offset + RECORD_PREFIX)
+        if entries % 16 or 6 + entries > length:
+            raise _Bad("a message index of a broken length")
+        at = offset + RECORD_PREFIX + 6
+        record = MessageIndex(channel_id=channel_id, records=list(struct.iter_unpack("<QQ", data[at:at + entries])))
+        if strict and 6 + entries < length:
+            raise _Short(at + entries, record)
+        return end, record
     content = bytes(data[offset + RECORD_PREFIX:end])
     stream = io.BytesIO(content)
     try:
@@ -347,8 +358,20 @@ def _inflate(chunk: Chunk) -> bytes:
 def _chunk_records(chunk: Chunk) -> Iterator[tuple[int, Any]]:
     """(offset in the decompressed records, record) of a chunk's Schema, Channel and Message records."""
     records = _inflate(chunk)
-    offset = 0
-    while offset < len(records):
+    offset, size = 0, len(records)
+    while offset < size:
+        if records[offset] == Opcode.MESSAGE and offset + RECORD_PREFIX + _MESSAGE_FIELDS.size <= size:
+            # the bulk of a bag: the Message layout of the specification, read directly (Message.read is slow)
+            (length,) = struct.unpack_from("<Q", records, offset + 1)
+            end = offset + RECORD_PREFIX + length
+            if length < _MESSAGE_FIELDS.size or end > size:
+                raise _Bad("a message record runs past the end of its chunk")
+            channel_id, sequence, log_time, publish_time = _MESSAGE_FIELDS.unpack_from(records, offset + RECORD_PREFIX)
+            data = records[offset + RECORD_PREFIX + _MESSAGE_FIELDS.size:end]
+            yield offset, Message(channel_id=channel_id, sequence=sequence, log_time=log_time,
+                                  publish_time=publish_time, data=data)
+            offset = end
+            continue
         end, record = _parse(records, offset, len(records))
         if isinstance(record, (Schema, Channel, Message)):
             yield offset, record
