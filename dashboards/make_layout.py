@@ -157,7 +157,7 @@ def build(namespace: str = "/", blades: int = 4, hardware_id: str | None = None,
             "hardwareIdFilter": "", "sortByLevel": True},
         "DiagnosticStatusPanel!detail": {
             TITLE: "Diagnostic detail", "topicToRender": diag, "selectedHardwareId": hardware_id,
-            "selectedName": status_name(namespace, "stability", legacy_status_names), "collapsedSections": []},
+            "selectedName": status_name(namespace, "stability", legacy_status_names)},
         "Plot!hub": _plot("Hub displacement (rotor state)", [
             _series(f"{rotor}.hub_displacement[0]", "x", "#4e98e2"),
             _series(f"{rotor}.hub_displacement[1]", "y", "#f5774d"),

@@ -9,9 +9,11 @@ generic_analyzer.cpp / status_item.hpp) must put each rotor's statuses, and only
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
+import typing
 from dataclasses import dataclass
 
 import pytest
@@ -235,6 +237,50 @@ def test_layout_is_a_foxglove_app_layout():
     kinds = {panel_id.split("!")[0] for panel_id in referenced}
     assert {"Plot", "StateTransitions", "DiagnosticSummary", "DiagnosticStatusPanel", "Indicator"} <= kinds
     assert all(make_layout.TITLE in config for pid, config in layout["configById"].items() if not pid.startswith("Tab!"))
+
+
+def _camel(name: str) -> str:
+    first, *rest = name.split("_")
+    return first + "".join(word.capitalize() for word in rest)
+
+
+def _check_against_model(where: str, config: dict, model) -> None:
+    """Every key of ``config`` is a field of the foxglove-sdk layout dataclass ``model`` (camelCase,
+    as the app stores it), and every value of an enumerated field is one of its values."""
+    hints = typing.get_type_hints(model)
+    fields = {_camel(f.name): f.name for f in dataclasses.fields(model)}
+    for key, value in config.items():
+        if key == make_layout.TITLE:
+            continue
+        assert key in fields, f"{where}: {key!r} is not a {model.__name__} key"
+        allowed = [a for arg in typing.get_args(hints[fields[key]]) or [hints[fields[key]]]
+                   if typing.get_origin(arg) is typing.Literal for a in typing.get_args(arg)]
+        assert not allowed or value in allowed, f"{where}.{key}: {value!r} not one of {allowed}"
+
+
+def test_panel_configs_are_the_apps_panel_schemas():
+    # the foxglove-sdk package ships the app's panel schemas (foxglove.layouts); the layout file is
+    # the app's exported format, whose panel ids name the app's panel types
+    import foxglove.layouts as fl
+
+    models = {"Plot": (fl.PlotConfig, "paths", fl.PlotSeries),
+              "StateTransitions": (fl.StateTransitionsConfig, "paths", fl.StateTransitionsSeries),
+              "Indicator": (fl.IndicatorConfig, "rules", fl.IndicatorRule),
+              "DiagnosticSummary": (fl.DiagnosticsSummaryConfig, None, None),
+              "DiagnosticStatusPanel": (fl.DiagnosticsDetailConfig, None, None)}
+    for panel_id, config in committed_layout()["configById"].items():
+        kind = panel_id.split("!")[0]
+        if kind == "Tab":
+            assert set(config) == {"activeTabIdx", "tabs"}
+            continue
+        model, items, item_model = models[kind]
+        _check_against_model(panel_id, {k: v for k, v in config.items() if k != items}, model)
+        for i, item in enumerate(config.get(items, []) if items else []):
+            _check_against_model(f"{panel_id}.{items}[{i}]", item, item_model)
+    with pytest.raises(AssertionError, match="not one of"):
+        _check_against_model("x", {"style": "lamp"}, fl.IndicatorConfig)
+    with pytest.raises(AssertionError, match="not a PlotConfig key"):
+        _check_against_model("x", {"referenceLines": []}, fl.PlotConfig)
 
 
 @pytest.mark.parametrize("namespace", ["/", "/rotor1", "/fleet/rotor7"])
