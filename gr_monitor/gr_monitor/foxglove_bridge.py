@@ -58,7 +58,7 @@ PARAMETERS = (
                   "(default: the monitor's outputs); topics not in the suite's table are served once a "
                   "publisher appears", read_only=True),
     ParameterSpec("rotor_state_decimation", 0, "-", "Also serve the rotor state, every k-th sample "
-                  "(0: not served)", low=0, high=100000, read_only=True),
+                  "(0: not served, unless topics names it: then every sample)", low=0, high=100000, read_only=True),
     ParameterSpec("discovery_period_s", 1.0, "s", "How often the graph is polled for publishers of topics "
                   "outside the table", low=0.05, high=60.0, read_only=True),
 )
