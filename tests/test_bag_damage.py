@@ -123,7 +123,7 @@ def test_damaged_summary_is_rebuilt_from_the_data_section(sample, tmp_path, caps
     assert _run(capsys, "bag", "check", str(bag))[0] == 1
     code, out, err = _run(capsys, "bag", "recover", str(bag))  # used to fail: topic has more than one channel
     assert code == 0, err
-    assert "0 lost" in out and "rebuilt from the data section: summary" in out
+    assert "0 lost" in out and "also damaged, and rebuilt: summary" in out
     assert _read(bag) == _all(sample[1])
     assert sum(v["count"] for v in rosbags_read(bag).values()) == len(_all(sample[1]))
 

@@ -52,10 +52,9 @@ class BagCheck:
             out.append(f"{self.path}: ok")
         else:
             damaged = sum(not f.intact for f in self.files)
-            target = self.path if self.path.is_dir() else self.path
             out.append(f"{self.path}: damaged ({damaged} of {len(self.files)} file(s)"
                        + (", metadata" if self.problems else "")
-                       + f"); `grstab bag recover {target}` salvages every intact chunk")
+                       + f"); `grstab bag recover {self.path}` salvages every intact chunk")
         return out
 
     def to_dict(self) -> dict:
@@ -71,7 +70,7 @@ class BagCheck:
 
 
 def _verified(scan: FileScan) -> str:
-    parts = [f"{len(scan.chunks)} chunk CRCs", "summary CRC" if scan.summary_state == "ok" else "summary (no CRC)"]
+    parts = [f"{len(scan.chunks)} chunk CRC{'' if len(scan.chunks) == 1 else 's'}", "summary CRC" if scan.summary_state == "ok" else "summary (no CRC)"]
     if scan.data_crc == "ok":
         parts.insert(1, "data-section CRC")
     return f"{scan.salvaged_count} messages; " + ", ".join(parts) + " checked"
@@ -95,7 +94,7 @@ def check(path) -> BagCheck:
     if not files:
         if info is None:
             raise BagError(f"{path} is not a bag: it holds neither {metadata.FILE_NAME} nor .mcap files")
-        problems.append(f"it holds no .mcap file")
+        problems.append("it holds no .mcap file")
     scans = [scan_file(f, lenient=True) for f in files]
     if info is not None:
         listed = [pathlib.PurePath(p).name for p in info["relative_file_paths"]]

@@ -74,9 +74,9 @@ class FileRecovery:
             text += "; lost log time " + ", ".join(f"{d.start_ns / 1e9:.3f}-{d.end_ns / 1e9:.3f} s" for d in ranges)
         if len(stretches) > len(ranges):
             text += f"; {len(stretches) - len(ranges)} damaged stretch(es) of unknown log time"
-        others = sorted({d.what for d in self.lost} - {"chunk", "data"})
+        others = sorted({d.what for d in self.lost} - {"chunk", "data", "data section"})
         if others:
-            text += f"; rebuilt from the data section: {', '.join(others)}"
+            text += f"; also damaged, and rebuilt: {', '.join(others)}"
         if self.dropped_bytes:
             text += f"; {self.dropped_bytes} unreadable bytes at the end dropped"
             if self.lost_after_ns is not None:

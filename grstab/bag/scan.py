@@ -53,6 +53,8 @@ _READERS = {
 }
 
 
+_DATA_DAMAGE = ("chunk", "data", "record", "message index", "header", "magic")
+"""Kinds of damage inside the data section (which the data-section CRC covers)."""
 _SUMMARY_RECORDS = (Footer, Statistics, ChunkIndex, SummaryOffset, MetadataIndex, AttachmentIndex)
 
 
@@ -430,6 +432,8 @@ def _scan(path: pathlib.Path, data) -> FileScan:
     _read_summary(scan, data)
     limit = scan.footer_at or len(data)
     _walk(scan, data, limit)
+    if scan.data_crc == "mismatch" and any(d.what in _DATA_DAMAGE for d in scan.damage):
+        scan.damage = [d for d in scan.damage if d.what != "data section"]  # the CRC only confirms what was found
     if scan.summary_state.startswith("damaged"):
         scan.damage.append(Damage("summary", scan.summary_start or scan.footer_at,
                                   scan.summary_state.split(": ", 1)[1]))
