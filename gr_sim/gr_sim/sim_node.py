@@ -28,8 +28,8 @@ Timing: in real time, a 100 Hz wall timer publishes every sample that became due
 tick. With ``real_time:=false`` the node steps as fast as it can (``time_scale`` 0) or paces at
 ``time_scale`` times real time (unpaced: 50 ms of sim time per batch, one ``/clock`` message
 per batch). ``duration_s > 0`` ends the run
-after that much sim time: the node waits (up to 5 s) until reliable subscribers have acknowledged
-every sample, then exits with code 0. Ctrl-C (SIGINT) exits with code 0 as well.
+after that much sim time: the node waits (up to ``ACK_TIMEOUT_S``, 60 s) until reliable subscribers have
+acknowledged every sample, then exits with code 0. Ctrl-C (SIGINT) exits with code 0 as well.
 """
 from __future__ import annotations
 
@@ -63,6 +63,9 @@ TICK_S = 0.01
 UNPACED_BATCH_S = 0.05
 # At most this much sim time per tick, so that parameter services stay responsive when behind.
 MAX_BATCH_S = 0.25
+# At the end of a run (duration_s), how long reliable readers that are behind get to acknowledge
+# every sample (a recorder on a loaded machine can be seconds behind), s of wall time.
+ACK_TIMEOUT_S = 60.0
 
 # Noise parameter names and units, per measured channel of grstab.simulate.CHANNELS.
 NOISE_UNITS = {"hub_displacement": "m", "lag_angle": "rad", "hub_velocity": "m_s", "lag_rate": "rad_s",
@@ -207,8 +210,11 @@ class SimNode(Node):
         return self.get_parameter(name).value
 
     def on_finished(self):
-        """Duration reached: let reliable subscribers catch up (up to 5 s) before exiting."""
-        self.state_pub.wait_for_all_acked(Duration(seconds=5.0))
+        """Duration reached: let reliable subscribers catch up (up to ACK_TIMEOUT_S) before exiting:
+        samples they have not acknowledged yet would be lost with the publisher."""
+        if not self.state_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S)):
+            self.get_logger().warning(f"a rotor_state reader did not acknowledge every sample within "
+                                      f"{ACK_TIMEOUT_S:g} s: it misses the last ones")
         self.get_logger().info(f"finished after {self.sim.time:g} s of sim time")
 
     def _excitation_settings(self, changes: dict) -> ExcitationSettings:

@@ -11,7 +11,8 @@
 - start-up errors (a parameter of the wrong type or out of range, an invalid rotor description,
   an existing bag, an unreadable file, an invalid name) are logged as **one line** and return 1,
   never a traceback;
-- SIGINT (Ctrl-C) and SIGTERM end the spin; the node's ``close`` runs in every case.
+- SIGINT (Ctrl-C) and SIGTERM end the spin; the node is destroyed and its ``close`` runs in
+  every case (it must not use the node's ROS handles).
 
 The node class provides ``NODE_NAME`` (its default name), ``EXECUTABLE``, ``PARAMETERS`` (a tuple
 of :class:`grstab.pipeline.ParameterSpec`), ``SUMMARY`` (one line for ``--help``), optionally a
@@ -80,9 +81,9 @@ def run(node_class, args=None) -> int:
             raise
     finally:
         if node is not None:
+            node.destroy_node()  # first: a log line after SIGINT must not go to the node's (dead) rosout
             close = getattr(node, "close", None)
             if close is not None:
                 code = close(code)
-            node.destroy_node()
         rclpy.try_shutdown()
     return code
