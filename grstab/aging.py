@@ -31,9 +31,13 @@ class AgingProfileError(ValueError):
     """An aging profile string or value is invalid; the message names the offending part."""
 
 
-def _check_deviation(name: str, value: float) -> float:
+def check_deviation(name: str, value: float) -> float:
+    """``value`` as a float if it is a valid relative deviation (finite, ``>= -1``: a property
+    cannot go negative); AgingProfileError naming ``name`` otherwise. The one rule for every
+    deviation given by a user: aging profiles, ``--aging``, deviation ranges."""
     if not np.isfinite(value) or value < -1.0:
-        raise AgingProfileError(f"{name}: a relative deviation must be finite and >= -1, got {value}")
+        raise AgingProfileError(f"{name}: a relative deviation must be finite and >= -1 (a property cannot go "
+                                f"negative), got {value}")
     return float(value)
 
 
@@ -44,7 +48,7 @@ class Constant:
     deviation: float = 0.0
 
     def __post_init__(self):
-        _check_deviation("const", self.deviation)
+        check_deviation("const", self.deviation)
 
     def value(self, t):
         return np.full(np.shape(t), self.deviation)
@@ -62,7 +66,7 @@ class Drift:
     def __post_init__(self):
         if not (np.isfinite(self.rate) and np.isfinite(self.start)):
             raise AgingProfileError(f"drift: rate and start must be finite, got rate={self.rate}, start={self.start}")
-        _check_deviation("drift from", self.initial)
+        check_deviation("drift from", self.initial)
 
     def value(self, t):
         elapsed = np.maximum(np.asarray(t, dtype=float) - self.start, 0.0)
@@ -81,8 +85,8 @@ class Step:
     def __post_init__(self):
         if not np.isfinite(self.time):
             raise AgingProfileError(f"step: t must be finite, got {self.time}")
-        _check_deviation("step value", self.deviation)
-        _check_deviation("step from", self.initial)
+        check_deviation("step value", self.deviation)
+        check_deviation("step from", self.initial)
 
     def value(self, t):
         return np.where(np.asarray(t, dtype=float) >= self.time, self.deviation, self.initial)

@@ -39,7 +39,9 @@ def version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="grstab", description="Ground-resonance stability analysis.")
+    from .common import ArgumentParser  # one-line usage errors, for every subcommand's parser too
+
+    parser = ArgumentParser(prog="grstab", description="Ground-resonance stability analysis.")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     parser.add_argument("--version", action="version", version=f"grstab {version()}")
     for name in SUBCOMMAND_MODULES:
@@ -47,18 +49,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-
-
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
     try:
+        args = parser.parse_args(argv)  # usage errors: CliError (common.ArgumentParser.error)
         return int(args.func(args) or 0)
     except BrokenPipeError:  # `grstab ... | head`: the reader left; nothing to report
         sys.stderr.close()
         return 0
     except (CliError, ValueError, OSError) as exc:
         print(f"grstab: {exc}", file=sys.stderr)
+        return 2
+    except MemoryError:  # the size checks (common.check_budget) should have refused it before
+        print("grstab: out of memory: the computation needs more memory than this machine has free "
+              "(make it smaller, e.g. fewer points or sub-intervals)", file=sys.stderr)
         return 2
 
 

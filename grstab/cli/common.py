@@ -29,15 +29,29 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import re
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..model import Rotor
+from ..aging import AgingProfileError, check_deviation
+from ..model import Rotor, state_matrix
 from ..presets import PRESETS, load_rotor, preset
 from . import CliError
 
 AGING_KEYS = {"dK": "stiffness_deviation", "dC": "damping_deviation"}
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse with usage errors as one :class:`CliError` line (``grstab: lce: argument --method:
+    invalid choice ...; see grstab lce --help``) instead of a usage block; the subcommands' parsers
+    are of the same class (argparse makes them of the parent's)."""
+
+    def error(self, message):
+        command = self.prog.removeprefix("grstab").strip()
+        raise CliError(f"{command + ': ' if command else ''}{' '.join(str(message).split())}; "
+                       f"see grstab {command + ' ' if command else ''}--help")
 
 
 def add_rotor_arguments(parser: argparse.ArgumentParser, omega: bool = True, aging: bool = True) -> None:
@@ -93,6 +107,7 @@ def rotor_from_args(args) -> tuple[Rotor, float]:
     omega = rotor.omega_nominal if text is None else parse_float(text, "--omega")
     if not omega > 0.0:
         raise CliError(f"--omega: the rotor speed must be positive, got {omega}")
+    rotor_rate(rotor, omega)  # CliError when the model overflows at this speed
     return rotor, omega
 
 
@@ -142,10 +157,17 @@ def parse_aging(values, n_blades: int) -> dict[str, np.ndarray]:
     for key, numbers in collected.items():
         if len(numbers) not in (1, n_blades):
             raise CliError(f"--aging: {key} needs 1 or {n_blades} values (one per blade), got {len(numbers)}")
-        if min(numbers) < -1.0:
-            raise CliError(f"--aging: {key} deviations must be >= -1 (a property cannot go negative), got {min(numbers)}")
+        _check_deviation(f"--aging {key}", min(numbers))
         result[AGING_KEYS[key]] = np.broadcast_to(np.array(numbers), (n_blades,)).copy()
     return result
+
+
+def _check_deviation(option: str, value: float) -> None:
+    """CliError unless ``value`` is a valid relative deviation (:func:`grstab.aging.check_deviation`)."""
+    try:
+        check_deviation(option, value)
+    except AgingProfileError as exc:
+        raise CliError(str(exc)) from None
 
 
 def parse_blades(text: str | None, n_blades: int) -> tuple[int, ...] | None:
@@ -184,8 +206,14 @@ def parse_list(text: str, convert, option: str, allowed=None) -> list:
     return values
 
 
-def parse_range(text: str, option: str) -> np.ndarray:
-    """``A:B:N`` -> ``np.linspace(A, B, N)`` (``N >= 1``; ``pi`` allowed in A and B)."""
+MAX_RANGE_COUNT = 10**7
+"""Most values one ``START:STOP:COUNT`` range may have (80 MB of values; a grid's cost is
+checked against the limits by :func:`check_cost` before it is built)."""
+
+
+def parse_range_spec(text: str, option: str, deviation: bool = False) -> tuple[float, float, int]:
+    """``A:B:N`` -> ``(A, B, N)`` (``1 <= N <= MAX_RANGE_COUNT``; ``pi`` allowed in A and B); with
+    ``deviation`` both ends must be relative deviations ``>= -1``, as ``--aging``'s."""
     parts = str(text).split(":")
     if len(parts) != 3:
         raise CliError(f"{option}: expected START:STOP:COUNT, got {text!r}")
@@ -193,10 +221,24 @@ def parse_range(text: str, option: str) -> np.ndarray:
     try:
         count = int(parts[2])
     except ValueError:
-        raise CliError(f"{option}: COUNT must be an integer, got {parts[2]!r}") from None
+        raise CliError(f"{option}: COUNT must be an integer, got {parts[2].strip()[:40]!r}") from None
     if count < 1:
         raise CliError(f"{option}: COUNT must be at least 1, got {count}")
-    return np.linspace(start, stop, count)
+    if count > MAX_RANGE_COUNT:
+        raise CliError(f"{option}: COUNT must be at most {MAX_RANGE_COUNT}, got {_short(count)}")
+    if deviation:
+        _check_deviation(option, min(start, stop))
+    return start, stop, count
+
+
+def parse_range(text: str, option: str, deviation: bool = False) -> np.ndarray:
+    """``A:B:N`` -> ``np.linspace(A, B, N)``; see :func:`parse_range_spec`."""
+    return np.linspace(*parse_range_spec(text, option, deviation))
+
+
+def _short(number) -> str:
+    text = str(number)
+    return text if len(text) <= 20 else f"{float(number):.3g}" if number < 1e300 else f"a {len(text)}-digit number"
 
 
 def to_jsonable(value):
@@ -220,3 +262,182 @@ def emit(args, payload: dict, text: str) -> None:
         print(json.dumps(to_jsonable(payload), indent=2))
     else:
         print(text)
+
+
+# --- resource limits: every size and time checked against the machine before anything is allocated ---
+
+MAX_SECONDS_ENV = "GRSTAB_MAX_SECONDS"
+MAX_MEMORY_ENV = "GRSTAB_MAX_MEMORY_GB"
+DEFAULT_MAX_SECONDS = 600.0
+"""Default time limit (s): a computation estimated to take longer is refused (typically a typo
+such as ``--duration 1e9``); ``--max-seconds`` or ``$GRSTAB_MAX_SECONDS`` lifts it."""
+
+# Cost model constants, measured on the 2-core development machine under load (the estimates are
+# meant to be within a few times of the truth, enough to tell a minute from a week):
+FEV_S = 1.0e-4
+"""One right-hand-side evaluation of the monodromy ODE (``grstab floquet``; 72-160 us measured)."""
+SUBINTERVAL_S = 2.0e-5
+"""One sub-interval of a switched or lifted monodromy (one small expm and product; ``map``, ``lift-check``)."""
+LCE_STEP_S = 1.5e-4
+"""One RK4 step of the nonlinear model plus its Jacobian and QR (``lce``; 184 us measured for 12 states)."""
+FLOP_S = 1.0e-9
+"""One dense floating-point operation of the size-dependent parts (n^3 terms)."""
+MU_ANGLE_FLOP_FACTOR = 2.5
+"""``mu``: seconds per angle of the upper-bound grid = this x FLOP_S x (p n_h)^3."""
+
+
+def add_limit_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--max-seconds`` and ``--max-memory-gb`` (see :func:`check_cost`)."""
+    group = parser.add_argument_group("resource limits (checked before computing)")
+    group.add_argument("--max-seconds", metavar="S",
+                       help=f"refuse a computation estimated to take longer than S seconds (default: "
+                            f"${MAX_SECONDS_ENV}, else {DEFAULT_MAX_SECONDS:g})")
+    group.add_argument("--max-memory-gb", metavar="GB",
+                       help=f"refuse a computation estimated to need more memory (default: ${MAX_MEMORY_ENV}, "
+                            "else half of this machine's memory or what is free, whichever is less)")
+
+
+def machine_memory_bytes() -> float:
+    """The default memory limit: half of the physical memory, or the memory available now
+    (``MemAvailable`` of /proc/meminfo, where there is one) if that is less."""
+    try:
+        total = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        total = 8 * 2**30
+    limit = 0.5 * total
+    try:
+        with open("/proc/meminfo") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    limit = min(limit, 1024.0 * float(line.split()[1]))
+    except (OSError, ValueError, IndexError):
+        pass
+    return limit
+
+
+def _limit(args, option: str, env: str, default) -> tuple[float, str]:
+    """The value of ``option`` (or of ``env``, or the default) and where it came from."""
+    text = getattr(args, option.lstrip("-").replace("-", "_"), None)
+    source = option
+    if text is None and os.environ.get(env):
+        text, source = os.environ[env], f"${env}"
+    if text is None:
+        return default(), "default"
+    value = parse_float(text, source)
+    if not value > 0.0:
+        raise CliError(f"{source}: must be positive, got {value:g}")
+    return value, source
+
+
+def limits(args) -> tuple[float, float]:
+    """``(seconds, bytes)``: the time and memory limits of this run."""
+    seconds, _ = _limit(args, "--max-seconds", MAX_SECONDS_ENV, lambda: DEFAULT_MAX_SECONDS)
+    gigabytes, _ = _limit(args, "--max-memory-gb", MAX_MEMORY_ENV, lambda: machine_memory_bytes() / 1e9)
+    return seconds, 1e9 * gigabytes
+
+
+@dataclass(frozen=True)
+class Cost:
+    """An estimate of a computation: wall time (s), peak memory (bytes) and what it is made of
+    (``"4.8e+11 integration steps"``, for the message). ``a + b``: one after the other (the times
+    add up, the larger peak memory counts, the message names the longer part)."""
+
+    seconds: float
+    memory_bytes: float
+    size: str
+
+    def __add__(self, other: "Cost") -> "Cost":
+        return Cost(self.seconds + other.seconds, max(self.memory_bytes, other.memory_bytes),
+                    self.size if self.seconds >= other.seconds else other.size)
+
+
+def as_count(value) -> float:
+    """A (possibly huge) count as a float; inf beyond float range."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf
+
+
+def _human_seconds(seconds: float) -> str:
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= 10 * size:
+            return f"{seconds:.3g} s ({seconds / size:.3g} {unit})"
+    return f"{seconds:.3g} s"
+
+
+def check_cost(args, cost: Cost) -> None:
+    """CliError (one line: the estimate, the limit, how to lift it) when ``cost`` exceeds the time
+    or memory limit of :func:`limits`. Call it after validating the options and before computing."""
+    seconds_limit, memory_limit = limits(args)
+    over = []
+    if not cost.seconds <= seconds_limit:
+        over.append(f"about {_human_seconds(cost.seconds)}, over the limit of {seconds_limit:g} s "
+                    f"(--max-seconds S or ${MAX_SECONDS_ENV} lifts it)")
+    if not cost.memory_bytes <= memory_limit:
+        over.append(f"about {cost.memory_bytes / 1e9:.3g} GB of memory, over the limit of "
+                    f"{memory_limit / 1e9:.3g} GB (--max-memory-gb GB or ${MAX_MEMORY_ENV} lifts it)")
+    if over:
+        command = getattr(args, "command", None)
+        raise CliError(f"{command + ': ' if command else ''}{cost.size} would take {' and '.join(over)}")
+
+
+def fastest_rate(a_stack, option: str = "--omega") -> float:
+    """Largest eigenvalue modulus (1/s) of the state matrices ``a_stack`` (shape (m, n, n)) of a
+    periodic system over its period: the fastest motion an integrator has to follow. CliError when
+    the matrices are not finite (a speed so large that the model's terms overflow)."""
+    a_stack = np.asarray(a_stack, dtype=float)
+    if not np.all(np.isfinite(a_stack)):
+        raise CliError(f"{option}: the model's matrices overflow (are not finite) at this speed")
+    return float(np.abs(np.linalg.eigvals(a_stack)).max())
+
+
+def rotor_rate(rotor: Rotor, omega: float, option: str = "--omega") -> float:
+    """:func:`fastest_rate` of the rotor's LTP model at ``omega`` (8 azimuths over a revolution)."""
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            a_stack = state_matrix(rotor, np.linspace(0.0, 2.0 * np.pi, 8, endpoint=False), omega)
+    except OverflowError:
+        a_stack = np.full((1, 1, 1), np.inf)
+    return fastest_rate(a_stack, option)
+
+
+def integration_cost(n: int, rate: float, period: float, rtol: float = 1e-10) -> Cost:
+    """Adaptive DOP853 integration of the ``n x n`` monodromy over ``period`` (s) of a system whose
+    fastest rate is ``rate`` (1/s) (:func:`grstab.floquet.ltp_monodromy`). Steps (fitted to the
+    step counts of the presets from 0.01 to 3000 rad/s): accuracy-limited ``min(3x, 40 sqrt(x))``
+    for ``x = rate T`` radians of the fastest motion, at least the explicit method's stability
+    limit ``x / 6``; solve_ivp keeps every step's state."""
+    x = rate * period
+    steps = max(20.0 + min(3.0 * x, 40.0 * math.sqrt(x)) * (1e-10 / rtol) ** 0.125, x / 6.0)
+    seconds = steps * 12 * (FEV_S + FLOP_S * 2 * n**3)
+    return Cost(seconds, steps * (n * n + 2) * 8.0 + 1e6, f"{steps:.2g} integration steps")
+
+
+def switched_cost(monodromies: float, n_h: float, n: int, label: str = "points") -> Cost:
+    """``monodromies`` switched/lifted monodromies of ``n_h`` sub-intervals each, ``n`` states
+    (:func:`grstab.floquet.switched_monodromy`, :mod:`grstab.lifting`), batched over the deviations
+    of one speed."""
+    monodromies, n_h = as_count(monodromies), as_count(n_h)
+    seconds = monodromies * n_h * (SUBINTERVAL_S + FLOP_S * 12 * n**3)
+    memory = monodromies * (4 * n * n * 8.0 + 200.0) + n_h * 4 * n * n * 8.0 + 1e6
+    return Cost(seconds, memory, f"{monodromies:.3g} {label} x {n_h:.3g} sub-intervals")
+
+
+def stepping_cost(steps: float, n: int) -> Cost:
+    """``steps`` fixed RK4 steps of an ``n``-state model with the Jacobian and QR of each
+    (:func:`grstab.lce.rotor_lce`): the trajectory, the accelerations, the stage times and the
+    exponent history are kept for every step (about 1.1 kB per step measured for 12 states)."""
+    steps = as_count(steps)
+    return Cost(steps * (LCE_STEP_S + FLOP_S * 4 * n**3), steps * (400.0 + 60.0 * n) + 1e6,
+                f"{steps:.3g} time steps")
+
+
+def lifted_mu_cost(p: int, n_h: float, grid: float, n: int) -> Cost:
+    """The mu bounds of a lifted model (:func:`grstab.margin.mu_margin`): ``p`` uncertain scalars
+    repeated ``n_h`` times, an upper bound on ``grid`` angles, each a dense problem of size
+    ``P = p n_h`` (time ~ P^3, a ``P x P`` matrix kept per angle)."""
+    size, grid = p * as_count(n_h), as_count(grid)
+    seconds = grid * MU_ANGLE_FLOP_FACTOR * FLOP_S * size**3 + switched_cost(1, n_h, n + 2 * p).seconds
+    memory = grid * size**2 * 8.0 * 1.5 + as_count(n_h) * (n + 2 * p) ** 2 * 8.0 * 10 + 1e6
+    return Cost(seconds, memory, f"a lifted model of {size:.3g} x {size:.3g} on {grid:.3g} angles")

@@ -6,7 +6,8 @@ import time
 import numpy as np
 
 from .. import floquet
-from .common import add_json_argument, add_rotor_arguments, emit, parse_float, rotor_from_args
+from .common import (add_json_argument, add_limit_arguments, add_rotor_arguments, check_cost, emit, integration_cost,
+                     parse_float, rotor_from_args, rotor_rate)
 
 
 def register(subparsers) -> None:
@@ -17,6 +18,7 @@ def register(subparsers) -> None:
     add_rotor_arguments(parser)
     parser.add_argument("--rtol", default="1e-10", help="integrator relative tolerance (default 1e-10)")
     add_json_argument(parser)
+    add_limit_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -25,6 +27,7 @@ def run(args) -> int:
     rtol = parse_float(args.rtol, "--rtol")
     if not 0.0 < rtol < 1.0:
         raise ValueError(f"--rtol: must be in (0, 1), got {rtol}")
+    check_cost(args, integration_cost(rotor.n_states, rotor_rate(rotor, omega), floquet.rotor_period(omega), rtol))
     start = time.perf_counter()
     period = floquet.rotor_period(omega)
     r = floquet.monodromy(rotor, omega, rtol=rtol)

@@ -1,13 +1,18 @@
 """``grstab lce``: Lyapunov exponents along a simulated trajectory of the nonlinear rotor model."""
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
 from .. import floquet, lce
 from . import CliError
-from .common import add_json_argument, add_rotor_arguments, emit, parse_float, rotor_from_args
+from .common import (add_json_argument, add_limit_arguments, add_rotor_arguments, check_cost, emit, integration_cost,
+                     parse_float, rotor_from_args, rotor_rate, stepping_cost)
+
+RK4_STABLE = 2.5
+"""Largest ``dt x rate`` taken: RK4's stability limit on the imaginary axis is 2.83 (2.79 on the real one)."""
 
 
 def register(subparsers) -> None:
@@ -37,6 +42,7 @@ def register(subparsers) -> None:
     parser.add_argument("--zero-tol", default="0.01", metavar="1/S",
                         help="|largest exponent| up to this reads as a limit cycle (default 0.01)")
     add_json_argument(parser)
+    add_limit_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -96,6 +102,15 @@ def run(args) -> int:
         raise CliError(f"--duration: {duration} s is shorter than 4 time steps ({dt:.3g} s each)")
     state0 = np.zeros(rotor.n_states)
     state0[2] = np.deg2rad(parse_float(args.perturbation, "--perturbation"))
+    rate = rotor_rate(rotor, omega)
+    if dt * rate > RK4_STABLE:
+        raise CliError(f"--steps-per-rev: {steps} steps per revolution (dt = {dt:.3g} s) are too few for the "
+                       f"fastest motion ({rate:.3g} 1/s): RK4 diverges; give at least "
+                       f"{math.ceil(steps * dt * rate / RK4_STABLE)}")
+    cost = stepping_cost((duration + transient) / dt, rotor.n_states)
+    if all(law == "linear" for law in rotor.damper_law):  # the Floquet comparison
+        cost = cost + integration_cost(rotor.n_states, rate, period)
+    check_cost(args, cost)
 
     start = time.perf_counter()
     run_ = lce.rotor_lce(rotor, state0, duration, dt, q, omega=omega, transient=transient, method=args.method,

@@ -7,8 +7,9 @@ import numpy as np
 
 from ..lft import UncertainLTP
 from ..lifting import METHODS, discretisation_errors
-from .common import (add_blades_argument, add_json_argument, add_rotor_arguments, emit, parse_blades,
-                     parse_list, parse_range, rotor_from_args)
+from .common import (Cost, add_blades_argument, add_json_argument, add_limit_arguments, add_rotor_arguments,
+                     as_count, check_cost, emit, parse_blades, parse_list, parse_range_spec, rotor_from_args,
+                     switched_cost)
 
 
 def register(subparsers) -> None:
@@ -25,6 +26,7 @@ def register(subparsers) -> None:
     parser.add_argument("--reference-nh", type=int, default=100, help="n_h of the switched reference (default 100)")
     parser.add_argument("--delta-range", default="-1:1:21", help="deviation sweep START:STOP:COUNT (default -1:1:21)")
     add_json_argument(parser)
+    add_limit_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -36,9 +38,14 @@ def run(args) -> int:
         raise ValueError("--nh/--reference-nh: sub-interval counts must be positive")
     if args.uncertain not in ("stiffness", "damping"):
         raise ValueError(f"--uncertain: expected stiffness or damping, got {args.uncertain!r}")
-    sweep = parse_range(args.delta_range, "--delta-range")
+    sweep_range = parse_range_spec(args.delta_range, "--delta-range", deviation=True)
+    blades = parse_blades(args.blades, rotor.n_blades)
+    cost = switched_cost(sweep_range[2], 2 * args.reference_nh + len(methods) * sum(n_hs), rotor.n_states, "deviations")
+    table_memory = sweep_range[2] * as_count(max(max(n_hs), args.reference_nh)) * rotor.n_states**2 * 32.0
+    check_cost(args, Cost(cost.seconds, max(cost.memory_bytes, table_memory), cost.size))
+    sweep = np.linspace(*sweep_range)
     start = time.perf_counter()
-    ltp = UncertainLTP(rotor, omega, args.uncertain, parse_blades(args.blades, rotor.n_blades))
+    ltp = UncertainLTP(rotor, omega, args.uncertain, blades)
     table = discretisation_errors(ltp, sweep[:, None] * np.ones(ltp.p), methods, n_hs, args.reference_nh)
     seconds = time.perf_counter() - start
     blades_1 = [k + 1 for k in ltp.blades]

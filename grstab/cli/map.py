@@ -7,8 +7,8 @@ import time
 import numpy as np
 
 from .. import stability_map
-from .common import (add_blades_argument, add_json_argument, add_rotor_arguments, emit, load_rotor_arg,
-                     parse_blades, parse_range)
+from .common import (add_blades_argument, add_json_argument, add_limit_arguments, add_rotor_arguments, check_cost,
+                     emit, load_rotor_arg, parse_blades, parse_range_spec, rotor_rate, switched_cost)
 
 
 def register(subparsers) -> None:
@@ -26,24 +26,28 @@ def register(subparsers) -> None:
     parser.add_argument("-o", "--output", required=True, help="PNG file to write")
     parser.add_argument("--csv", help="CSV file to write (default: the PNG path with .csv)")
     add_json_argument(parser)
+    add_limit_arguments(parser)
     parser.set_defaults(func=run)
 
 
 def run(args) -> int:
     rotor = load_rotor_arg(args)
-    omegas = parse_range(args.omega_range, "--omega-range")
-    if np.any(omegas <= 0.0):
+    omega_range = parse_range_spec(args.omega_range, "--omega-range")
+    if min(omega_range[:2]) <= 0.0:
         raise ValueError(f"--omega-range: rotor speeds must be positive, got {args.omega_range!r}")
-    deltas = parse_range(args.delta_range, "--delta-range")
+    delta_range = parse_range_spec(args.delta_range, "--delta-range", deviation=True)
     if args.uncertain not in ("stiffness", "damping"):
         raise ValueError(f"--uncertain: expected stiffness or damping, got {args.uncertain!r}")
     if args.nh < 1:
         raise ValueError(f"--nh: must be a positive integer, got {args.nh}")
+    blades = parse_blades(args.blades, rotor.n_blades)
+    rotor_rate(rotor, max(omega_range[:2]), "--omega-range")  # CliError when the model overflows there
+    check_cost(args, switched_cost(omega_range[2] * delta_range[2], args.nh, rotor.n_states))
+    omegas, deltas = np.linspace(*omega_range), np.linspace(*delta_range)
     png = pathlib.Path(args.output)
     csv = pathlib.Path(args.csv) if args.csv else png.with_suffix(".csv")
     start = time.perf_counter()
-    smap = stability_map.stability_map(rotor, omegas, deltas, args.uncertain,
-                                       parse_blades(args.blades, rotor.n_blades), args.nh)
+    smap = stability_map.stability_map(rotor, omegas, deltas, args.uncertain, blades, args.nh)
     seconds = time.perf_counter() - start
     stability_map.write_csv(smap, csv)
     stability_map.plot(smap, png)

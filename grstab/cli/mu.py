@@ -13,8 +13,8 @@ import numpy as np
 from ..lifting import METHODS
 from ..margin import mu_margin
 from . import CliError
-from .common import (add_blades_argument, add_json_argument, add_rotor_arguments, emit, parse_blades, parse_float,
-                     rotor_from_args)
+from .common import (add_blades_argument, add_json_argument, add_limit_arguments, add_rotor_arguments, check_cost,
+                     emit, integration_cost, lifted_mu_cost, parse_blades, parse_float, rotor_from_args, rotor_rate)
 
 UNCERTAIN = ("stiffness", "damping", "both")
 
@@ -38,6 +38,7 @@ def register(subparsers) -> None:
     parser.add_argument("--search-limit", default="2", metavar="DELTA",
                         help="largest max|delta_i| searched for a destabilising perturbation (default 2)")
     add_json_argument(parser)
+    add_limit_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -83,6 +84,9 @@ def run(args) -> int:
     grid = _positive_int(args.grid, "--grid", 3)
     search_limit = _positive_float(args.search_limit, "--search-limit")
     blades = parse_blades(args.blades, rotor.n_blades)
+    p = (rotor.n_blades if blades is None else len(blades)) * (2 if args.uncertain == "both" else 1)
+    floquet_check = integration_cost(rotor.n_states, rotor_rate(rotor, omega), 2.0 * math.pi / omega)
+    check_cost(args, lifted_mu_cost(p, n_h, grid, rotor.n_states) + floquet_check + floquet_check)
     try:
         result = mu_margin(rotor, omega, args.uncertain, blades, n_h=n_h, method=args.method,
                            grid_points=grid, search_limit=search_limit)
