@@ -248,3 +248,12 @@ def test_player_says_a_non_bag_file_is_not_a_bag(tmp_path):
 def test_every_rotor_state_of_the_sample_is_in_some_chunk(sample):
     assert sum(1 for t, _, _ in _all(sample[1]) if t == "/gr/rotor_state") == 200 and len(sample[1]) >= 5
     assert ROTOR_STATE == TOPICS["/gr/rotor_state"][0]
+
+
+def test_file_that_metadata_yaml_does_not_list_is_reported(sample, tmp_path, capsys):
+    bag = copy_bag(sample[0], tmp_path, "extra")
+    shutil.copy(bag / "extra_0.mcap", bag / "extra_1.mcap")  # e.g. a split file written after metadata.yaml
+    code, out, _ = _run(capsys, "bag", "check", str(bag))
+    assert code == 1 and "it holds extra_1.mcap, which metadata.yaml does not list" in out
+    assert _run(capsys, "bag", "recover", str(bag))[0] == 0
+    assert len(_read(bag)) == 2 * len(_all(sample[1]))

@@ -103,7 +103,11 @@ def check(path) -> BagCheck:
         if len(counts) == len(listed):
             if listed == names or len(listed) == len(names):
                 expected = dict(zip(names, counts))
-        if all(s.intact for s in scans):
+        unlisted = [n for n in names if n not in listed]
+        if unlisted and len(names) != len(listed):
+            problems.append(f"it holds {', '.join(unlisted)}, which metadata.yaml does not list; "
+                            f"`grstab bag recover {path}` rewrites metadata.yaml")
+        elif all(s.intact for s in scans):
             try:
                 with BagReader(path) as reader:
                     if reader.renamed:
