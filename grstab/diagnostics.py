@@ -7,9 +7,13 @@ Levels are the ``diagnostic_msgs/DiagnosticStatus`` bytes: ``OK = 0``, ``WARN = 
     STALE  no accepted rotor-state sample for ``stale_timeout_s``, or no estimate yet (warming up);
     ERROR  the converged largest LCE > ``lce_error`` (1/s); or a margin check says the identified
            rotor is already unstable (``floquet_max_multiplier_nominal >= 1``); or the smallest
-           margin < ``margin_error``;
-    WARN   the smallest margin < ``margin_warn``; or the converged largest LCE > ``-lce_warn``
-           (approaching 0); or the LCE reads a limit cycle;
+           margin (the last check's, carried to the rotor identified now to first order, see
+           :mod:`grstab.forecast`) < ``margin_error``; or the forecast puts the margin at 0 within
+           ``forecast_error_s``; or the measured motion grows exponentially (diverging);
+    WARN   the smallest margin < ``margin_warn``; or the forecast puts it at 0 within
+           ``forecast_warn_s``; or the converged largest LCE > ``-lce_warn`` (approaching 0); or
+           the LCE reads a limit cycle; or the newest margin is older than ``margin_max_age_s``
+           of data time (checks failing or timing out);
     OK     otherwise.
 ``gr_monitor: blade N`` (1-based)
     A deviation is *significant* when ``|d| > blade_sigma * std``. ERROR: a significant stiffness
@@ -56,6 +60,9 @@ class Thresholds:
     blade_sigma: float = 3.0
     stale_timeout_s: float = 2.0
     input_hold_s: float = 10.0
+    forecast_warn_s: float = 30.0
+    forecast_error_s: float = 5.0
+    margin_max_age_s: float = 30.0
 
     def __post_init__(self):
         for f in fields(self):
@@ -92,17 +99,20 @@ def _for(age_s: float) -> str:
 
 
 def _fmt(value: float, spec: str = ".4g") -> str:
-    return "nan" if value is None or not np.isfinite(value) else format(float(value), spec)
+    return "nan" if value is None or np.isnan(value) else format(float(value), spec)  # inf stays "inf"
 
 
 def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th: Thresholds,
-                     saturated_dampers: bool = False) -> Status:
+                     saturated_dampers: bool = False, growth=None, worst_blade: int = 0) -> Status:
     """The overall stability status.
 
     ``lce``: the latest window estimate (``exponents``, ``converged``, ``regime``) or None;
-    ``margins``: uncertain set name -> latest margin result (``margin``,
-    ``floquet_max_multiplier_nominal``), possibly empty; ``valid_age_s``: seconds since the last
-    accepted sample (``inf`` if none yet). ``saturated_dampers``: the rotor has nonlinear
+    ``margins``: uncertain set name -> latest margin (``margin``: now, to first order;
+    ``floquet_max_multiplier_nominal``; ``forecast``: a :class:`grstab.forecast.MarginForecast` or
+    None; ``age_s``: data time since the check's data), possibly empty; ``valid_age_s``: seconds
+    since the last accepted sample (``inf`` if none yet). ``growth``: the measured growth
+    (:class:`grstab.divergence.Growth`) or None; ``worst_blade``: 1-based blade the
+    identification points at (0: none), named in a WARN/ERROR message. ``saturated_dampers``: the rotor has nonlinear
     dampers, whose margin is that of the equilibrium's linearisation (``C = C_L``): when that is
     unstable but the converged LCE says the motion is bounded (largest LCE <= ``lce_error``),
     the saturated dampers hold a limit cycle, which is a WARN, not an ERROR.
@@ -123,26 +133,54 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
             findings.append((WARN, f"limit cycle: largest LCE {largest:+.3g} 1/s is within tolerance of 0"))
         elif largest > -th.lce_warn:
             findings.append((WARN, f"largest LCE {largest:+.3g} 1/s is approaching 0 (> -{th.lce_warn:g})"))
+    if growth is not None:
+        values += [("growth_rate_1_s", _fmt(growth.rate)), ("growth_rate_std_1_s", _fmt(growth.rate_std))]
+        if growth.diverging:
+            findings.append((ERROR, f"diverging: the motion grows at {growth.rate:+.3g} 1/s"))
+    soonest = None
     for name, result in sorted(margins.items()):
         values += [(f"margin_{name}", _fmt(result.margin)),
-                   (f"max_multiplier_{name}", _fmt(result.floquet_max_multiplier_nominal, ".6f"))]
+                   (f"max_multiplier_{name}", _fmt(result.floquet_max_multiplier_nominal, ".6f")),
+                   (f"margin_{name}_age_s", _fmt(result.age_s, ".3f"))]
+        if result.age_s > th.margin_max_age_s:
+            findings.append((WARN, f"margin checks failing: the {name} margin is {result.age_s:.0f} s old "
+                                   f"(> {th.margin_max_age_s:g} s)"))
         if result.floquet_max_multiplier_nominal >= 1.0 and saturated_dampers and converged \
                 and largest <= th.lce_error:
             findings.append((WARN, f"limit cycle: the equilibrium is unstable (|multiplier| "
                                    f"{result.floquet_max_multiplier_nominal:.4f} >= 1 at C = C_L), the saturated "
                                    f"dampers bound the motion (largest LCE {largest:+.3g} 1/s)"))
-        elif result.floquet_max_multiplier_nominal >= 1.0:
+            continue
+        if result.floquet_max_multiplier_nominal >= 1.0:
             findings.append((ERROR, f"identified rotor unstable: |multiplier| "
                                     f"{result.floquet_max_multiplier_nominal:.4f} >= 1"))
+        elif result.margin <= 0.0:
+            findings.append((ERROR, f"{name} margin gone ({result.margin:.1%} to first order since the last check)"))
         elif result.margin < th.margin_error:
             findings.append((ERROR, f"{name} margin {result.margin:.1%} < {th.margin_error:.1%}"))
         elif result.margin < th.margin_warn:
             findings.append((WARN, f"{name} margin {result.margin:.1%} < {th.margin_warn:.1%}"))
-    if not converged and not margins:
+        forecast = result.forecast
+        if forecast is not None and forecast.falling:
+            if soonest is None or forecast.time_to_instability_s < soonest.time_to_instability_s:
+                soonest = forecast
+            t, t_std = forecast.time_to_instability_s, forecast.time_to_instability_std_s
+            text = f"{name} margin gone in {t:.1f} ± {t_std:.1f} s at the current trend"
+            if 0.0 < result.margin and t < th.forecast_error_s:
+                findings.append((ERROR, text))
+            elif 0.0 < result.margin and t < th.forecast_warn_s:
+                findings.append((WARN, text))
+    values += [("time_to_instability_s", _fmt(soonest.time_to_instability_s if soonest else math.inf, ".2f")),
+               ("time_to_instability_std_s", _fmt(soonest.time_to_instability_std_s if soonest else math.nan, ".2f")),
+               ("time_to_error_s", _fmt(min((m.forecast.time_to_error_s for m in margins.values() if m.forecast),
+                                            default=math.inf), ".2f"))]
+    if not converged and not margins and not findings:
         return Status(STABILITY, STALE, "warming up: no converged LCE and no margin yet", tuple(values))
     level = combine([lvl for lvl, _ in findings])
     if findings:
         message = "; ".join(dict.fromkeys(text for lvl, text in findings if lvl == level))  # each finding once
+        if level in (WARN, ERROR) and worst_blade:
+            message += f" (worst blade {worst_blade})"
     else:
         parts = []
         if converged:

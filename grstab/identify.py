@@ -362,7 +362,10 @@ def iv_posterior(sums: dict, count, prior_std) -> tuple[np.ndarray, np.ndarray, 
     informative = np.einsum("...ii->...i", sums["phiphi"]) > 0.0
     dof = count - informative.sum(axis=-1)
     # 2SLS normal equations, A^T S^-1 A and A^T S^-1 b; columns without signal get S = 1 there
-    zz = sums["zz"] + (~informative)[..., None] * eye
+    # (a few samples, e.g. a change detector's shortest candidate, leave S rank-deficient: a ridge
+    # of 1e-12 of its scale keeps the solve defined without moving a well-determined estimate)
+    scale = np.max(np.einsum("...ii->...i", sums["zz"]), axis=-1, keepdims=True)[..., None]
+    zz = sums["zz"] + ((~informative)[..., None] + 1e-12 * scale) * eye
     weight = np.swapaxes(np.linalg.solve(zz, sums["zphi"]), -1, -2)  # A^T S^-1 (S symmetric)
     normal = weight @ sums["zphi"]
     rhs = np.einsum("...ij,...j->...i", weight, sums["zy"])

@@ -32,24 +32,31 @@ Flow per accepted sample (see ``docs/gr_monitor.md``):
 """
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
 import math
-import signal
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import diagnostics
+from .changepoint import ChangeDetector
 from .diagnostics import Status, Thresholds
+from .divergence import GrowthMonitor
+from .forecast import MarginForecast, forecast
 from .identify import IdentificationResult, SlidingWindowIdentifier
+from .ingest import ResidualOutlierTest
 from .lce import METHODS as LCE_METHODS
 from .lce import SlidingWindowLCE, WindowEstimate, rotor_state_scale
 from .model import Rotor, jacobian
+from .scheduling import (SCHEDULE_REASONS, CheckedMargin, DataTimeExecutor, MarginRequest,  # noqa: F401 (re-exported)
+                         MarginScheduler, SynchronousExecutor, UnstableNominal, check_margins, compute_margins,
+                         margin_worker_init)
 
-REJECT_REASONS = ("wrong_length", "not_finite", "implausible", "omega_out_of_range", "stamp_not_increasing")
-MAX_ABS_VALUE = 1e6  # largest plausible magnitude of any sample value (rad, m, their rates), SI
+REJECT_REASONS = ("wrong_length", "not_finite", "implausible", "omega_out_of_range", "outlier", "stamp_not_increasing")
+# Largest magnitude of any sample value (rad, m, their rates, SI) that is still a motion: a diverging
+# rotor's samples are evidence, not bad input; beyond this the identification's sums of squares
+# could overflow (1e100^2 * 1e5 samples stays far below 1.8e308).
+MAX_ABS_VALUE = 1e100
 DISCRETIZATIONS = ("foh", "zoh", "tustin")
 TIME_EPS = 1e-9  # s: stamps this close to a report time count as on it (float rounding of k * period)
 STAGE_CAPACITY = 4096  # samples staged between process() calls before they are processed anyway
@@ -124,8 +131,20 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("id_model_sigma", 3.0, "-",
                   "an identified deviation enters the LCE/margin model when beyond this many standard deviations",
                   0.0, 100.0, read_only=True),
-    ParameterSpec("margin_period_s", 10.0, "s", "data time between mu margin checks (0: no checks)",
+    ParameterSpec("id_rate_sigma", 3.0, "-",
+                  "a deviation whose trend over the window is beyond this many standard deviations is reported "
+                  "at the newest sample (lag-compensated), and its rate feeds the forecast", 0.0, 100.0,
+                  read_only=True),
+    ParameterSpec("change_threshold", 60.0, "-",
+                  "GLR statistic of an abrupt change of a blade's parameters (the blade's identification "
+                  "window then restarts at the change)", 1.0, 1e6, read_only=True),
+    ParameterSpec("margin_period_s", 10.0, "s", "data time between regular mu margin checks (0: no checks)",
                   0.0, 3600.0),
+    ParameterSpec("margin_min_spacing_s", 2.0, "s",
+                  "least data time between event-triggered mu checks (moved rotor, low margin)", 0.0, 3600.0),
+    ParameterSpec("margin_event_sigma", 3.0, "-",
+                  "a mu check is triggered when an identified deviation has moved by this many standard "
+                  "deviations since the last check", 0.1, 100.0),
     ParameterSpec("n_h", 30, "-", "lifting: sub-intervals per rotor period", 4, 400),
     ParameterSpec("discretization", "foh", "-", "lifting: discretisation of each sub-interval",
                   choices=DISCRETIZATIONS),
@@ -155,6 +174,12 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   0.01, 3600.0),
     ParameterSpec("input_hold_s", _TH.input_hold_s, "s",
                   "input WARN holds this long (data time) after a rejection, gap or time reset", 0.0, 3600.0),
+    ParameterSpec("forecast_warn_s", _TH.forecast_warn_s, "s",
+                  "WARN when the forecast puts a margin at 0 within this much time", 0.0, 1e6),
+    ParameterSpec("forecast_error_s", _TH.forecast_error_s, "s",
+                  "ERROR when the forecast puts a margin at 0 within this much time", 0.0, 1e6),
+    ParameterSpec("margin_max_age_s", _TH.margin_max_age_s, "s",
+                  "WARN when the newest margin is older than this (data time): checks failing", 0.0, 1e6),
 )
 PARAMETER_SPECS = {spec.name: spec for spec in PARAMETERS}
 THRESHOLD_NAMES = tuple(f.name for f in dataclasses.fields(Thresholds))
@@ -182,7 +207,11 @@ class MonitorConfig:
     id_prior_std: float = _default("id_prior_std")
     id_instrument_delay: int = _default("id_instrument_delay")
     id_model_sigma: float = _default("id_model_sigma")
+    id_rate_sigma: float = _default("id_rate_sigma")
+    change_threshold: float = _default("change_threshold")
     margin_period_s: float = _default("margin_period_s")
+    margin_min_spacing_s: float = _default("margin_min_spacing_s")
+    margin_event_sigma: float = _default("margin_event_sigma")
     n_h: int = _default("n_h")
     discretization: str = _default("discretization")
     gap_s: float = _default("gap_s")
@@ -229,80 +258,6 @@ class MonitorConfig:
         return flat
 
 
-# --- margin jobs -----------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class MarginRequest:
-    """What one margin check needs (picklable, sent to the worker process).
-
-    ``sets``: (uncertain, 0-based blades) pairs, e.g. ``(("stiffness", (0, 1, 2, 3)), ...)``.
-    """
-
-    rotor: Rotor
-    omega: float
-    sets: tuple[tuple[str, tuple[int, ...]], ...]
-    n_h: int
-    method: str
-
-
-@dataclass(frozen=True)
-class UnstableNominal:
-    """The margin result when the identified rotor itself is unstable (the μ margin is defined
-    around a stable nominal only): no deviation is needed to destabilise it. Same fields as
-    :class:`grstab.margin.MarginResult` that the monitor reports: ``margin = 0``,
-    ``mu_upper = mu_lower = inf``, ``worst_delta = 0`` (p,), both multipliers the nominal's."""
-
-    floquet_max_multiplier_nominal: float
-    worst_delta: np.ndarray
-    seconds: float
-    margin: float = 0.0
-    mu_upper: float = math.inf
-    mu_lower: float = math.inf
-    bound_gap: float = 0.0
-    critical_frequency_rad_s: float = math.nan
-    critical_angle_rad: float = math.nan
-    floquet_confirmed: bool = True
-
-    @property
-    def floquet_max_multiplier_at_worst(self) -> float:
-        return self.floquet_max_multiplier_nominal
-
-
-def compute_margins(request: MarginRequest) -> list:
-    """The margin of each uncertain set, in order: :func:`grstab.margin.mu_margin`, or
-    :class:`UnstableNominal` when the accurate Floquet multiplier of the nominal is >= 1."""
-    from . import floquet
-    from .margin import mu_margin  # heavy; imported in the worker
-
-    start = time.perf_counter()
-    largest = float(floquet.max_multiplier(floquet.monodromy(request.rotor, request.omega)))
-    if largest >= 1.0:
-        seconds = time.perf_counter() - start
-        return [UnstableNominal(largest, np.zeros(len(blades)), seconds) for _, blades in request.sets]
-    return [mu_margin(request.rotor, request.omega, uncertain=uncertain, blades=list(blades),
-                      n_h=request.n_h, method=request.method)
-            for uncertain, blades in request.sets]
-
-
-def margin_worker_init() -> None:
-    """Initializer of the margin worker process: ignore Ctrl-C (the parent shuts the worker down).
-    Nothing else may fail here (a pool restarts a worker whose initializer raised, forever)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-class SynchronousExecutor:
-    """A ``concurrent.futures``-like executor that runs each job at once, in the caller's thread
-    (offline analysis: checks happen exactly at the data time they are due)."""
-
-    def submit(self, fn, *args) -> concurrent.futures.Future:
-        future = concurrent.futures.Future()
-        try:
-            future.set_result(fn(*args))
-        except Exception as exc:  # delivered through the future, like a pool would
-            future.set_exception(exc)
-        return future
-
-
 # --- reports ---------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -336,12 +291,41 @@ class MarginReport:
     discretization: str
     nominal_stiffness_deviation: np.ndarray
     nominal_damping_deviation: np.ndarray
+    forecast: MarginForecast | None = None
+    reason: str = "period"
+
+    @property
+    def time_to_instability_s(self) -> float:
+        """Forecast time until this margin is gone (s): 0 for an unstable nominal, ``inf`` when
+        the margin is not falling."""
+        if self.result.floquet_max_multiplier_nominal >= 1.0:
+            return 0.0
+        return self.forecast.time_to_instability_s if self.forecast else math.inf
+
+    @property
+    def time_to_instability_std_s(self) -> float:
+        if self.result.floquet_max_multiplier_nominal >= 1.0:
+            return 0.0
+        return self.forecast.time_to_instability_std_s if self.forecast else math.nan
+
+
+@dataclass(frozen=True)
+class MarginView:
+    """The latest margin of one set as the levels see it (:func:`grstab.diagnostics.stability_status`):
+    ``margin`` now (first order since the check), the check's nominal multiplier, the forecast and
+    ``age_s`` (data time since the check's data)."""
+
+    margin: float
+    floquet_max_multiplier_nominal: float
+    forecast: MarginForecast | None
+    age_s: float
 
 
 @dataclass(frozen=True)
 class EventReport:
     """A stream event: ``kind`` ``"gap"`` (``value``: its length in s), ``"time_reset"``
-    (``value``: the backwards jump in s) or ``"lce_failure"`` (``detail``: the error)."""
+    (``value``: the backwards jump in s), ``"lce_failure"`` (``detail``: the error) or
+    ``"change"`` (an abrupt change: ``value`` its time in s, ``detail`` the blades)."""
 
     stamp: float
     kind: str
@@ -424,6 +408,10 @@ class MonitorPipeline:
         self.margin_skipped = 0
         self.margin_failures = 0
         self.margin_checks = 0
+        self.margin_reasons = {reason: 0 for reason in SCHEDULE_REASONS}
+        self.changes = 0
+        self.scheduler = MarginScheduler(config.margin_period_s, config.margin_min_spacing_s, config.margin_event_sigma,
+                                         first_check_after_s=min(2.0, 0.5 * config.id_window_s))
         self.last_margin_error = ""
         self._last_fault_stamp = -math.inf
         self._fault_pending = False
@@ -444,7 +432,13 @@ class MonitorPipeline:
         cfg = self.config
         self._generation += 1
         self.identifier = SlidingWindowIdentifier(self.rotor, cfg.id_window_s, cfg.id_prior_std,
-                                                  cfg.id_instrument_delay, cfg.id_model_sigma)
+                                                  cfg.id_instrument_delay, cfg.id_model_sigma,
+                                                  rate_sigma=cfg.id_rate_sigma)
+        self.detector = ChangeDetector(threshold=cfg.change_threshold, prior_std=cfg.id_prior_std)
+        self.growth = GrowthMonitor(min_rate=cfg.thresholds.lce_error)
+        self.outliers = ResidualOutlierTest(self.rotor, accept_after=cfg.reset_after_samples)
+        self.latest_growth = None
+        self.scheduler.reset()
         self.lce = SlidingWindowLCE(self.rotor.n_states, cfg.lce_exponents, cfg.window_steps, method=cfg.lce_method,
                                     pair_tol=cfg.lce_pair_tol, zero_tol=cfg.lce_zero_tol,
                                     convergence_tol=cfg.lce_convergence_tol, gap_factor=1e12,
@@ -452,19 +446,21 @@ class MonitorPipeline:
         self.identified: IdentificationResult = self.identifier.estimate()
         self.latest_lce: WindowEstimate | None = None
         self.latest_margins = {}
+        self.planes = {}  # uncertain set -> BoundaryPlane of its latest check
+        self.forecasts = {}  # uncertain set -> MarginForecast now
         self._last_stamp = -math.inf
         self._segment_count = 0  # accepted samples since the last gap/reset
         self._lce_last_stamp = math.nan
         self._next_report = -math.inf
-        self._next_margin = math.nan
 
     def reconfigure(self, config: MonitorConfig) -> None:
         """Apply new run-time settings; the read-only ones (buffer shapes) must not change."""
         for spec in PARAMETERS:
             if spec.read_only and config.parameters()[spec.name] != self.config.parameters()[spec.name]:
                 raise ValueError(f"{spec.name}: read-only, fixed at start")
-        if config.margin_period_s != self.config.margin_period_s and math.isfinite(self._next_margin):
-            self._next_margin = self._last_stamp + config.margin_period_s
+        self.scheduler.period_s = config.margin_period_s
+        self.scheduler.min_spacing_s = config.margin_min_spacing_s
+        self.scheduler.event_sigma = config.margin_event_sigma
         self.config = config
 
     # -- ingest -----------------------------------------------------------------------------
@@ -543,6 +539,12 @@ class MonitorPipeline:
         for last, reason, count in faults:
             self._reject(reason, count, float(seen[last]))
         candidates = np.flatnonzero(valid)
+        if candidates.size:
+            outlier = self.outliers.outliers(batch.azimuth[candidates], batch.omega[candidates], batch.q[candidates],
+                                             batch.qd[candidates], batch.qdd[candidates])
+            if outlier.any():
+                self._reject("outlier", int(outlier.sum()), float(seen[candidates[np.flatnonzero(outlier)[-1]]]))
+                candidates = candidates[~outlier]
         stamps = batch.stamps[candidates]
         if stamps.size == 0 or (stamps[0] > self._last_stamp and np.all(np.diff(stamps) > 0.0)):
             self._back_run = 0
@@ -597,8 +599,6 @@ class MonitorPipeline:
             self._last_fault_stamp, self._fault_pending = float(part.stamps[0]), False
         if not math.isfinite(self._next_report):
             self._next_report = part.stamps[0]
-        if math.isnan(self._next_margin) and self.config.margin_period_s > 0.0:
-            self._next_margin = part.stamps[0] + self.config.margin_period_s
         # chunk ends: gaps (before the gap sample) and the first sample at/after each report time
         lo = 0
         while lo < m:
@@ -622,6 +622,7 @@ class MonitorPipeline:
         self._fault(f"gap of {length:.3f} s", stamp)
         self.lce.reset()
         self.identifier.break_continuity()
+        self.growth.reset()
         self._segment_count = 0
         self._lce_last_stamp = math.nan
         self._out.append(EventReport(stamp, "gap", length))
@@ -629,6 +630,7 @@ class MonitorPipeline:
     def _consume(self, chunk: SampleBatch) -> None:
         """Identification and LCE for accepted, gap-free samples."""
         self.identifier.update(chunk.stamps, chunk.azimuth, chunk.omega, chunk.q, chunk.qd, chunk.qdd)
+        self.growth.update(chunk.stamps, chunk.q[:, 2:])
         d = self.config.lce_decimation
         index = np.arange(len(chunk))
         pushed = index[(self._segment_count + index) % d == 0]
@@ -659,15 +661,32 @@ class MonitorPipeline:
         period = 1.0 / self.config.lce_rate_hz
         self._next_report = (math.floor(stamp / period + TIME_EPS) + 1) * period
         self.identified = self.identifier.estimate()
+        self._detect_change(stamp)
         estimate = self.lce.estimate()
         if estimate.sample_count > 0:
             self.latest_lce = estimate
             self._out.append(LceReport(stamp, estimate))
+        self.latest_growth = self.growth.estimate()
         self._out.append(HealthReport(stamp, self.identified,
                                       diagnostics.worst_blade(self.identified, self.config.thresholds)))
-        if self.config.margin_period_s > 0.0 and stamp >= self._next_margin:
-            self._schedule_margin(stamp)
         self._collect()
+        self._update_forecasts()
+        self._schedule_margin(stamp)
+
+    def _detect_change(self, stamp: float) -> None:
+        """An abrupt change restarts the changed blades' identification window there (post-change
+        data only) and asks for a margin check at once."""
+        if self.identified.sample_count == 0:
+            return
+        change = self.detector.test(self.identifier.block_sums())
+        if change is None:
+            return
+        self.identifier.restart(change.stamp, change.blades)
+        self.identified = self.identifier.estimate()
+        self.changes += 1
+        self.scheduler.change_detected()
+        blades = ", ".join(str(k + 1) for k in change.blades)
+        self._out.append(EventReport(stamp, "change", change.stamp, f"blade {blades}"))
 
     # -- margin -----------------------------------------------------------------------------
 
@@ -681,20 +700,36 @@ class MonitorPipeline:
                 sets.append((uncertain, blades))
         return tuple(sets)
 
+    def _update_forecasts(self) -> None:
+        """The first-order margin and forecast of every set with a boundary plane, for the rotor
+        identified now."""
+        margin_error = self.config.thresholds.margin_error
+        self.forecasts = {name: forecast(plane, self.identified, margin_error, self.config.id_rate_sigma)
+                          for name, plane in self.planes.items()}
+
     def _schedule_margin(self, stamp: float) -> None:
-        self._next_margin = stamp + self.config.margin_period_s
-        self._collect()
-        if self._margin_future is not None:
-            self.margin_skipped += 1
+        """Start a full check when :class:`grstab.scheduling.MarginScheduler` says one is due."""
+        low = any(f.margin < self.config.thresholds.margin_warn for f in self.forecasts.values())
+        reason = self.scheduler.due(stamp, self.identified, low)
+        if reason is None:
+            return
+        if self._margin_future is not None:  # one check at a time: events wait, a period is skipped
+            if reason == "period":
+                self.margin_skipped += 1
+                self.scheduler.started(stamp, self.identified)
             return
         rotor = self.identified.rotor
+        deviations = (("stiffness", self.identified.stiffness_deviation * (rotor.lag_stiffness != self.rotor.lag_stiffness)),
+                      ("damping", self.identified.damping_deviation * (rotor.lag_damping != self.rotor.lag_damping)))
         request = MarginRequest(rotor, self._last_omega, self.margin_sets(rotor), self.config.n_h,
-                                self.config.discretization)
+                                self.config.discretization, deviations)
+        self.scheduler.started(stamp, self.identified)
         if not request.sets:
             return
         self.margin_checks += 1
-        self._margin_meta = (stamp, request, self.identified, self._generation)
-        self._margin_future = self.executor.submit(compute_margins, request)
+        self.margin_reasons[reason] += 1
+        self._margin_meta = (stamp, request, self.identified, self._generation, reason)
+        self._margin_future = self.executor.submit(check_margins, request)
 
     def _collect(self) -> None:
         """Take the result of a finished margin check (if any) into the reports."""
@@ -702,19 +737,29 @@ class MonitorPipeline:
         if future is None or not future.done():
             return
         self._margin_future = None
-        stamp, request, identified, generation = self._margin_meta
+        stamp, request, identified, generation, reason = self._margin_meta
         try:
-            results = future.result()
+            checked = future.result()
         except Exception as exc:  # the μ code failed on this rotor: count it, keep monitoring
             self.margin_failures += 1
             self.last_margin_error = f"{type(exc).__name__}: {exc}"
             return
         if generation != self._generation:  # started before a time reset: another stream's rotor
             return
-        reports = [MarginReport(stamp, uncertain, blades, result, request.omega, request.n_h, request.method,
-                                identified.stiffness_deviation, identified.damping_deviation)
-                   for (uncertain, blades), result in zip(request.sets, results)]
+        margin_error = self.config.thresholds.margin_error
+        reports = []
+        for (uncertain, blades), outcome in zip(request.sets, checked):
+            if outcome.plane is None:
+                self.planes.pop(uncertain, None)
+            else:
+                self.planes[uncertain] = outcome.plane
+            now = forecast(outcome.plane, self.identified, margin_error, self.config.id_rate_sigma) \
+                if outcome.plane is not None else None
+            reports.append(MarginReport(stamp, uncertain, blades, outcome.result, request.omega, request.n_h,
+                                        request.method, identified.stiffness_deviation, identified.damping_deviation,
+                                        forecast=now, reason=reason))
         self.latest_margins.update({r.uncertain: r for r in reports})
+        self._update_forecasts()
         self._out += reports
 
     @property
@@ -732,12 +777,21 @@ class MonitorPipeline:
         """The diagnostics statuses now: stability, one per blade, input. Ages in s (the node
         measures them on the steady clock; offline they are 0)."""
         th = self.config.thresholds
-        margins = {name: report.result for name, report in self.latest_margins.items()}
+        margins = {}
+        for name, report in self.latest_margins.items():
+            now = self.forecasts.get(name)
+            margin = report.result.margin if now is None else now.margin
+            margins[name] = MarginView(margin, report.result.floquet_max_multiplier_nominal, now,
+                                       max(self._last_stamp - report.stamp, 0.0))
         stability = diagnostics.stability_status(self.latest_lce, margins, valid_age_s, th,
-                                                 saturated_dampers=bool(self.rotor.saturated.any()))
+                                                 saturated_dampers=bool(self.rotor.saturated.any()),
+                                                 growth=self.latest_growth,
+                                                 worst_blade=diagnostics.worst_blade(self.identified, th)
+                                                 if self.identified.sample_count else 0)
         extra = (("data_stamp_s", f"{self._last_stamp:.3f}"),  # the newest data behind these levels
                  ("margin_checks", str(self.margin_checks)), ("margin_skipped", str(self.margin_skipped)),
-                 ("margin_failures", str(self.margin_failures)), ("margin_busy", str(self.margin_busy)))
+                 ("margin_failures", str(self.margin_failures)), ("margin_busy", str(self.margin_busy)),
+                 ("changes_detected", str(self.changes)))
         if self.last_margin_error:
             extra += (("last_margin_error", self.last_margin_error),)
         for name, report in sorted(self.latest_margins.items()):

@@ -168,7 +168,8 @@ def test_results_are_plausible(analysed, offline_margin):
     for uncertain, margin in margins.items():  # the identified nominal is the true one within 0.1 %
         assert margin["margin"] == pytest.approx(offline_margin[uncertain], rel=0.02), uncertain
         assert margin["blades"] == [1, 2, 3, 4] and margin["floquet_confirmed"]
-        assert margin["header"]["stamp"] == {"sec": 4, "nanosec": 0} and margin["n_h"] == 30
+        # the first check comes after half the identification window (1 s), the next a period later
+        assert margin["header"]["stamp"] == {"sec": 1, "nanosec": 0} and margin["n_h"] == 30
     assert margins["stiffness"]["margin"] == pytest.approx(0.083, abs=0.005)
     lce = [m for _, m in messages[LCE]]
     assert lce[-1]["window_s"] == pytest.approx(3.0)

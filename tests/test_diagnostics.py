@@ -2,6 +2,10 @@
 import math
 from types import SimpleNamespace
 
+from grstab.divergence import Growth
+from grstab.forecast import MarginForecast
+from grstab.pipeline import MarginView
+
 import numpy as np
 import pytest
 
@@ -17,8 +21,46 @@ def lce(largest, converged=True, regime=None):
                            regime=regime if converged else "unknown", sample_count=5000, window_s=10.0)
 
 
-def margin(value, multiplier=0.98):
-    return SimpleNamespace(margin=value, floquet_max_multiplier_nominal=multiplier)
+def margin(value, multiplier=0.98, forecast=None, age_s=0.0):
+    return MarginView(value, multiplier, forecast, age_s)
+
+
+def falling(margin_now, seconds, std=1.0):
+    """A forecast that puts the margin at 0 in ``seconds``."""
+    return MarginForecast("stiffness", margin_now, 0.001, -margin_now / seconds, 1e-4, seconds, std,
+                          max(margin_now - 0.02, 0.0) / (margin_now / seconds))
+
+
+@pytest.mark.parametrize("seconds, level", [(200.0, OK), (20.0, WARN), (3.0, ERROR)])
+def test_forecast_levels(seconds, level):
+    status = stability_status(lce(-0.09), {"stiffness": margin(0.08, forecast=falling(0.08, seconds))}, 0.0, TH,
+                              worst_blade=2)
+    assert status.level == level, status.message
+    values = dict(status.values)
+    assert float(values["time_to_instability_s"]) == pytest.approx(seconds)
+    if level != OK:
+        assert f"margin gone in {seconds:.1f}" in status.message and "(worst blade 2)" in status.message
+
+
+def test_no_forecast_reads_inf():
+    values = dict(stability_status(lce(-0.09), {"stiffness": margin(0.08)}, 0.0, TH).values)
+    assert values["time_to_instability_s"] == "inf" and values["time_to_error_s"] == "inf"
+
+
+def test_old_margin_warns_that_checks_fail():
+    status = stability_status(lce(-0.09), {"stiffness": margin(0.08, age_s=45.0)}, 0.0, TH)
+    assert status.level == WARN and "margin checks failing" in status.message and "45 s old" in status.message
+
+
+def test_first_order_margin_past_zero_is_an_error():
+    status = stability_status(lce(-0.09), {"stiffness": margin(-0.01)}, 0.0, TH)
+    assert status.level == ERROR and "margin gone" in status.message
+
+
+def test_diverging_motion_is_an_error_even_before_any_estimate():
+    growth = Growth(rate=0.1, rate_std=0.001, r2=0.999, span_s=4.75, diverging=True)
+    status = stability_status(None, {}, 0.0, TH, growth=growth)
+    assert status.level == ERROR and "diverging" in status.message and "+0.1 1/s" in status.message
 
 
 @pytest.mark.parametrize("estimate, margins, level, words", [

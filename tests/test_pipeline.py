@@ -10,8 +10,8 @@ import pytest
 from grstab import diagnostics
 from grstab.excitation import ExcitationSettings
 from grstab.floquet import floquet_exponents, monodromy
-from grstab.pipeline import (PARAMETERS, EventReport, HealthReport, LceReport, MarginReport, MonitorConfig,
-                             MonitorPipeline, SampleBatch)
+from grstab.pipeline import (PARAMETERS, CheckedMargin, EventReport, HealthReport, LceReport, MarginReport,
+                             MonitorConfig, MonitorPipeline, SampleBatch)
 from grstab.presets import sanches2013
 from grstab.simulate import RotorSimulator
 
@@ -97,7 +97,8 @@ def test_lce_matches_floquet_exponents():
 
 @pytest.mark.parametrize("field, value, reason", [
     ("omega", np.nan, "not_finite"), ("stamps", np.inf, "not_finite"), ("qdd", np.nan, "not_finite"),
-    ("q", 1e9, "implausible"), ("omega", 0.0, "omega_out_of_range"), ("omega", 500.0, "omega_out_of_range"),
+    ("q", 1e9, "outlier"), ("qd", 1e3, "outlier"), ("q", 1e101, "implausible"), ("omega", 0.0, "omega_out_of_range"),
+    ("omega", 500.0, "omega_out_of_range"),
 ])
 def test_bad_samples_rejected_by_reason_and_recovery(stream, field, value, reason):
     bad = np.arange(1000, 1020)
@@ -178,14 +179,17 @@ class FakeExecutor:
 
 
 def fake_result(value, multiplier=0.98):
-    return SimpleNamespace(margin=value, floquet_max_multiplier_nominal=multiplier, seconds=1.5)
+    return CheckedMargin(SimpleNamespace(margin=value, floquet_max_multiplier_nominal=multiplier, seconds=1.5))
 
 
-def test_margin_checks_every_period_never_two_at_once(stream):
+def test_margin_checks_first_then_every_period_never_two_at_once(stream):
     executor = FakeExecutor()
-    pipe = MonitorPipeline(ROTOR, dataclasses.replace(SMALL, margin_period_s=1.0), margin_executor=executor)
-    pipe.ingest(stream.take(slice(0, 1100)))
-    assert len(executor.requests) == 1
+    pipe = MonitorPipeline(ROTOR, dataclasses.replace(SMALL, margin_period_s=1.0, margin_event_sigma=100.0),
+                           margin_executor=executor)
+    pipe.ingest(stream.take(slice(0, 990)))
+    assert len(executor.requests) == 0  # the first check after half the identification window (1 s)
+    pipe.ingest(stream.take(slice(990, 1100)))
+    assert len(executor.requests) == 1 and pipe.margin_reasons["first"] == 1
     request = executor.requests[0]
     assert [name for name, _ in request.sets] == ["stiffness", "damping"]
     assert request.sets[0][1] == (0, 1, 2, 3) and request.n_h == 30 and request.method == "foh"
@@ -198,8 +202,9 @@ def test_margin_checks_every_period_never_two_at_once(stream):
     assert [m.uncertain for m in margins] == ["stiffness", "damping"]
     assert margins[0].stamp == pytest.approx(1.0, abs=1e-3)  # the data the nominal came from
     assert margins[0].nominal_stiffness_deviation.shape == (4,)
+    assert margins[0].time_to_instability_s == math.inf  # no boundary plane: no forecast
     pipe.ingest(stream.take(slice(3050, 4100)))
-    assert len(executor.requests) == 2
+    assert len(executor.requests) == 2 and pipe.margin_reasons["period"] == 1
     executor.futures[1].set_exception(RuntimeError("mu failed"))
     pipe.poll()
     assert pipe.margin_failures == 1 and "mu failed" in pipe.last_margin_error

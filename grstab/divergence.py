@@ -1,0 +1,94 @@
+"""Growth of the measured motion: an exponentially growing rotor is diverging, whatever the model says.
+
+The LCE and the μ margin judge the *identified model*; a rotor that is already in ground resonance
+also shows it directly: the lag motion grows exponentially. :class:`GrowthMonitor` keeps the mean
+square of the measured lag angles per block of data time and fits a line to its logarithm over the
+last ``fit_s``: for an exponential ``phi ~ exp(lambda t)`` the slope is ``2 lambda``. The motion is
+**diverging** when ``lambda`` exceeds ``min_rate`` (1/s), is significant (``> sigma`` standard
+errors of the fit), the fit is good (``R^2 >= min_r2``: forced or decaying motion, a kick, a
+saturating limit cycle are not straight lines in log scale), and the amplitude grew by at least
+``exp(min_growth)`` over the fit. Large values are evidence here, not bad input: the monitor accepts
+them (it rejects only what cannot be a motion at all, :mod:`grstab.pipeline`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Growth:
+    """The measured growth: ``rate`` (1/s, of the amplitude) and its standard error
+    ``rate_std``, ``r2`` of the log-linear fit, ``span_s`` of data it covers, ``diverging``."""
+
+    rate: float
+    rate_std: float
+    r2: float
+    span_s: float
+    diverging: bool
+
+
+class GrowthMonitor:
+    """Exponential growth of the lag motion over the last ``fit_s`` of data time (see the module
+    docstring); blocks of ``block_s``."""
+
+    def __init__(self, fit_s: float = 5.0, block_s: float = 0.25, min_rate: float = 0.05, sigma: float = 4.0,
+                 min_r2: float = 0.9, min_growth: float = 0.5):
+        if not 0.0 < 2.0 * block_s <= fit_s:
+            raise ValueError(f"fit_s: must hold at least two blocks of {block_s} s, got {fit_s}")
+        self.fit_s, self.block_s = float(fit_s), float(block_s)
+        self.min_rate, self.sigma, self.min_r2, self.min_growth = float(min_rate), float(sigma), float(min_r2), float(min_growth)
+        self._blocks = int(round(fit_s / block_s))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the motion (a gap, a time reset)."""
+        self._times = np.full(self._blocks, np.nan)  # block mid times, ring
+        self._log_ms = np.full(self._blocks, np.nan)
+        self._next = 0
+        self._index = None  # block being filled
+        self._sum, self._count, self._t_sum = 0.0, 0, 0.0
+
+    def update(self, stamps, lag_angle) -> None:
+        """Add consecutive samples: ``stamps`` (m,) s, ``lag_angle`` (m, N) rad."""
+        stamps = np.asarray(stamps, dtype=float)
+        if stamps.size == 0:
+            return
+        power = np.mean(np.square(np.asarray(lag_angle, dtype=float)), axis=1)
+        index = np.floor(stamps / self.block_s).astype(np.int64)
+        starts = np.flatnonzero(np.r_[True, index[1:] != index[:-1]])
+        for lo, hi in zip(starts, np.r_[starts[1:], stamps.size]):
+            if self._index is not None and index[lo] != self._index:
+                self._close()
+            self._index = int(index[lo])
+            self._sum += float(power[lo:hi].sum())
+            self._t_sum += float(stamps[lo:hi].sum())
+            self._count += hi - lo
+
+    def _close(self) -> None:
+        if self._count and self._sum > 0.0:
+            self._times[self._next] = self._t_sum / self._count
+            self._log_ms[self._next] = math.log(self._sum / self._count)
+            self._next = (self._next + 1) % self._blocks
+        self._sum, self._count, self._t_sum = 0.0, 0, 0.0
+
+    def estimate(self) -> Growth | None:
+        """The growth over the completed blocks of the last ``fit_s``; None with fewer than half of them."""
+        ok = np.isfinite(self._times)
+        if ok.sum() < max(3, self._blocks // 2):
+            return None
+        t, y = self._times[ok], self._log_ms[ok]
+        t = t - t.mean()
+        sxx = float(t @ t)
+        slope = float(t @ (y - y.mean())) / sxx
+        resid = y - y.mean() - slope * t
+        dof = max(t.size - 2, 1)
+        se = math.sqrt(float(resid @ resid) / dof / sxx)
+        total = float(np.sum((y - y.mean()) ** 2))
+        r2 = 1.0 - float(resid @ resid) / total if total > 0.0 else 0.0
+        rate, rate_std, span = slope / 2.0, se / 2.0, float(t.max() - t.min())
+        diverging = (rate > self.min_rate and rate > self.sigma * rate_std and r2 >= self.min_r2
+                     and rate * span >= self.min_growth)
+        return Growth(rate, rate_std, r2, span, bool(diverging))

@@ -1,0 +1,129 @@
+"""Between full μ checks: the margin to first order, and the time until it is gone.
+
+A full check (:func:`grstab.margin.mu_margin`) around the rotor identified at its time gives the
+margin ``m`` (the smallest ``||delta||_inf`` that destabilises it, relative deviations of one
+uncertain set) and the destabilising ``delta*``. The stability boundary near ``delta*`` is, to
+first order, the hyperplane ``g . (delta - delta*) = 0`` with ``g`` the gradient of the lifted
+closed loop's spectral radius at ``delta*`` (:func:`grstab.margin.spectral_radius_gradient`;
+``g`` points towards instability). For a rotor identified later, at ``delta_now`` in the check's
+coordinates (``delta_now,k = (1 + d_k) / (1 + d_check,k) - 1`` from the deviations ``d`` against
+the preset nominal), the inf-norm distance to that hyperplane, in relative deviations of the
+*current* rotor, is::
+
+    margin_now = (m ||g||_1 - g . delta_now) / ||g o (1 + delta_now)||_1
+
+(exactly ``m`` at ``delta_now = 0``, negative past the boundary). With the identified rates
+``d'`` (:class:`grstab.identify.IdentificationResult`, only the significant ones are nonzero),
+``margin_now`` changes at ``margin_rate = -g . delta_now' / ||g o (1 + delta_now)||_1`` per s,
+and the forecast is ``time_to_instability = margin_now / -margin_rate`` when the margin falls
+significantly (``-margin_rate > rate_sigma * std``), else ``inf``; its standard deviation is the
+delta-method ``sqrt((s_m / r)^2 + (m s_r / r^2)^2)`` from the deviations' and rates' standard
+deviations (blades independent). ``time_to_error`` is the same down to the ERROR threshold.
+The first-order margin is only as good as the hyperplane: the monitor runs a new full check when
+the identified rotor has moved (:mod:`grstab.scheduling`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class BoundaryPlane:
+    """The linearised stability boundary of one full check (picklable, made in the μ worker).
+
+    ``uncertain``: ``"stiffness"`` or ``"damping"``; ``blades`` (p,) 0-based; ``margin``: the
+    check's margin ``m``; ``normal`` (p,): ``g``, the spectral radius's gradient in ``delta`` at
+    ``delta*``; ``deviation`` (N,): the identified deviations of that set the check was made
+    around (relative to the preset nominal).
+    """
+
+    uncertain: str
+    blades: tuple[int, ...]
+    margin: float
+    normal: np.ndarray
+    deviation: np.ndarray
+
+
+@dataclass(frozen=True)
+class MarginForecast:
+    """The margin of one uncertain set now, and when it will be gone.
+
+    ``margin``: first-order margin now (relative; < 0: past the boundary); ``margin_std``: its
+    1-sigma uncertainty; ``margin_rate`` (1/s) and ``margin_rate_std``; ``time_to_instability_s``
+    and ``time_to_instability_std_s`` (s; ``inf`` / ``nan`` when the margin is not falling
+    significantly); ``time_to_error_s``: until the margin is below ``margin_error`` (0 when it is
+    already; ``inf`` when not falling).
+    """
+
+    uncertain: str
+    margin: float
+    margin_std: float
+    margin_rate: float
+    margin_rate_std: float
+    time_to_instability_s: float
+    time_to_instability_std_s: float
+    time_to_error_s: float
+
+    @property
+    def falling(self) -> bool:
+        return math.isfinite(self.time_to_instability_s)
+
+
+def _set_values(identified, uncertain: str):
+    if uncertain == "stiffness":
+        return (identified.stiffness_deviation, identified.stiffness_std, identified.stiffness_rate,
+                identified.stiffness_rate_std)
+    return (identified.damping_deviation, identified.damping_std, identified.damping_rate,
+            identified.damping_rate_std)
+
+
+def forecast(plane: BoundaryPlane, identified, margin_error: float, rate_sigma: float = 3.0) -> MarginForecast:
+    """The first-order margin of ``plane``'s set for the rotor ``identified`` now
+    (:class:`grstab.identify.IdentificationResult`), and its forecast (see the module docstring)."""
+    dev, dev_std, rate, rate_std = (np.asarray(a, dtype=float)[list(plane.blades)]
+                                    for a in _set_values(identified, plane.uncertain))
+    base = 1.0 + plane.deviation[list(plane.blades)]
+    g = plane.normal
+    delta_now = (1.0 + dev) / base - 1.0
+    scale = float(np.sum(np.abs(g * (1.0 + delta_now))))
+    if not (scale > 0.0 and math.isfinite(plane.margin)):
+        return MarginForecast(plane.uncertain, plane.margin, math.nan, 0.0, math.nan, math.inf, math.nan, math.inf)
+    weight = g / (base * scale)  # d margin / d d_k
+    margin = (plane.margin * float(np.sum(np.abs(g))) - float(g @ delta_now)) / scale
+    margin_std = float(np.sqrt(np.sum((weight * dev_std) ** 2)))
+    finite_rate_std = np.where(np.isfinite(rate_std), rate_std, 0.0)
+    margin_rate = -float(weight @ rate)
+    margin_rate_std = float(np.sqrt(np.sum((weight * finite_rate_std) ** 2)))
+    falling = margin_rate < 0.0 and -margin_rate > rate_sigma * margin_rate_std
+    if not falling:
+        return MarginForecast(plane.uncertain, margin, margin_std, margin_rate, margin_rate_std, math.inf, math.nan,
+                              0.0 if margin < margin_error else math.inf)
+    speed = -margin_rate
+    remaining = max(margin, 0.0)
+    t_inst = remaining / speed
+    t_std = math.hypot(margin_std / speed, remaining * margin_rate_std / speed**2)
+    t_err = max(margin - margin_error, 0.0) / speed
+    return MarginForecast(plane.uncertain, margin, margin_std, margin_rate, margin_rate_std, t_inst, t_std, t_err)
+
+
+def boundary_plane(rotor, omega: float, uncertain: str, blades, n_h: int, method: str, result,
+                   deviation) -> BoundaryPlane | None:
+    """The :class:`BoundaryPlane` of a finished :func:`grstab.margin.mu_margin` ``result`` for
+    ``rotor`` (the identified rotor it was made around; ``deviation`` (N,) its identified
+    deviations of ``uncertain``), or None when the check found no destabilising deviation."""
+    from .lft import UncertainLTP  # heavy; in the worker
+    from .lifting import discretize_ltp
+    from .margin import spectral_radius_gradient
+
+    worst = np.asarray(result.worst_delta, dtype=float)
+    if worst.size == 0 or not np.all(np.isfinite(worst)):
+        return None
+    disc = discretize_ltp(UncertainLTP(rotor, omega, uncertain, list(blades)), n_h, method)
+    _, gradient = spectral_radius_gradient(disc, worst)
+    if not np.all(np.isfinite(gradient)) or not np.any(gradient != 0.0):
+        return None
+    return BoundaryPlane(uncertain, tuple(int(b) for b in blades), float(result.margin), gradient,
+                         np.asarray(deviation, dtype=float).copy())

@@ -1,0 +1,231 @@
+"""When the monitor runs a full μ margin check, and the check itself (run in a worker).
+
+A full check (:func:`compute_margins`: Floquet of the identified rotor, then the μ margin of each
+uncertain set, then the linearised boundary of each, :func:`grstab.forecast.boundary_plane`)
+takes about half a second; between checks the monitor reads the margin to first order
+(:mod:`grstab.forecast`). :class:`MarginScheduler` decides when a new full check is worth it:
+
+- ``first``: ``first_check_after_s`` of data time after the stream started;
+- ``period``: ``period_s`` of data time after the last check started;
+- ``change``: an abrupt change was detected (:mod:`grstab.changepoint`): at once;
+- ``moved``: a deviation the last check was made around has moved by more than
+  ``event_sigma`` combined standard deviations since;
+- ``low_margin``: the first-order margin is below the WARN threshold (the linearisation is least
+  trustworthy where it matters most).
+
+Event checks (all but ``period`` and ``change``) keep ``min_spacing_s`` of data time between
+check starts. At most one check runs at a time: one that comes due meanwhile waits (events) or
+is skipped and counted (period), see :class:`grstab.pipeline.MonitorPipeline`.
+
+The executor is injected: a single-worker process pool in the node, :class:`SynchronousExecutor`
+offline (the check runs at the data time it is due), or :class:`DataTimeExecutor` offline with
+the check's latency modelled in data time (a node in real time sees the result only once the
+check has run: the detection benchmark uses it).
+"""
+from __future__ import annotations
+
+import concurrent.futures
+import math
+import signal
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import Rotor
+
+SCHEDULE_REASONS = ("first", "period", "change", "moved", "low_margin")
+
+
+@dataclass(frozen=True)
+class MarginRequest:
+    """What one margin check needs (picklable, sent to the worker process).
+
+    ``sets``: (uncertain, 0-based blades) pairs, e.g. ``(("stiffness", (0, 1, 2, 3)), ...)``;
+    ``deviations``: uncertain set name -> (N,) the identified deviations the rotor was built from
+    (for the boundary planes); empty: the rotor's own nominal.
+    """
+
+    rotor: Rotor
+    omega: float
+    sets: tuple[tuple[str, tuple[int, ...]], ...]
+    n_h: int
+    method: str
+    deviations: tuple[tuple[str, np.ndarray], ...] = ()
+
+
+@dataclass(frozen=True)
+class UnstableNominal:
+    """The margin result when the identified rotor itself is unstable (the μ margin is defined
+    around a stable nominal only): no deviation is needed to destabilise it. Same fields as
+    :class:`grstab.margin.MarginResult` that the monitor reports: ``margin = 0``,
+    ``mu_upper = mu_lower = inf``, ``worst_delta = 0`` (p,), both multipliers the nominal's."""
+
+    floquet_max_multiplier_nominal: float
+    worst_delta: np.ndarray
+    seconds: float
+    margin: float = 0.0
+    mu_upper: float = math.inf
+    mu_lower: float = math.inf
+    bound_gap: float = 0.0
+    critical_frequency_rad_s: float = math.nan
+    critical_angle_rad: float = math.nan
+    floquet_confirmed: bool = True
+
+    @property
+    def floquet_max_multiplier_at_worst(self) -> float:
+        return self.floquet_max_multiplier_nominal
+
+
+@dataclass(frozen=True)
+class CheckedMargin:
+    """One uncertain set's result of a full check: the margin ``result`` and its linearised
+    boundary ``plane`` (:class:`grstab.forecast.BoundaryPlane`; None without a worst case)."""
+
+    result: object
+    plane: object = None
+
+
+def compute_margins(request: MarginRequest) -> list:
+    """The margin of each uncertain set, in order: :func:`grstab.margin.mu_margin`, or
+    :class:`UnstableNominal` when the accurate Floquet multiplier of the nominal is >= 1."""
+    from . import floquet
+    from .margin import mu_margin  # heavy; imported in the worker
+
+    start = time.perf_counter()
+    largest = float(floquet.max_multiplier(floquet.monodromy(request.rotor, request.omega)))
+    if largest >= 1.0:
+        seconds = time.perf_counter() - start
+        return [UnstableNominal(largest, np.zeros(len(blades)), seconds) for _, blades in request.sets]
+    return [mu_margin(request.rotor, request.omega, uncertain=uncertain, blades=list(blades),
+                      n_h=request.n_h, method=request.method)
+            for uncertain, blades in request.sets]
+
+
+def check_margins(request: MarginRequest) -> list[CheckedMargin]:
+    """A full check: :func:`compute_margins`, then each set's boundary plane (the worker's job)."""
+    from .forecast import boundary_plane
+
+    deviations = dict(request.deviations)
+    checked = []
+    for (uncertain, blades), result in zip(request.sets, compute_margins(request)):
+        plane = None
+        if not isinstance(result, UnstableNominal):
+            plane = boundary_plane(request.rotor, request.omega, uncertain, blades, request.n_h, request.method,
+                                   result, deviations.get(uncertain, np.zeros(request.rotor.n_blades)))
+        checked.append(CheckedMargin(result, plane))
+    return checked
+
+
+def margin_worker_init() -> None:
+    """Initializer of the margin worker process: ignore Ctrl-C (the parent shuts the worker down).
+    Nothing else may fail here (a pool restarts a worker whose initializer raised, forever)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class SynchronousExecutor:
+    """A ``concurrent.futures``-like executor that runs each job at once, in the caller's thread
+    (offline analysis: checks happen exactly at the data time they are due)."""
+
+    def submit(self, fn, *args) -> concurrent.futures.Future:
+        future = concurrent.futures.Future()
+        try:
+            future.set_result(fn(*args))
+        except Exception as exc:  # delivered through the future, like a pool would
+            future.set_exception(exc)
+        return future
+
+
+class _DataTimeFuture:
+    """A finished job that reports ``done()`` only once the data clock has passed its ready time."""
+
+    def __init__(self, future: concurrent.futures.Future, ready_s: float, clock):
+        self._future, self._ready_s, self._clock = future, ready_s, clock
+
+    def done(self) -> bool:
+        return self._clock() >= self._ready_s
+
+    def result(self):
+        return self._future.result()
+
+
+class DataTimeExecutor:
+    """Offline executor with the node's latency: each job runs at once (in this thread), but
+    its result is delivered only when the data clock ``clock()`` (s) has advanced by the job's
+    wall-clock duration times ``time_scale`` (the data seconds that pass per wall second while a
+    node in real time computes; ``time_scale = 1``: real time) plus ``extra_s``."""
+
+    def __init__(self, clock, time_scale: float = 1.0, extra_s: float = 0.0):
+        if not (time_scale >= 0.0 and extra_s >= 0.0):
+            raise ValueError(f"time_scale and extra_s: must be >= 0, got {time_scale}, {extra_s}")
+        self.clock, self.time_scale, self.extra_s = clock, float(time_scale), float(extra_s)
+
+    def submit(self, fn, *args) -> _DataTimeFuture:
+        submitted = self.clock()
+        start = time.perf_counter()
+        future = SynchronousExecutor().submit(fn, *args)
+        latency = (time.perf_counter() - start) * self.time_scale + self.extra_s
+        return _DataTimeFuture(future, submitted + latency, self.clock)
+
+
+class MarginScheduler:
+    """Decides when a full check is due (see the module docstring); all times are data time (s).
+
+    ``period_s``: regular checks (0: none, and no event checks either); ``min_spacing_s``:
+    between event-triggered check starts; ``event_sigma``: how far (in combined standard
+    deviations) a deviation must move to trigger one; ``first_check_after_s``: identification
+    data needed for the first check.
+    """
+
+    def __init__(self, period_s: float, min_spacing_s: float = 2.0, event_sigma: float = 3.0,
+                 first_check_after_s: float = 2.0):
+        self.period_s = float(period_s)
+        self.min_spacing_s = float(min_spacing_s)
+        self.event_sigma = float(event_sigma)
+        self.first_check_after_s = float(first_check_after_s)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the stream (start, time reset)."""
+        self.last_start = -math.inf
+        self._first_stamp = math.nan
+        self._checked = None  # IdentificationResult the last check was made around
+        self._change_pending = False
+
+    def change_detected(self) -> None:
+        """An abrupt change: the next :meth:`due` asks for a check regardless of spacing."""
+        self._change_pending = True
+
+    def due(self, stamp: float, identified, low_margin: bool) -> str | None:
+        """The reason a check is due at ``stamp`` for the rotor ``identified`` now, or None."""
+        if self.period_s <= 0.0:
+            return None
+        if math.isnan(self._first_stamp):
+            self._first_stamp = float(stamp)
+        if self._change_pending:
+            return "change"
+        if self._checked is None:
+            return "first" if stamp >= self._first_stamp + self.first_check_after_s - 1e-9 else None
+        if stamp >= self.last_start + self.period_s:
+            return "period"
+        if stamp < self.last_start + self.min_spacing_s:
+            return None
+        if low_margin:
+            return "low_margin"
+        return "moved" if self._moved(identified) else None
+
+    def started(self, stamp: float, identified) -> None:
+        """A check started at ``stamp`` around ``identified``."""
+        self.last_start = float(stamp)
+        self._checked = identified
+        self._change_pending = False
+
+    def _moved(self, identified) -> bool:
+        before = self._checked
+        for now_dev, now_std, was_dev, was_std in (
+                (identified.stiffness_deviation, identified.stiffness_std, before.stiffness_deviation, before.stiffness_std),
+                (identified.damping_deviation, identified.damping_std, before.damping_deviation, before.damping_std)):
+            spread = np.hypot(now_std, was_std)
+            if np.any(np.abs(now_dev - was_dev) > self.event_sigma * spread):
+                return True
+        return False
