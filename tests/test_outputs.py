@@ -172,3 +172,22 @@ def test_status_names_carry_the_fully_qualified_node_name(reports):
     assert outputs.pipeline_status_name("other_node: stability") == "other_node: stability"
     unqualified = outputs.diagnostics_fields(reports["statuses"], 1.0, "x")  # grstab analyze-bag
     assert [s["name"] for s in unqualified["status"]] == [s.name for s in reports["statuses"]]
+
+
+def test_only_grstab_ros_imports_rclpy():
+    """The core stays ROS-free (docs/architecture.md): rclpy only in grstab/ros/, the nodes' helpers."""
+    import ast
+    import pathlib
+
+    root = pathlib.Path(outputs.__file__).resolve().parent
+    offenders = []
+    for path in root.rglob("*.py"):
+        if path.relative_to(root).parts[0] == "ros":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            if any(n == "rclpy" or n.startswith("rclpy.") for n in names):
+                offenders.append(str(path.relative_to(root)))
+    assert not offenders, offenders
+    assert (root / "ros" / "node_main.py").is_file()
