@@ -59,6 +59,7 @@ class AnalysisResult:
     margin_failures: int
     data_s: float
     wall_s: float
+    rotor_mismatch: str = ""  # what the forced rotor contradicts in the bag's sim truth ("" if nothing)
 
     @property
     def real_time_factor(self) -> float:
@@ -97,6 +98,47 @@ def rotor_from_truth(reader: BagReader, check_dampers: bool = True) -> Rotor:
                        f"preset has {', '.join(sorted(set(rotor.damper_law)))} ones: give --damper LAW (and "
                        f"--cl-ratio, the simulator's)")
     return rotor
+
+
+TRUTH_CHECKED_FIELDS = ("static_moment", "inertia", "lag_stiffness", "hinge_offset", "hub_mass", "hub_damping",
+                        "hub_stiffness")
+"""The fields of a given rotor compared with the preset a bag's sim truth names (rtol 1e-6)."""
+
+
+def rotor_contradiction(reader: BagReader, rotor: Rotor) -> str:
+    """What ``rotor`` contradicts in the bag's first ``/gr/sim/truth`` message, as one phrase; ""
+    when nothing does (or the bag has no usable truth: a real rotor's recording).
+
+    Compared: the blade count, the damper laws, the nominal damper slopes (the truth's
+    ``damper_slope / (1 + damping_deviation)``, blades with a damper left) and, when the truth
+    names a preset, the fields of :data:`TRUTH_CHECKED_FIELDS` of that preset. A rotor equal to the
+    simulated one under another name (a YAML copy of a preset) contradicts nothing."""
+    if SIM_TRUTH not in reader.topics or reader.topics[SIM_TRUTH].message_count == 0:
+        return ""
+    truth = next(iter(reader.messages(SIM_TRUTH))).message
+    try:
+        name, laws = str(truth.preset), tuple(truth.damper_law)
+        slope = np.asarray(truth.damper_slope, dtype=float)
+        remaining = 1.0 + np.asarray(truth.damping_deviation, dtype=float)
+    except (AttributeError, TypeError, ValueError):
+        return ""
+    if len(laws) != rotor.n_blades:
+        return (f"the simulator ran {name} with {len(laws)} blades ({SIM_TRUTH}), the given rotor {rotor.name} "
+                f"has {rotor.n_blades}")
+    differ = []
+    if name in PRESETS:
+        reference = preset(name)
+        differ = [f for f in TRUTH_CHECKED_FIELDS
+                  if not np.allclose(getattr(rotor, f), getattr(reference, f), rtol=1e-6, atol=0.0)]
+    if slope.shape == remaining.shape == (rotor.n_blades,):
+        left = remaining > 1e-9
+        if not np.allclose(slope[left] / remaining[left], rotor.lag_damping[left], rtol=1e-6, atol=1e-9):
+            differ.append("lag_damping")
+    if laws != rotor.damper_law:
+        differ.append(f"damper_law (the simulator's: {', '.join(sorted(set(laws)))})")
+    if not differ:
+        return ""
+    return f"the simulator ran {name} ({SIM_TRUTH}); the given rotor {rotor.name} differs in {', '.join(differ)}"
 
 
 def check_rotor_state(reader: BagReader) -> None:
@@ -239,7 +281,8 @@ class _Run:
 
 
 def analyze_bag(bag, output=None, *, rotor: Rotor | None = None, damper_law: str = "", cl_ratio: float = 1.0,
-                config: MonitorConfig = MonitorConfig(), hardware_id: str = "") -> AnalysisResult:
+                config: MonitorConfig = MonitorConfig(), hardware_id: str = "",
+                force_rotor: bool = False) -> AnalysisResult:
     """Run the monitor pipeline over ``bag``'s ``/gr/rotor_state`` and write the results into the
     new bag ``output`` (default :func:`default_output`; never overwritten; removed again when the
     analysis fails).
@@ -247,6 +290,9 @@ def analyze_bag(bag, output=None, *, rotor: Rotor | None = None, damper_law: str
     ``rotor``: the rotor description; None takes the preset named by the bag's ``/gr/sim/truth``.
     ``damper_law`` (non-empty) gives every blade that damper law with ``cl_ratio``, as the node's
     parameters of the same names. ``hardware_id`` of the statuses: default the rotor's name.
+    A given rotor that contradicts the bag's sim truth (:func:`rotor_contradiction`) is refused
+    with BagError unless ``force_rotor``; forced, the contradiction is in ``rotor_mismatch`` and
+    the output bag's custom data.
     Raises BagError for a bag that cannot be analysed, OSError for I/O failures.
     """
     started = time.perf_counter()
@@ -255,14 +301,21 @@ def analyze_bag(bag, output=None, *, rotor: Rotor | None = None, damper_law: str
         raise BagError(f"{output} exists: refusing to overwrite it (give another -o)")
     with BagReader(bag) as reader:
         check_rotor_state(reader)
+        given = rotor is not None
         if rotor is None:
             rotor = rotor_from_truth(reader, check_dampers=not damper_law)
         if damper_law:
             rotor = rotor.with_damper(damper_law, cl_ratio)
+        mismatch = rotor_contradiction(reader, rotor) if given else ""
+        if mismatch and not force_rotor:
+            raise BagError(f"{reader.path}: {mismatch}: drop --preset/--rotor to take the bag's rotor, or add "
+                           f"--force-rotor to analyse with {rotor.name} anyway")
         pipeline = MonitorPipeline(rotor, config, margin_executor=SynchronousExecutor())
         custom = {"grstab.analyze_bag.source": str(pathlib.Path(bag).resolve()),
                   "grstab.analyze_bag.rotor": rotor.name,
                   "grstab.analyze_bag.parameters": json.dumps(config.parameters(), sort_keys=True)}
+        if mismatch:
+            custom["grstab.analyze_bag.rotor_mismatch"] = mismatch
         copied = [t for t in COPIED_TOPICS if t in reader.topics]
         writer = BagWriter(output, custom_data=custom)
         try:
@@ -283,4 +336,5 @@ def analyze_bag(bag, output=None, *, rotor: Rotor | None = None, damper_law: str
     return AnalysisResult(output=output, rotor=rotor, config=config, rotor_state_messages=run.samples,
                           written=written, input=pipeline.input_stats(), margin_checks=pipeline.margin_checks,
                           margin_skipped=pipeline.margin_skipped, margin_failures=pipeline.margin_failures,
-                          data_s=max(run.last_stamp - run.first_stamp, 0.0), wall_s=time.perf_counter() - started)
+                          data_s=max(run.last_stamp - run.first_stamp, 0.0), wall_s=time.perf_counter() - started,
+                          rotor_mismatch=mismatch)

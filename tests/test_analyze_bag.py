@@ -232,6 +232,44 @@ def test_default_output_next_to_the_bag_and_rotor_from_truth(sim_bag, capsys):
     shutil.rmtree(default)
 
 
+def test_rotor_contradicting_the_sim_truth_is_refused(sim_bag, tmp_path, capsys):
+    out = tmp_path / "wrong"
+    assert main(["analyze-bag", str(sim_bag), "-o", str(out), "--preset", "hammond1974", *NO_MARGIN]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"grstab: {sim_bag}: the simulator ran sanches2013 (/gr/sim/truth); "
+                                                  "the given rotor hammond1974 differs in static_moment, inertia")
+    assert "add --force-rotor to analyse with hammond1974 anyway" in err
+    assert not out.exists()
+    # a YAML rotor that changes a field the truth's preset fixes, or the dampers, is refused the same way
+    stiff = tmp_path / "stiff.yaml"
+    stiff.write_text("preset: sanches2013\nlag_stiffness: 50000\n")
+    assert main(["analyze-bag", str(sim_bag), "-o", str(out), "--rotor", str(stiff), *NO_MARGIN]) == 2
+    assert "the given rotor stiff differs in lag_stiffness:" in capsys.readouterr().err
+    assert main(["analyze-bag", str(sim_bag), "-o", str(out), "--preset", "sanches2013", "--damper", "saturated",
+                 "--cl-ratio", "0.5", *NO_MARGIN]) == 2
+    assert "differs in lag_damping, damper_law (the simulator's: linear)" in capsys.readouterr().err
+
+
+def test_forced_rotor_runs_and_says_so(sim_bag, tmp_path, capsys):
+    out = tmp_path / "forced"
+    assert main(["analyze-bag", str(sim_bag), "-o", str(out), "--preset", "hammond1974", "--force-rotor", "--json",
+                 *NO_MARGIN]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["analysis"]["rotor"] == "hammond1974"
+    assert summary["warning"].startswith("rotor forced (--force-rotor): the simulator ran sanches2013")
+    custom = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+    assert custom["grstab.analyze_bag.rotor_mismatch"].startswith("the simulator ran sanches2013")
+
+
+def test_rotor_equal_to_the_simulated_one_is_accepted(sim_bag, tmp_path, capsys):
+    copy = tmp_path / "my_copy.yaml"
+    copy.write_text("preset: sanches2013\nomega_nominal: 30.0\n")  # a field the pipeline does not use
+    out = tmp_path / "copy"
+    assert main(["analyze-bag", str(sim_bag), "-o", str(out), "--rotor", str(copy), "--json", *NO_MARGIN]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["analysis"]["rotor"] == "my_copy" and "warning" not in summary
+
+
 def test_wrong_length_samples_are_rejected_and_counted(tmp_path, capsys):
     bag = write_sim_bag(tmp_path / "short", 1.5, truth=False, short_rows={100, 101, 102})
     assert main(["analyze-bag", str(bag), "--preset", "sanches2013", "--json", *NO_MARGIN]) == 0

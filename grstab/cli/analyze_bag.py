@@ -75,6 +75,9 @@ def register(subparsers) -> None:
                                                               "damper_law parameter; default: the rotor's own)")
     parser.add_argument("--cl-ratio", metavar="R", help="saturated damper: C_L / C_d, 0..1 (required with "
                                                         "--damper saturated)")
+    parser.add_argument("--force-rotor", action="store_true",
+                        help="analyse with --preset/--rotor even when it contradicts the rotor the bag's "
+                             "/gr/sim/truth records (refused otherwise); the summary and the report say so")
     parser.add_argument("--hardware-id", default="", help="hardware_id of the statuses (default: the rotor's name)")
     add_monitor_arguments(parser)
     add_json_argument(parser)
@@ -94,7 +97,7 @@ def run(args) -> int:
     damper_law, cl_ratio = _damper(args)
     rotor = load_rotor_arg(args) if args.preset or args.rotor else None
     result = analyze_bag(args.bag, args.output, rotor=rotor, damper_law=damper_law, cl_ratio=cl_ratio,
-                         config=config, hardware_id=args.hardware_id)
+                         config=config, hardware_id=args.hardware_id, force_rotor=args.force_rotor)
     series = read_series(result.output)
     truth = true_max_multiplier(series)
     summary = summarize(series, truth=truth)
@@ -106,9 +109,12 @@ def run(args) -> int:
         "margin_checks": result.margin_checks, "margin_skipped": result.margin_skipped,
         "margin_failures": result.margin_failures,
     }
+    if result.rotor_mismatch:
+        summary["warning"] = f"rotor forced (--force-rotor): {result.rotor_mismatch}"
     summary["timing"] = {"data_s": result.data_s, "wall_s": result.wall_s,
                          "real_time_factor": result.real_time_factor}
     if args.report:
-        summary["report"] = str(plot_report(series, args.report, title=f"grstab analyze-bag {args.bag}", truth=truth))
+        title = f"grstab analyze-bag {args.bag}" + (f"\nWARNING: {summary['warning']}" if result.rotor_mismatch else "")
+        summary["report"] = str(plot_report(series, args.report, title=title, truth=truth))
     emit(args, summary, format_summary(summary))
     return 0
