@@ -408,6 +408,28 @@ def _plausible_chunk_at(data, offset: int, limit: int) -> tuple[int, Chunk] | No
     return end, chunk
 
 
+def _intact(chunk: Chunk) -> bool:
+    try:
+        list(_chunk_records(chunk))
+    except _Bad:
+        return False
+    return True
+
+
+_KNOWN_OPCODES = frozenset(int(o) for o in Opcode)
+
+
+def _known_record_at(data, offset: int, limit: int, summary_start: int) -> bool:
+    """Whether a record of a known type that fits starts at ``offset`` (or the data section ends there):
+    records of unknown types are skipped only then, so that damage to an opcode does not skip data."""
+    if offset in (limit, summary_start):
+        return True
+    if offset + RECORD_PREFIX > limit or data[offset] not in _KNOWN_OPCODES:
+        return False
+    (length,) = struct.unpack_from("<Q", data, offset + 1)
+    return offset + RECORD_PREFIX + length <= limit
+
+
 def _resync(data, offset: int, limit: int) -> tuple[int, int, Chunk] | None:
     """The next CRC-valid chunk at or after ``offset``: (its offset, its end, the chunk)."""
     opcode = bytes([Opcode.CHUNK])
@@ -432,6 +454,10 @@ def _scan(path: pathlib.Path, data) -> FileScan:
     _read_summary(scan, data)
     limit = scan.footer_at or len(data)
     _walk(scan, data, limit)
+    if scan.header is not None and scan.header.profile != "ros2" and scan.data_crc == "mismatch":
+        # no CRC covers the header alone: with the data-section CRC failing, a foreign profile is damage
+        scan.damage.append(Damage("header", len(MAGIC), f"profile {scan.header.profile!r} instead of 'ros2'"))
+        scan.header = dataclasses.replace(scan.header, profile="ros2")
     if scan.data_crc == "mismatch" and any(d.what in _DATA_DAMAGE for d in scan.damage):
         scan.damage = [d for d in scan.damage if d.what != "data section"]  # the CRC only confirms what was found
     if scan.summary_state.startswith("damaged"):
@@ -553,12 +579,14 @@ def _walk(scan: FileScan, data, limit: int) -> None:
             end, record = _parse(data, offset, limit)
         except _Short as short:  # a chunk whose CRC checks out is kept; anything else is broken framing
             end, record = short.end, short.record
-            if isinstance(record, Chunk):
+            if isinstance(record, Chunk) and _intact(record):
                 scan.damage.append(Damage("record", offset, "the chunk's length field disagrees with its fields"))
             else:
                 problem = f"a {type(record).__name__} record's length field disagrees with its fields"
         except _Bad as exc:
             problem = f"record framing broken ({exc})"
+        if problem is None and record is None and not _known_record_at(data, end, limit, scan.summary_start):
+            problem = f"an unknown record (opcode {data[offset]:#04x}) not followed by a known one"
         if problem is None and isinstance(record, _SUMMARY_RECORDS + (Header,)) and not (
                 isinstance(record, Header) and offset == len(MAGIC)):
             problem = f"a {type(record).__name__} record inside the data section"
