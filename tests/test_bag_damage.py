@@ -257,3 +257,34 @@ def test_file_that_metadata_yaml_does_not_list_is_reported(sample, tmp_path, cap
     assert code == 1 and "it holds extra_1.mcap, which metadata.yaml does not list" in out
     assert _run(capsys, "bag", "recover", str(bag))[0] == 0
     assert len(_read(bag)) == 2 * len(_all(sample[1]))
+
+
+@pytest.fixture(scope="module")
+def uncompressed(tmp_path_factory):
+    bag = tmp_path_factory.mktemp("damage") / "plain"
+    with BagWriter(bag, chunk_size=2048, compression="none") as writer:
+        write_sample(writer)
+    return bag, _chunks(bag / "plain_0.mcap")
+
+
+@pytest.mark.parametrize("where", ["opcode", "records_length"])
+def test_damaged_chunk_framing_costs_that_chunk_only(uncompressed, tmp_path, where):
+    """Found by the fuzz test: a chunk opcode turned into a footer's stopped the scan; an uncompressed
+    chunk whose records length lost one skipped the chunks after it."""
+    bag = copy_bag(uncompressed[0], tmp_path)
+    hit = uncompressed[1][1]["index"]
+    position, bit = (hit.chunk_start_offset, 2) if where == "opcode" else (hit.chunk_start_offset + 9 + 32, 0)
+    _flip(bag / "bad_0.mcap", position, bit)
+    (report,) = recover(bag)
+    assert report.lost_count == len(uncompressed[1][1]["messages"])
+    assert _read(bag) == _all([c for i, c in enumerate(uncompressed[1]) if i != 1])
+
+
+def test_damaged_profile_in_the_header_is_damage_not_a_foreign_file(sample, tmp_path):
+    bag = copy_bag(sample[0], tmp_path)
+    path = bag / "bad_0.mcap"
+    _flip(path, path.read_bytes().index(b"ros2"), 0)  # 'ros2' -> 'sos2'; the data-section CRC fails
+    with pytest.raises(BagError, match="profile 'sos2'"):
+        BagReader(bag)
+    (report,) = recover(bag)
+    assert report.lost_count == 0 and _read(bag) == _all(sample[1])
