@@ -23,9 +23,8 @@ exceeds ``threshold``, the change is detected there (waiting for ``min_post_s`` 
 seen through a few samples from being placed at an earlier boundary). The default threshold (60, about ``10^-12`` per test
 for 3 degrees of freedom) keeps the many correlated tests (every report, about 15 boundaries, each
 blade) quiet on nominal data; a change must also be at least ``min_change`` (relative) in some
-parameter, so a restart is never triggered by a statistically detectable but irrelevant shift.
-A drift is not a step, but a fast one also raises ``g``: the restart then shortens the window,
-which reduces the lag the trend estimate has to make up for.
+parameter (20 %: a failing damper, not a drift, which the trend estimate follows better over a
+whole window), so a restart is never triggered by a statistically detectable but slow change.
 """
 from __future__ import annotations
 
@@ -59,7 +58,7 @@ class ChangeDetector:
     prior of the estimates (as the identifier's).
     """
 
-    def __init__(self, threshold: float = 60.0, min_change: float = 0.05, min_post_s: float = 0.5,
+    def __init__(self, threshold: float = 60.0, min_change: float = 0.2, min_post_s: float = 0.5,
                  min_pre_s: float = 2.0, max_post_s: float = 4.0, prior_std: float = 1.0):
         if not threshold > 0.0:
             raise ValueError(f"threshold: must be positive, got {threshold}")

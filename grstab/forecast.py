@@ -55,7 +55,8 @@ class MarginForecast:
     1-sigma uncertainty; ``margin_rate`` (1/s) and ``margin_rate_std``; ``time_to_instability_s``
     and ``time_to_instability_std_s`` (s; ``inf`` / ``nan`` when the margin is not falling
     significantly); ``time_to_error_s``: until the margin is below ``margin_error`` (0 when it is
-    already; ``inf`` when not falling).
+    already; ``inf`` when not falling); ``driving_blade``: 1-based blade whose deviation since the
+    check takes the most margin (``g_k delta_now,k``; 0: none takes any).
     """
 
     uncertain: str
@@ -66,6 +67,7 @@ class MarginForecast:
     time_to_instability_s: float
     time_to_instability_std_s: float
     time_to_error_s: float
+    driving_blade: int = 0
 
     @property
     def falling(self) -> bool:
@@ -93,6 +95,8 @@ def forecast(plane: BoundaryPlane, identified, margin_error: float, rate_sigma: 
         return MarginForecast(plane.uncertain, plane.margin, math.nan, 0.0, math.nan, math.inf, math.nan, math.inf)
     weight = g / (base * scale)  # d margin / d d_k
     margin = (plane.margin * float(np.sum(np.abs(g))) - float(g @ delta_now)) / scale
+    loss = g * delta_now  # the margin each blade's change since the check takes
+    driving = int(plane.blades[int(np.argmax(loss))]) + 1 if np.max(loss) > 0.0 else 0
     margin_std = float(np.sqrt(np.sum((weight * dev_std) ** 2)))
     finite_rate_std = np.where(np.isfinite(rate_std), rate_std, 0.0)
     margin_rate = -float(weight @ rate)
@@ -100,13 +104,14 @@ def forecast(plane: BoundaryPlane, identified, margin_error: float, rate_sigma: 
     falling = margin_rate < 0.0 and -margin_rate > rate_sigma * margin_rate_std
     if not falling:
         return MarginForecast(plane.uncertain, margin, margin_std, margin_rate, margin_rate_std, math.inf, math.nan,
-                              0.0 if margin < margin_error else math.inf)
+                              0.0 if margin < margin_error else math.inf, driving)
     speed = -margin_rate
     remaining = max(margin, 0.0)
     t_inst = remaining / speed
     t_std = math.hypot(margin_std / speed, remaining * margin_rate_std / speed**2)
     t_err = max(margin - margin_error, 0.0) / speed
-    return MarginForecast(plane.uncertain, margin, margin_std, margin_rate, margin_rate_std, t_inst, t_std, t_err)
+    return MarginForecast(plane.uncertain, margin, margin_std, margin_rate, margin_rate_std, t_inst, t_std, t_err,
+                          driving)
 
 
 def boundary_plane(rotor, omega: float, uncertain: str, blades, n_h: int, method: str, result,

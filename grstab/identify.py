@@ -44,6 +44,9 @@ Estimation: **instrumental variables** over a sliding window, with a Bayesian pr
   rate ``theta_1``, with their covariance (prior on the rate: ``prior_std / window_s`` per s).
   A parameter whose rate is significant (``|theta_1| > rate_sigma * std``) is reported at the
   newest sample (no lag); the others by the window mean, whose variance is four times smaller.
+  The trend is fitted over the newer half of the window (``TREND_FRACTION``): a drift that began
+  inside the window bends a line fitted over all of it (the flat part holds the rate down), and
+  a margin that falls at 1 %/s leaves no time for that lag.
 - **Restart** (:meth:`SlidingWindowIdentifier.restart`): after an abrupt change (found by
   :mod:`grstab.changepoint` on these block sums) a blade's window starts at the change, so the new
   state is learnt from post-change data only. Instruments need ``delay`` consecutive samples: after a gap
@@ -59,6 +62,7 @@ import numpy as np
 from .model import Rotor, damper_moment, ltp_matrices
 
 N_PARAMETERS = 3  # dK, dC (C_k or C_L), dchi (chi_bar; saturated dampers only)
+TREND_FRACTION = 0.5  # the trend (rate) is fitted over this newest part of the window
 
 
 @dataclass(frozen=True)
@@ -281,20 +285,28 @@ class SlidingWindowIdentifier:
         delta = self._index * self.block_s - (self._newest if np.isfinite(self._newest) else 0.0)
         shift = np.broadcast_to(np.eye(q), (delta.size, q, q)).copy()
         shift[:, p:, :p] = delta[:, None, None] * np.eye(p)
-        w = live.astype(float)
-        shift_t = np.swapaxes(shift, 1, 2)[:, None]
-        shift = shift[:, None]
-        sums = {name: np.einsum("sk,sk...->k...", w, shift @ self._sums[name] @ shift_t) for name in ("zphi", "zz", "phiphi")}
-        sums.update({name: np.einsum("sk,sk...->k...", w, (shift @ self._sums[name][..., None])[..., 0])
-                     for name in ("zy", "phiy")})
-        sums["yy"] = np.einsum("sk,sk->k", w, self._sums["yy"])
+        shifted = {name: shift[:, None] @ self._sums[name] @ np.swapaxes(shift, 1, 2)[:, None]
+                   for name in ("zphi", "zz", "phiphi")}
+        shifted.update({name: (shift[:, None] @ self._sums[name][..., None])[..., 0] for name in ("zy", "phiy")})
+        shifted["yy"] = self._sums["yy"]
+
+        def window(mask):
+            w = mask.astype(float)
+            return ({name: np.einsum("sk,sk...->k...", w, arr) for name, arr in shifted.items()},
+                    (self._count[:, None] * mask).sum(axis=0))
+
+        sums, _ = window(live)
         constant = {name: (arr[..., :p, :p] if arr.ndim == 3 else arr[..., :p] if arr.ndim == 2 else arr)
                     for name, arr in sums.items()}
         theta, cov, noise_var = iv_posterior(constant, counts, np.full(p, self.prior_std))
-        trend, trend_cov, _ = iv_posterior(sums, counts, np.r_[np.full(p, self.prior_std),
-                                                               np.full(p, self.rate_prior_std)])
-        std = np.sqrt(np.einsum("kii->ki", cov))
+        trend_prior = np.r_[np.full(p, self.prior_std), np.full(p, self.rate_prior_std)]
+        # the trend over the newer half of the window only: a drift that began inside the window
+        # bends a line fitted over all of it (the flat part holds the rate down)
+        recent = live & (self._t_first[:, None] >= self._newest - TREND_FRACTION * self.window_s)
+        recent_sums, recent_counts = window(recent)
+        trend, trend_cov, _ = iv_posterior(recent_sums, recent_counts, trend_prior)
         trend_std = np.sqrt(np.einsum("kii->ki", trend_cov))
+        std = np.sqrt(np.einsum("kii->ki", cov))
         rate, rate_std = trend[:, p:], trend_std[:, p:]
         informative = np.einsum("kii->ki", constant["phiphi"]) > 0.0
         rate_std = np.where(informative & (counts[:, None] > 0), rate_std, np.inf)

@@ -762,6 +762,23 @@ class MonitorPipeline:
         self._update_forecasts()
         self._out += reports
 
+    def named_blade(self) -> int:
+        """The blade (1-based, 0: none) an alarm names: the one whose identified deviation stands
+        out most (:func:`grstab.diagnostics.worst_blade`), else the one whose change takes the
+        most margin (the forecast with the smallest margin)."""
+        if self.identified.sample_count:
+            worst = diagnostics.worst_blade(self.identified, self.config.thresholds)
+            if worst:
+                return worst
+        if not self.forecasts:
+            return 0
+        return min(self.forecasts.values(), key=lambda f: f.margin).driving_blade
+
+    @property
+    def data_time(self) -> float:
+        """Stamp of the newest accepted sample (s; ``-inf`` before any): the pipeline's clock."""
+        return self._last_stamp
+
     @property
     def margin_busy(self) -> bool:
         return self._margin_future is not None and not self._margin_future.done()
@@ -786,8 +803,7 @@ class MonitorPipeline:
         stability = diagnostics.stability_status(self.latest_lce, margins, valid_age_s, th,
                                                  saturated_dampers=bool(self.rotor.saturated.any()),
                                                  growth=self.latest_growth,
-                                                 worst_blade=diagnostics.worst_blade(self.identified, th)
-                                                 if self.identified.sample_count else 0)
+                                                 worst_blade=self.named_blade())
         extra = (("data_stamp_s", f"{self._last_stamp:.3f}"),  # the newest data behind these levels
                  ("margin_checks", str(self.margin_checks)), ("margin_skipped", str(self.margin_skipped)),
                  ("margin_failures", str(self.margin_failures)), ("margin_busy", str(self.margin_busy)),

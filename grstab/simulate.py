@@ -100,6 +100,12 @@ def integrate(rotor: Rotor, state0, speed: SpeedProfile, duration: float, dt: fl
 # Measured channels, in the order of the measurement vector [q, q', q''] (length 3 (N + 2)):
 # name -> (offset in q, q' or q'' block, which block, is it per blade).
 CHANNELS = ("hub_displacement", "lag_angle", "hub_velocity", "lag_rate", "hub_acceleration", "lag_acceleration")
+# The simulator's defaults (the gr_sim node's parameters take them): measurement noise, 1-sigma per
+# channel in SI units, and a band-limited random hub force of 200 N per axis below 20 Hz.
+DEFAULT_NOISE_STD = {"hub_displacement": 1e-6, "lag_angle": 1e-5, "hub_velocity": 1e-5, "lag_rate": 1e-4,
+                     "hub_acceleration": 1e-3, "lag_acceleration": 1e-2}
+DEFAULT_EXCITATION = ExcitationSettings(force_std=200.0, cutoff_hz=20.0)
+DEFAULT_INITIAL_LAG_RAD = 0.01  # blade 1 (breaks the symmetry, so every mode starts moving)
 
 
 def channel_slices(n_blades: int) -> dict[str, slice]:

@@ -1,0 +1,400 @@
+"""Detection quality of the monitor at its defaults: alarm lead time, step detection, false alarms.
+
+    . ros2_ws/env.sh && python bench/detection.py [--family quick|full] [--nominal-minutes 20] [--jobs 2]
+
+Every scenario is simulated offline (:class:`grstab.simulate.RotorSimulator` with the simulator's
+default excitation, noise and initial lag) and fed to the same :class:`grstab.pipeline.MonitorPipeline`
+the node runs, at ``MonitorConfig()`` defaults, with the μ checks' latency modelled in data time
+(:class:`grstab.scheduling.DataTimeExecutor`, real time: a check that takes 0.5 s of CPU delivers
+its result 0.5 s of data later, as in the node). Levels are read once per second of data time, the
+node's diagnostics rate.
+
+- **Drifts**: stiffness (sanches2013 only: hammond1974 has no lag spring) and damping drifts from
+  t = 10 s at the rates ``RATES`` (relative per s), on one blade, two adjacent, two opposite,
+  three and all four blades, in each sign that destabilises the rotor within a deviation of 1
+  (stiffness) or down to -1 (damping); 3 noise seeds each. The true onset is where the accurate
+  Floquet multiplier of the true aged rotor reaches 1 (bisection to 0.01 s). Drifts whose onset is
+  more than ``MAX_ONSET_S`` after the start are left out (the table says how many).
+- **Steps**: one blade's damper at -1, -0.8, -0.6 at t = 15 s, each blade, 3 seeds; the detection
+  delay is from the step to the first stability or blade ERROR that names the stepped blade.
+- **Limit cycle**: hammond1974 with saturated dampers whose ``C_L`` (and ``chi_bar``) drift down at
+  -2 %/s from t = 10 s: past the linearised onset the dampers hold a limit cycle (WARN expected,
+  not ERROR).
+- **Nominal**: long runs of both presets, several seeds: every stability or blade WARN/ERROR is a
+  false alarm (counted per hour of data).
+
+Writes ``docs/detection.md`` (tables; the machine is noted) and ``out/bench/detection.json``.
+"""
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import itertools
+import json
+import math
+import pathlib
+import sys
+import time
+from dataclasses import asdict, dataclass
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT / "bench")]
+
+from machine import machine_info  # noqa: E402  (first: one BLAS thread)
+
+import numpy as np  # noqa: E402
+
+from grstab import diagnostics, floquet  # noqa: E402
+from grstab.aging import Constant, Drift, Step, blade_deviations  # noqa: E402
+from grstab.pipeline import MonitorConfig, MonitorPipeline, SampleBatch  # noqa: E402
+from grstab.presets import preset  # noqa: E402
+from grstab.scheduling import DataTimeExecutor  # noqa: E402
+from grstab.simulate import DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, RotorSimulator  # noqa: E402
+
+RATES = (0.0005, 0.001, 0.0025, 0.005, 0.01, 0.02)  # relative per s: 0.05 to 2 %/s
+QUICK_RATES = (0.0005, 0.0025, 0.01, 0.02)
+BLADE_SETS = {"one": (0,), "two adjacent": (0, 1), "two opposite": (0, 2), "three": (0, 1, 2), "all": (0, 1, 2, 3)}
+DRIFT_START_S = 10.0
+STEP_AT_S = 15.0
+MAX_ONSET_S = 400.0  # drifts whose onset is later than this after their start are not simulated
+AFTER_ONSET_S = 5.0  # each run goes this far past the onset (an alarm later than the onset is a miss anyway)
+LEVEL_PERIOD_S = 1.0  # levels are read at the node's diagnostics rate
+SEEDS = (1, 2, 3)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    kind: str  # drift, step, limit_cycle, nominal
+    preset: str
+    parameter: str  # stiffness or damping ("" for nominal)
+    blades: tuple[int, ...]
+    value: float  # drift rate (1/s) or step value
+    seed: int
+    duration_s: float
+    onset_s: float  # true onset (s), nan: none
+    damper_law: str = "linear"
+    cl_ratio: float = 1.0
+
+    @property
+    def label(self) -> str:
+        if self.kind == "nominal":
+            return f"{self.preset} nominal"
+        blades = "+".join(str(b + 1) for b in self.blades)
+        if self.kind == "step":
+            return f"{self.preset} {self.parameter} step {self.value:+g} blade {blades}"
+        return f"{self.preset} {self.parameter} {self.value * 100:+g} %/s blades {blades}"
+
+
+def rotor_of(name: str, damper_law: str = "linear", cl_ratio: float = 1.0):
+    rotor = preset(name)
+    return rotor.with_damper(damper_law, cl_ratio=cl_ratio) if damper_law != "linear" else rotor
+
+
+def profiles(n: int, blades, make) -> tuple:
+    return tuple(make() if k in blades else Constant(0.0) for k in range(n))
+
+
+def aging_of(scn: Scenario, n: int):
+    """(stiffness, damping) profiles of a scenario."""
+    none = profiles(n, (), None)
+    if scn.kind in ("drift", "limit_cycle"):
+        drift = profiles(n, scn.blades, lambda: Drift(start=DRIFT_START_S, rate=scn.value))
+    elif scn.kind == "step":
+        drift = profiles(n, scn.blades, lambda: Step(time=STEP_AT_S, deviation=scn.value))
+    else:
+        return none, none
+    return (drift, none) if scn.parameter == "stiffness" else (none, drift)
+
+
+def max_multiplier(rotor, dk, dc) -> float:
+    return float(floquet.max_multiplier(floquet.monodromy(rotor.aged(dk, dc), rotor.omega_nominal)))
+
+
+def true_onset(rotor, stiffness, damping, t_end: float, linearised_rotor=None) -> float:
+    """First time (s, to 0.01 s) the accurate Floquet multiplier of the true aged rotor reaches 1
+    (``linearised_rotor``: judge that one instead, e.g. the saturated damper's linearisation),
+    nan when it stays below 1 up to ``t_end``. Aging is monotonic here, so bisection applies."""
+    judged = rotor if linearised_rotor is None else linearised_rotor
+
+    def unstable(t):
+        return max_multiplier(judged, blade_deviations(stiffness, t), blade_deviations(damping, t)) >= 1.0
+
+    if not unstable(t_end):
+        return math.nan
+    lo, hi = 0.0, t_end
+    if unstable(lo):
+        return 0.0
+    while hi - lo > 0.01:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
+    return hi
+
+
+def onset_deviation(rotor, parameter: str, blades, sign: float) -> float:
+    """Smallest |d| in (0, 1] of ``parameter`` on ``blades`` in direction ``sign`` at which the
+    rotor is unstable (to 1e-3), nan when it is stable over the whole range."""
+    n = rotor.n_blades
+
+    def unstable(d):
+        dev = np.zeros(n)
+        dev[list(blades)] = sign * d
+        return (max_multiplier(rotor, dev, 0.0) if parameter == "stiffness" else max_multiplier(rotor, 0.0, dev)) >= 1.0
+
+    grid = np.linspace(0.05, 1.0, 20)
+    hits = [d for d in grid if unstable(d)]
+    if not hits:
+        return math.nan
+    lo, hi = hits[0] - 0.05, hits[0]
+    while hi - lo > 1e-3:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
+    return hi
+
+
+def drift_family(rates) -> tuple[list[Scenario], list[str]]:
+    """Drift scenarios with their true onsets, and the combinations left out (and why)."""
+    scenarios, left_out = [], []
+    for name, parameters in (("sanches2013", ("stiffness", "damping")), ("hammond1974", ("damping",))):
+        rotor = rotor_of(name)
+        for parameter, (set_name, blades), sign in itertools.product(parameters, BLADE_SETS.items(), (1.0, -1.0)):
+            d = onset_deviation(rotor, parameter, blades, sign)
+            if math.isnan(d):
+                left_out.append(f"{name} {parameter} {'+' if sign > 0 else '-'} on {set_name}: stable over the range")
+                continue
+            for rate in rates:
+                reach_s = d / rate
+                if reach_s > MAX_ONSET_S:
+                    left_out.append(f"{name} {parameter} {sign * rate * 100:+g} %/s on {set_name}: onset "
+                                    f"{reach_s:.0f} s after the start")
+                    continue
+                scn = Scenario("drift", name, parameter, blades, sign * rate, 0, 0.0, math.nan)
+                stiffness, damping = aging_of(scn, rotor.n_blades)
+                onset = true_onset(rotor, stiffness, damping, DRIFT_START_S + reach_s + 1.0)
+                duration = onset + AFTER_ONSET_S
+                scenarios += [Scenario("drift", name, parameter, blades, sign * rate, seed, duration, onset)
+                              for seed in SEEDS]
+    return scenarios, left_out
+
+
+def step_family(values=(-1.0, -0.8, -0.6)) -> list[Scenario]:
+    out = []
+    for name in ("sanches2013", "hammond1974"):
+        rotor = rotor_of(name)
+        for value, blade in itertools.product(values, range(rotor.n_blades)):
+            scn = Scenario("step", name, "damping", (blade,), value, 0, 0.0, math.nan)
+            stiffness, damping = aging_of(scn, rotor.n_blades)
+            onset = true_onset(rotor, stiffness, damping, STEP_AT_S + 1.0)
+            out += [Scenario("step", name, "damping", (blade,), value, seed, STEP_AT_S + 10.0, onset)
+                    for seed in SEEDS]
+    return out
+
+
+def limit_cycle_family() -> list[Scenario]:
+    rotor = rotor_of("hammond1974", "saturated", 1.0)
+    scn = Scenario("limit_cycle", "hammond1974", "damping", (0, 1, 2, 3), -0.02, 0, 0.0, math.nan, "saturated", 1.0)
+    stiffness, damping = aging_of(scn, rotor.n_blades)
+    linear = rotor.with_damper("linear")  # the equilibrium's linearisation: slope C_L
+    onset = true_onset(rotor, stiffness, damping, 60.0, linearised_rotor=linear)
+    return [Scenario("limit_cycle", "hammond1974", "damping", (0, 1, 2, 3), -0.02, seed, 60.0, onset, "saturated", 1.0)
+            for seed in SEEDS]
+
+
+def nominal_family(minutes: float) -> list[Scenario]:
+    return [Scenario("nominal", name, "", (), 0.0, seed, 60.0 * minutes, math.nan)
+            for name in ("sanches2013", "hammond1974") for seed in SEEDS]
+
+
+def first(times, levels, at_least) -> float:
+    hit = [t for t, lvl in zip(times, levels) if diagnostics.combine([lvl, at_least]) == lvl and lvl != diagnostics.STALE]
+    return hit[0] if hit else math.nan
+
+
+def simulate(scn: Scenario) -> dict:
+    """Run one scenario through the pipeline; per second of data: the levels, the blade named,
+    the forecast."""
+    rotor = rotor_of(scn.preset, scn.damper_law, scn.cl_ratio)
+    stiffness, damping = aging_of(scn, rotor.n_blades)
+    state0 = np.zeros(rotor.n_states)
+    state0[2] = DEFAULT_INITIAL_LAG_RAD
+    sim = RotorSimulator(rotor, 1e-3, stiffness_aging=stiffness, damping_aging=damping, excitation=DEFAULT_EXCITATION,
+                         noise_std=DEFAULT_NOISE_STD, seed=scn.seed, initial_state=state0)
+    pipeline = None
+    executor = DataTimeExecutor(lambda: pipeline.data_time)
+    pipeline = MonitorPipeline(rotor, MonitorConfig(), margin_executor=executor)
+    chunk = int(round(LEVEL_PERIOD_S * 1000))
+    rows = []
+    wall = time.perf_counter()
+    for _ in range(int(round(scn.duration_s / LEVEL_PERIOD_S))):
+        s = sim.step(chunk)
+        pipeline.ingest(SampleBatch.from_measured(s.time, s.azimuth, s.omega, s.measured))
+        statuses = pipeline.statuses()
+        stability = statuses[0]
+        values = dict(stability.values)
+        blade_levels = [st.level for st in statuses[1:1 + rotor.n_blades]]
+        worst = pipeline.named_blade()
+        rows.append((float(s.time[-1]), stability.level, blade_levels, worst,
+                     float(values.get("time_to_instability_s", "inf")), stability.message))
+    return {"scenario": scn, "rows": rows, "seconds": time.perf_counter() - wall,
+            "checks": pipeline.margin_checks, "reasons": dict(pipeline.margin_reasons), "changes": pipeline.changes}
+
+
+def evaluate(run: dict) -> dict:
+    scn: Scenario = run["scenario"]
+    t = [r[0] for r in run["rows"]]
+    stability = [r[1] for r in run["rows"]]
+    blade_error = [max(r[2]) if r[2] else 0 for r in run["rows"]]
+    out = {"label": scn.label, "kind": scn.kind, "preset": scn.preset, "seed": scn.seed, "onset_s": scn.onset_s,
+           "first_warn_s": first(t, stability, diagnostics.WARN), "first_error_s": first(t, stability, diagnostics.ERROR),
+           "seconds": run["seconds"], "data_s": scn.duration_s, "checks": run["checks"], "changes": run["changes"]}
+    if scn.kind in ("drift", "limit_cycle"):
+        for key in ("warn", "error"):
+            out[f"lead_{key}_s"] = scn.onset_s - out[f"first_{key}_s"]
+        err = out["first_error_s"]
+        named = next((r[3] for r in run["rows"] if r[0] == err), 0) if math.isfinite(err) else 0
+        out["named_blade"] = named
+        out["named_ok"] = named - 1 in scn.blades
+        # forecast error at the first WARN: predicted against true remaining time
+        warn = out["first_warn_s"]
+        if math.isfinite(warn):
+            predicted = next(r[4] for r in run["rows"] if r[0] == warn)
+            out["forecast_at_warn_s"] = predicted
+            out["true_remaining_at_warn_s"] = scn.onset_s - warn
+    elif scn.kind == "step":
+        blade = scn.blades[0]
+        hit = [r[0] for r in run["rows"] if r[0] >= STEP_AT_S and
+               (r[1] == diagnostics.ERROR or r[2][blade] == diagnostics.ERROR) and r[3] == blade + 1]
+        out["detected_s"] = hit[0] - STEP_AT_S if hit else math.nan
+        out["unstable"] = math.isfinite(scn.onset_s)
+    else:
+        alarms = 0
+        previous = False
+        for r in run["rows"][int(30 / LEVEL_PERIOD_S):]:  # after the start-up transient of the first 30 s
+            alarm = r[1] in (diagnostics.WARN, diagnostics.ERROR) or any(lvl in (diagnostics.WARN, diagnostics.ERROR)
+                                                                       for lvl in r[2])
+            alarms += alarm and not previous
+            previous = alarm
+        out["false_alarms"] = alarms
+        out["messages"] = sorted({r[5] for r in run["rows"] if r[1] in (diagnostics.WARN, diagnostics.ERROR)})[:5]
+    return out
+
+
+def _job(scn: Scenario) -> dict:
+    return evaluate(simulate(scn))
+
+
+def fmt(x, spec=".1f") -> str:
+    return "–" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
+
+
+def summarise(results: list[dict], left_out: list[str], args, wall_s: float) -> str:
+    drifts = [r for r in results if r["kind"] == "drift"]
+    slow = [r for r in drifts if abs(float(r["label"].split()[2])) <= 1.0]
+    before = [r for r in slow if math.isfinite(r["first_error_s"]) and r["first_error_s"] < r["onset_s"]]
+    warn10 = [r for r in slow if math.isfinite(r["first_warn_s"]) and r["onset_s"] - r["first_warn_s"] >= 10.0]
+    feasible = [r for r in slow if r["onset_s"] - DRIFT_START_S >= 20.0]
+    warn10_feasible = [r for r in feasible if math.isfinite(r["first_warn_s"]) and r["onset_s"] - r["first_warn_s"] >= 10.0]
+    leads = [r["lead_error_s"] for r in slow if math.isfinite(r["first_error_s"])]
+    steps = [r for r in results if r["kind"] == "step"]
+    lost = [r for r in steps if r["label"].split()[3] == "-1"]
+    nominal = [r for r in results if r["kind"] == "nominal"]
+    hours = sum(r["data_s"] for r in nominal) / 3600.0
+    false = sum(r["false_alarms"] for r in nominal)
+    lines = [
+        "# Detection quality at the defaults",
+        "",
+        "Generated by `python bench/detection.py " + " ".join(args) + "` (part of `make bench`); "
+        f"{machine_info()}; {wall_s / 60:.1f} min of wall time. Every scenario runs the monitor pipeline at "
+        "`MonitorConfig()` defaults (what `ros2 run` gets) on the simulator's default excitation and noise, with the "
+        "μ checks' latency modelled in data time; levels are read once per second of data, as the node publishes "
+        "them. The onset is the accurate Floquet onset of the true aged rotor. How the level is decided: "
+        "[gr_monitor.md](gr_monitor.md#how-the-stability-level-is-decided).",
+        "",
+        "## Summary",
+        "",
+        "| target | result |",
+        "|---|---|",
+        f"| ERROR before the onset, drifts up to 1 %/s | {len(before)} of {len(slow)} ({100 * len(before) / max(len(slow), 1):.0f} %) |",
+        f"| WARN at least 10 s before the onset, drifts up to 1 %/s | {len(warn10)} of {len(slow)} "
+        f"({100 * len(warn10) / max(len(slow), 1):.0f} %); where the onset comes at least 20 s after the drift "
+        f"starts: {len(warn10_feasible)} of {len(feasible)} ({100 * len(warn10_feasible) / max(len(feasible), 1):.0f} %) |",
+        f"| ERROR lead (drifts up to 1 %/s): median, worst | {fmt(float(np.median(leads)) if leads else math.nan)} s, "
+        f"{fmt(min(leads) if leads else math.nan)} s |",
+        f"| lost damper (step to -1), ERROR naming the blade: median, worst delay | "
+        f"{fmt(float(np.nanmedian([r['detected_s'] for r in lost])) if lost else math.nan, '.2f')} s, "
+        f"{fmt(max(r['detected_s'] for r in lost) if lost else math.nan, '.2f')} s "
+        f"({sum(math.isfinite(r['detected_s']) for r in lost)} of {len(lost)} detected within the run) |",
+        f"| false alarms in nominal data (stability or blade WARN/ERROR) | {false} in {hours:.2f} h "
+        f"({false / max(hours, 1e-9):.2f} per hour) |",
+        "",
+        "## Drifts",
+        "",
+        "Per scenario (seeds pooled: the worst lead of the seeds). Lead = onset − first alarm (positive: the alarm "
+        "came first); the forecast column is the predicted time to instability at the first WARN against the true "
+        "remaining time.",
+        "",
+        "| scenario | onset s | WARN lead s | ERROR lead s | blade named at ERROR | forecast at WARN s (true) |",
+        "|---|---|---|---|---|---|",
+    ]
+    by_label = {}
+    for r in drifts + [r for r in results if r["kind"] == "limit_cycle"]:
+        by_label.setdefault(r["label"], []).append(r)
+    for label, rs in by_label.items():
+        lw = min((r["lead_warn_s"] for r in rs), key=lambda v: v if math.isfinite(v) else -math.inf)
+        le = min((r["lead_error_s"] for r in rs), key=lambda v: v if math.isfinite(v) else -math.inf)
+        named = ", ".join(sorted({str(r["named_blade"]) for r in rs if r.get("named_blade")})) or "–"
+        fc = rs[0]
+        lines.append(f"| {label} | {fmt(rs[0]['onset_s'])} | {fmt(lw)} | {fmt(le)} | {named} | "
+                     f"{fmt(fc.get('forecast_at_warn_s', math.nan))} ({fmt(fc.get('true_remaining_at_warn_s', math.nan))}) |")
+    lines += ["", "## Steps", "", "Delay from the step (t = 15 s) to the first stability or blade ERROR that names "
+              "the stepped blade; worst of the seeds.", "",
+              "| scenario | rotor unstable after the step | delay s |", "|---|---|---|"]
+    by_label = {}
+    for r in steps:
+        by_label.setdefault(r["label"], []).append(r)
+    for label, rs in by_label.items():
+        delays = [r["detected_s"] for r in rs]
+        lines.append(f"| {label} | {'yes' if rs[0]['unstable'] else 'no'} | "
+                     f"{fmt(max(delays) if all(math.isfinite(d) for d in delays) else math.nan, '.2f')} |")
+    lines += ["", "## Nominal runs", "", "| preset | seed | hours | false alarms | messages |", "|---|---|---|---|---|"]
+    for r in nominal:
+        lines.append(f"| {r['preset']} | {r['seed']} | {r['data_s'] / 3600:.2f} | {r['false_alarms']} | "
+                     f"{'; '.join(r['messages']) or '–'} |")
+    if left_out:
+        lines += ["", "## Left out", "", f"{len(left_out)} combinations:", ""] + [f"- {x}" for x in left_out]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--family", choices=("quick", "full"), default="quick",
+                        help="quick: rates 0.05, 0.25, 1, 2 %%/s, seed 1 for the drifts; full: every rate and seed")
+    parser.add_argument("--nominal-minutes", type=float, default=20.0, help="length of each nominal run (6 runs)")
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--output", default=str(ROOT / "docs" / "detection.md"))
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    drifts, left_out = drift_family(RATES if args.family == "full" else QUICK_RATES)
+    if args.family == "quick":
+        drifts = [s for s in drifts if s.seed == SEEDS[0]]
+    scenarios = drifts + step_family() + limit_cycle_family() + nominal_family(args.nominal_minutes)
+    scenarios.sort(key=lambda s: -s.duration_s)  # longest first: the pool finishes together
+    print(f"{len(scenarios)} scenarios, {sum(s.duration_s for s in scenarios) / 3600:.2f} h of data", flush=True)
+    results = []
+    with concurrent.futures.ProcessPoolExecutor(args.jobs) as pool:
+        for i, result in enumerate(pool.map(_job, scenarios), 1):
+            results.append(result)
+            print(f"[{i}/{len(scenarios)}] {result['label']} seed {result['seed']}: warn {fmt(result['first_warn_s'])} "
+                  f"error {fmt(result['first_error_s'])} onset {fmt(result['onset_s'])} ({result['seconds']:.0f} s)",
+                  flush=True)
+    flags = ["--family", args.family, "--nominal-minutes", f"{args.nominal_minutes:g}"]
+    text = summarise(results, left_out, flags, time.perf_counter() - start)
+    pathlib.Path(args.output).write_text(text)
+    out = ROOT / "out" / "bench"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "detection.json").write_text(json.dumps(results, indent=1, default=str))
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
