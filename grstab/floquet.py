@@ -150,6 +150,13 @@ def monodromy(rotor: Rotor, omega: float, rtol: float = 1e-10) -> np.ndarray:
     return ltp_monodromy(lambda t: state_matrix(rotor, omega * t, omega), period, rotor.n_states, rtol)
 
 
+def system_monodromy(system, rtol: float = 1e-10) -> np.ndarray:
+    """Monodromy of any periodic linear system (the protocol of :mod:`grstab.systems`: ``period``,
+    ``n_states``, ``state_matrix(t)``) over one period from ``t = 0``, by accurate integration;
+    for a nonlinear system, of its linearisation ``state_matrix``. Shape ``(n, n)``."""
+    return ltp_monodromy(system.state_matrix, system.period, system.n_states, rtol)
+
+
 def rotor_period(omega) -> np.ndarray | float:
     """The LTP period ``T = 2 pi / omega`` (s) for rotor speed ``omega`` (rad/s, positive)."""
     omega = np.asarray(omega, dtype=float)

@@ -34,7 +34,7 @@ from scipy.linalg import lapack
 
 from .floquet import expm_stack
 from .model import Rotor, jacobian, ltp_matrices
-from .simulate import RotorSimulator, SpeedProfile
+from .simulate import RotorSimulator, SpeedProfile, _rk4
 
 METHODS = ("cn", "expm")
 REGIMES = ("stable", "limit_cycle", "unstable", "unknown")
@@ -369,13 +369,16 @@ def _lce_chunked(jacobians, n_transient: int, n_total: int, dt: float, n_exponen
 
 
 @dataclass(frozen=True)
-class RotorLCE:
-    """Exponents along a simulated rotor trajectory: ``lce`` plus the trajectory itself,
-    ``t`` (m+1,) s and ``states`` (m+1, 2n), transient included."""
+class TrajectoryLCE:
+    """Exponents along a simulated trajectory: ``lce`` plus the trajectory itself, ``t`` (m+1,)
+    (s for the rotor) and ``states`` (m+1, n), transient included."""
 
     lce: LCEResult
     t: np.ndarray
     states: np.ndarray
+
+
+RotorLCE = TrajectoryLCE  # the rotor's name for it
 
 
 def rotor_lce(rotor: Rotor, state0, duration: float, dt: float, n_exponents: int | None = None, *,
@@ -401,6 +404,46 @@ def rotor_lce(rotor: Rotor, state0, duration: float, dt: float, n_exponents: int
                           pair_tol=pair_tol, history=history, state_scale=rotor_state_scale(rotor, omega),
                           chunk_steps=chunk_steps)
     return RotorLCE(lce=result, t=t, states=states)
+
+
+def system_lce(system, state0, duration: float, dt: float, n_exponents: int | None = None, *,
+               transient: float = 0.0, method: str = "cn", pair_tol: float = DEFAULT_PAIR_TOL,
+               history: bool = False, state_scale=None, chunk_steps: int = 4096) -> TrajectoryLCE:
+    """Exponents along a trajectory of any system ``x' = f(t, x)`` (the protocol of
+    :mod:`grstab.systems`: ``n_states``, ``rhs(t, x)`` and ``jacobian(t, x)``, vectorised over a
+    leading axis of ``x`` with ``t`` of shape (m,)).
+
+    The trajectory is integrated by fixed-step RK4 (``dt``, in the system's time unit) from
+    ``state0`` (n,) at ``t = 0`` for ``transient + duration``; the exponents (1 / time unit) are
+    accumulated over the last ``duration`` with the Jacobian at the end of each step, as in
+    :func:`rotor_lce`. ``state_scale`` (n,): QR coordinates ``D y`` (default: the system's own
+    ``state_scale`` attribute if it has one, else none).
+    """
+    n_steps, n_transient = _step_counts(duration, transient, dt)
+    state = np.asarray(state0, dtype=float)
+    if state.shape != (system.n_states,) or not np.all(np.isfinite(state)):
+        raise ValueError(f"state0: expected {system.n_states} finite values, got shape {state.shape}")
+    total = n_transient + n_steps
+    states = np.empty((total + 1, state.shape[0]))
+    states[0] = state
+    for j in range(total):
+        t = j * dt
+        taus = (t, t + 0.5 * dt, t + dt)
+        state = _rk4(lambda s, stage: system.rhs(taus[stage], s), state, dt)
+        states[j + 1] = state
+    if not np.all(np.isfinite(states[-1])):
+        raise ValueError(f"system {system.name!r}: the trajectory diverged (non-finite state); reduce dt or the "
+                         "initial state")
+    t_all = dt * np.arange(total + 1)
+
+    def jacobians(start, stop):  # step j ends at sample j + 1
+        return system.jacobian(t_all[start + 1:stop + 1], states[start + 1:stop + 1])
+
+    if state_scale is None:
+        state_scale = getattr(system, "state_scale", None)
+    result = _lce_chunked(jacobians, n_transient, total, dt, n_exponents, method=method, pair_tol=pair_tol,
+                          history=history, state_scale=state_scale, chunk_steps=chunk_steps)
+    return TrajectoryLCE(lce=result, t=t_all, states=states)
 
 
 # --- streaming form --------------------------------------------------------------------------

@@ -23,6 +23,9 @@ A relative deviation of a zero nominal value (hammond1974 has no lag spring; a r
 ``C_k = 0``) changes nothing, so it cannot describe any uncertainty: building such a channel raises
 ValueError. Express the uncertainty on a rotor with a non-zero nominal value instead (e.g. an aged
 rotor whose spring is defined), or choose other blades/parameters.
+
+:class:`PeriodicLFT` is the same interface for any other uncertain periodic system (a
+:mod:`grstab.systems` description with ``lft_matrices``), with a feedthrough ``D`` allowed.
 """
 from __future__ import annotations
 
@@ -149,15 +152,7 @@ class UncertainLTP:
         sub-intervals; ``delta`` (..., p) -> (..., n, n)."""
         delta = self._check_delta(delta)
         a, b, c, _ = self.matrices(self.sample_azimuths(n_h))
-        h = self.period / n_h
-        flat = delta.reshape(-1, self.p)
-        out = np.empty((flat.shape[0], self.n, self.n))
-        # A_p chunk by chunk: the whole (points, n_h, n, n) stack can take gigabytes.
-        per_chunk = max(1, floquet.BATCH_CHUNK_MATRICES // int(n_h))
-        for start in range(0, flat.shape[0], per_chunk):
-            part = slice(start, start + per_chunk)
-            out[part] = floquet.switched_monodromy(_close(a, b, c, flat[part]), h)
-        return out.reshape(delta.shape[:-1] + (self.n, self.n))
+        return _switched_closed_loop(a, b, c, None, delta, self.period / n_h)
 
     def monodromy(self, delta, rtol: float = 1e-10) -> np.ndarray:
         """Monodromy ``R(Delta)`` by accurate integration of the closed loop (any real ``delta``, also
@@ -183,3 +178,104 @@ def _close(a, b, c, delta) -> np.ndarray:
     stack_dims = a.ndim - 2
     scale = delta.reshape(delta.shape[:-1] + (1,) * stack_dims + (1, delta.shape[-1]))
     return a + (b * scale) @ c
+
+
+def _switched_closed_loop(a, b, c, d, delta, h) -> np.ndarray:
+    """Switched monodromies of the closed loops of the sampled ``a`` (n_h, n, n), ``b`` (n_h, n, p),
+    ``c`` (n_h, p, n), ``d`` (n_h, p, p) or None (zero), for ``delta`` (..., p) -> (..., n, n)."""
+    n_h, n, p = a.shape[0], a.shape[-1], b.shape[-1]
+    flat = delta.reshape(-1, p)
+    out = np.empty((flat.shape[0], n, n))
+    # A_p chunk by chunk: the whole (points, n_h, n, n) stack can take gigabytes.
+    per_chunk = max(1, floquet.BATCH_CHUNK_MATRICES // int(n_h))
+    for start in range(0, flat.shape[0], per_chunk):
+        part = slice(start, start + per_chunk)
+        closed = _close(a, b, c, flat[part]) if d is None else _close_with_feedthrough(a, b, c, d, flat[part])
+        out[part] = floquet.switched_monodromy(closed, h)
+    return out.reshape(delta.shape[:-1] + (n, n))
+
+
+def _close_with_feedthrough(a, b, c, d, delta) -> np.ndarray:
+    """``a + b Delta (I - d Delta)^-1 c`` with the shapes of :func:`_close` (``d`` (S..., p, p)).
+    Raises ValueError where ``I - d Delta`` is singular (an ill-posed LFT)."""
+    stack_dims = a.ndim - 2
+    scale = delta.reshape(delta.shape[:-1] + (1,) * stack_dims + (1, delta.shape[-1]))
+    try:
+        feedback = np.linalg.solve(np.eye(delta.shape[-1]) - d * scale, c)
+    except np.linalg.LinAlgError:
+        raise ValueError("delta: I - D Delta is singular for some delta (ill-posed LFT)") from None
+    return a + (b * scale) @ feedback
+
+
+class PeriodicLFT:
+    """Any uncertain periodic linear system as an LFT, with the interface of :class:`UncertainLTP`
+    (what :mod:`grstab.lifting`, :mod:`grstab.margin` and the stability maps use).
+
+    ``system`` implements the uncertain-system protocol of :mod:`grstab.systems`: ``name``,
+    ``n_states``, ``period`` (its time unit), ``channels`` (names of the ``p`` real scalars
+    ``delta_j``) and ``lft_matrices(t)`` -> ``(A, B, C, D)`` at times ``t`` (shape (m,)), stacked
+    ``(m, n, n)``, ``(m, n, p)``, ``(m, p, n)``, ``(m, p, p)``. The closed loop is
+    ``A_p(t, Delta) = A + B Delta (I - D Delta)^-1 C``.
+
+    The "azimuth" arguments of :class:`UncertainLTP` become the phase ``2 pi t / T`` (rad), which
+    is the rotor's azimuth when ``T = 2 pi / Omega``; ``omega = 2 pi / T``.
+    """
+
+    uncertain = "lft"
+    blades: tuple[int, ...] = ()
+
+    def __init__(self, system):
+        self.system = system
+        self.n = int(system.n_states)
+        self.period = float(system.period)
+        if not (np.isfinite(self.period) and self.period > 0.0):
+            raise ValueError(f"period: must be finite and positive, got {system.period}")
+        self.omega = 2.0 * np.pi / self.period
+        names = tuple(str(name) for name in system.channels)
+        if not names:
+            raise ValueError(f"system {system.name!r}: no uncertain channels (an LFT needs at least one)")
+        self.channels = tuple((name, j) for j, name in enumerate(names))
+        self.p = len(names)
+        a, b, c, d = self.matrices(np.zeros(1))
+        shapes = ((1, self.n, self.n), (1, self.n, self.p), (1, self.p, self.n), (1, self.p, self.p))
+        if tuple(x.shape for x in (a, b, c, d)) != shapes:
+            raise ValueError(f"system {system.name!r}: lft_matrices gave shapes {[x.shape for x in (a, b, c, d)]}, "
+                             f"expected {list(shapes)}")
+        self._has_feedthrough = bool(np.any(d))
+
+    def matrices(self, phase):
+        """``(A, B, C, D)`` at phase ``2 pi t / T`` (rad, shape (m,) or scalar); shapes as in
+        :meth:`UncertainLTP.matrices`."""
+        phase = np.asarray(phase, dtype=float)
+        t = phase.reshape(-1) * (self.period / (2.0 * np.pi))
+        return tuple(np.asarray(x, dtype=float).reshape(phase.shape + np.shape(x)[1:])
+                     for x in self.system.lft_matrices(t))
+
+    def sample_azimuths(self, n_h: int) -> np.ndarray:
+        """Phases ``2 pi k / n_h`` (rad) at the start of the ``n_h`` sub-intervals, shape ``(n_h,)``."""
+        return UncertainLTP.sample_azimuths(self, n_h)
+
+    def closed_loop(self, phase, delta) -> np.ndarray:
+        """``A_p = A + B Delta (I - D Delta)^-1 C`` at ``phase``; ``delta`` (p,) or (..., p) ->
+        ``delta.shape[:-1] + phase.shape + (n, n)``."""
+        delta = self._check_delta(delta)
+        a, b, c, d = self.matrices(phase)
+        return _close_with_feedthrough(a, b, c, d, delta) if self._has_feedthrough else _close(a, b, c, delta)
+
+    def switched_monodromy(self, delta, n_h: int) -> np.ndarray:
+        """Switched monodromy ``R_a(Delta)``, ``A_p`` held at the start of each of ``n_h``
+        sub-intervals; ``delta`` (..., p) -> (..., n, n)."""
+        delta = self._check_delta(delta)
+        a, b, c, d = self.matrices(self.sample_azimuths(n_h))
+        return _switched_closed_loop(a, b, c, d if self._has_feedthrough else None, delta, self.period / n_h)
+
+    def monodromy(self, delta, rtol: float = 1e-10) -> np.ndarray:
+        """Monodromy ``R(Delta)`` of the closed loop by accurate integration (DOP853); shape ``(n, n)``."""
+        delta = self._check_delta(delta)
+        if delta.ndim != 1:
+            raise ValueError(f"delta: expected shape ({self.p},), got {delta.shape}")
+        scale = 2.0 * np.pi / self.period
+        return floquet.ltp_monodromy(lambda t: self.closed_loop(scale * t, delta), self.period, self.n, rtol)
+
+    def _check_delta(self, delta) -> np.ndarray:
+        return UncertainLTP._check_delta(self, delta)

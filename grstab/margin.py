@@ -24,6 +24,9 @@ brackets ``sup_theta mu(M(e^{j theta}))`` for the real repeated-scalar structure
 - **Floquet verification** of ``Delta_worst`` on the original, non-lifted model: the accurate
   monodromy of the perturbed rotor must have its largest multiplier at 1, within
   :data:`FLOQUET_TOLERANCE` of the nominal stability margin.
+
+:func:`lft_margin` does the same for any uncertain periodic system of :mod:`grstab.systems`
+(a :class:`grstab.lft.PeriodicLFT`); its Floquet check integrates the LFT closed loop.
 """
 from __future__ import annotations
 
@@ -36,7 +39,7 @@ import scipy.optimize
 
 from . import floquet
 from .floquet import ordered_product
-from .lft import UncertainLTP
+from .lft import PeriodicLFT, UncertainLTP
 from .lifting import DiscreteLTP, LiftedLFT, closed_loop_product, discretize_ltp, lifted_lft, omega_c_from_theta
 from .model import Rotor
 from .mu import MuUpperBound, minimize_inf_norm, mu_upper_bound, singularity_residual
@@ -281,19 +284,48 @@ def mu_margin(rotor: Rotor, omega: float, uncertain: str = "stiffness", blades=N
     Deterministic; prints nothing. See :class:`MarginResult` and the module docstring.
     """
     start = time.perf_counter()
+    _check_search(grid_points, search_limit)
+    ltp = UncertainLTP(rotor, omega, uncertain, blades)
+    return _margin(ltp, n_h, method, grid_points, search_limit, start,
+                   lambda: float(floquet.max_multiplier(floquet.monodromy(rotor, ltp.omega))),
+                   lambda delta: _accurate_max_multiplier(ltp, delta),
+                   f"rotor: the nominal rotor is not stable at omega = {ltp.omega:g} rad/s")
+
+
+def lft_margin(ltp: PeriodicLFT, n_h: int = 30, method: str = "foh", grid_points: int = 64,
+               search_limit: float = 2.0) -> MarginResult:
+    """The mu margin of any uncertain periodic system (``ltp``, a :class:`grstab.lft.PeriodicLFT`)
+    for its channels ``delta_j`` (independent real scalars, in the units the system gives them);
+    the same lifted model, bounds and Floquet check as :func:`mu_margin`, the accurate check by
+    integrating the LFT closed loop (``ltp.monodromy``). In the result, ``omega`` is ``2 pi / T``,
+    ``blades`` is empty, ``uncertain`` is ``"lft"`` and ``channels`` are ``(name, j)``."""
+    start = time.perf_counter()
+    _check_search(grid_points, search_limit)
+    return _margin(ltp, n_h, method, grid_points, search_limit, start,
+                   lambda: float(floquet.max_multiplier(ltp.monodromy(np.zeros(ltp.p)))),
+                   lambda delta: float(floquet.max_multiplier(ltp.monodromy(delta))),
+                   f"system: the nominal system {ltp.system.name!r} is not stable")
+
+
+def _check_search(grid_points, search_limit) -> None:
     if int(grid_points) != grid_points or grid_points < 3:
         raise ValueError(f"grid_points: expected an integer >= 3, got {grid_points}")
     if not (np.isfinite(search_limit) and search_limit > 0.0):
         raise ValueError(f"search_limit: must be finite and positive, got {search_limit}")
-    ltp = UncertainLTP(rotor, omega, uncertain, blades)
+
+
+def _margin(ltp, n_h, method, grid_points, search_limit, start, nominal_max_multiplier, accurate_max_multiplier,
+            label) -> MarginResult:
+    """The body of :func:`mu_margin` for any LFT with the interface of :class:`UncertainLTP`;
+    ``nominal_max_multiplier()`` and ``accurate_max_multiplier(delta)`` are the accurate Floquet checks."""
     disc = discretize_ltp(ltp, n_h, method)
     lifted = lifted_lft(disc)
     t_lift = time.perf_counter()
 
-    nominal = float(floquet.max_multiplier(floquet.monodromy(rotor, ltp.omega)))
+    nominal = nominal_max_multiplier()
     nominal_discrete = float(spectral_radius(disc, np.zeros(ltp.p)))
     if max(nominal, nominal_discrete) >= 1.0:
-        raise ValueError(f"rotor: the nominal rotor is not stable at omega = {ltp.omega:g} rad/s (largest multiplier "
+        raise ValueError(f"{label} (largest multiplier "
                          f"{nominal:.6g}, lifted model {nominal_discrete:.6g}); the mu margin needs a stable nominal")
     t_nominal = time.perf_counter()
 
@@ -318,7 +350,7 @@ def mu_margin(rotor: Rotor, omega: float, uncertain: str = "stiffness", blades=N
         raise RuntimeError(f"mu_margin: lower bound {mu_lower:.12g} above the certified upper bound {mu_upper:.12g}")
     t_upper = time.perf_counter()
 
-    at_worst = _accurate_max_multiplier(ltp, worst) if candidates else np.nan
+    at_worst = accurate_max_multiplier(worst) if candidates else np.nan
     tolerance = FLOQUET_TOLERANCE * (1.0 - nominal)
     t_end = time.perf_counter()
     return MarginResult(
@@ -328,7 +360,7 @@ def mu_margin(rotor: Rotor, omega: float, uncertain: str = "stiffness", blades=N
         critical_angle_rad=angle, floquet_max_multiplier_nominal=nominal,
         floquet_max_multiplier_at_worst=at_worst, floquet_confirmed=bool(abs(at_worst - 1.0) <= tolerance),
         floquet_tolerance=tolerance, n_h=disc.n_h, method=method, seconds=t_end - start, omega=ltp.omega,
-        blades=ltp.blades, uncertain=uncertain, channels=ltp.channels, peak_angle_rad=peak_angle,
+        blades=ltp.blades, uncertain=ltp.uncertain, channels=ltp.channels, peak_angle_rad=peak_angle,
         angles_rad=angles, upper_bounds=bounds,
         timings=MarginTimings(lifting=t_lift - start, lower_bound=t_lower - t_nominal, upper_bound=t_upper - t_lower,
                               floquet=(t_nominal - t_lift) + (t_end - t_upper)))
