@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from .. import stability_map
+from . import CliError
 from .common import (add_blades_argument, add_json_argument, add_limit_arguments, add_rotor_arguments, check_cost,
                      emit, load_rotor_arg, parse_blades, parse_range_spec, rotor_rate, switched_cost)
 
@@ -40,12 +41,15 @@ def run(args) -> int:
         raise ValueError(f"--uncertain: expected stiffness or damping, got {args.uncertain!r}")
     if args.nh < 1:
         raise ValueError(f"--nh: must be a positive integer, got {args.nh}")
+    png = pathlib.Path(args.output)
+    csv = pathlib.Path(args.csv) if args.csv else png.with_suffix(".csv")
+    for option, path in (("-o", png), ("--csv", csv)):  # before computing, not after
+        if not path.parent.is_dir():
+            raise CliError(f"{option}: the directory of {path} does not exist")
     blades = parse_blades(args.blades, rotor.n_blades)
     rotor_rate(rotor, max(omega_range[:2]), "--omega-range")  # CliError when the model overflows there
     check_cost(args, switched_cost(omega_range[2] * delta_range[2], args.nh, rotor.n_states))
     omegas, deltas = np.linspace(*omega_range), np.linspace(*delta_range)
-    png = pathlib.Path(args.output)
-    csv = pathlib.Path(args.csv) if args.csv else png.with_suffix(".csv")
     start = time.perf_counter()
     smap = stability_map.stability_map(rotor, omegas, deltas, args.uncertain, blades, args.nh)
     seconds = time.perf_counter() - start
