@@ -182,3 +182,10 @@ def test_stepping_estimate_counts_the_steps_and_grows_with_them():
 def test_costs_add_up_in_time_and_take_the_larger_memory():
     total = Cost(1.0, 5.0, "a") + Cost(2.0, 3.0, "b")
     assert total == Cost(3.0, 5.0, "b")
+
+
+@pytest.mark.parametrize("extra, option", [(["-o", "/nonexistent/dir/x.png"], "-o"),
+                                           (["-o", "x.png", "--csv", "/nonexistent/dir/x.csv"], "--csv")])
+def test_map_output_directory_is_checked_before_computing(capsys, no_compute, extra, option):
+    err = one_line_error(capsys, ["map", "--omega-range", "30:32:2", "--delta-range", "0:0.1:2", *extra])
+    assert err.startswith(f"grstab: {option}: the directory of /nonexistent/dir/") and "does not exist" in err
