@@ -18,7 +18,7 @@ DOMAIN = 21  # no node here gets far enough to publish, but keep to this area's 
 def run(executable: str, *args: str, cwd=None, timeout: float = 60.0) -> subprocess.CompletedProcess:
     package, _ = NODES[executable]
     env = isolated_ros_env(DOMAIN)
-    env.pop("ROS_LOCALHOST_ONLY")  # rcl warns (two lines) that it is deprecated: not the node's output
+    env.pop("ROS_LOCALHOST_ONLY", None)  # rcl warns (two lines) that it is deprecated: not the node's output
     return subprocess.run([str(executable_path(package, executable)), *args], env=env,
                           capture_output=True, text=True, timeout=timeout, cwd=cwd)
 
