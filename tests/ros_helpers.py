@@ -19,17 +19,26 @@ from ament_index_python.packages import get_package_prefix
 # gr_sim 10-29, bags 30-49, gr_monitor 50-79, demo/end-to-end 80-99.
 
 
+# The loopback Fast DDS profile (docs/security.md): SHM + UDPv4 on 127.0.0.1 only, unicast discovery
+# on 127.0.0.1. rmw_fastrtps_cpp adds an unrestricted UDPv4 transport of its own with the LOCALHOST
+# discovery range (and ROS_LOCALHOST_ONLY forces that range), so the profile goes with SYSTEM_DEFAULT.
+DDS_PROFILE = pathlib.Path(__file__).resolve().parents[1] / "dds" / "fastdds_localhost.xml"
+
+
 def isolated_ros_env(domain_id: int, **extra: str) -> dict[str, str]:
-    """The current environment with an own ROS_DOMAIN_ID and localhost-only discovery."""
+    """The current environment with an own ROS_DOMAIN_ID and localhost-only discovery and sockets
+    (the loopback Fast DDS profile, :data:`DDS_PROFILE`)."""
     env = dict(os.environ)
     env.update(
         ROS_DOMAIN_ID=str(domain_id),
-        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        ROS_LOCALHOST_ONLY="1",
+        ROS_AUTOMATIC_DISCOVERY_RANGE="SYSTEM_DEFAULT",
+        FASTRTPS_DEFAULT_PROFILES_FILE=str(DDS_PROFILE),
+        FASTDDS_DEFAULT_PROFILES_FILE=str(DDS_PROFILE),
         PYTHONUNBUFFERED="1",
         RCUTILS_COLORIZED_OUTPUT="0",
     )
     env.pop("ROS_STATIC_PEERS", None)
+    env.pop("ROS_LOCALHOST_ONLY", None)
     env.update(extra)
     return env
 
