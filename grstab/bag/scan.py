@@ -336,6 +336,8 @@ def _inflate(chunk: Chunk) -> bytes:
             declared = zstandard.frame_content_size(chunk.data)
             if declared not in (-1, chunk.uncompressed_size):
                 raise _Bad("compressed frame size disagrees with the chunk")
+            if declared == -1 and chunk.uncompressed_size > 1024 * len(chunk.data) + (1 << 20):
+                raise _Bad(f"claims {chunk.uncompressed_size} uncompressed bytes from {len(chunk.data)}")
             records = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
         elif chunk.compression == "lz4":
             import lz4.frame
