@@ -441,3 +441,67 @@ def lifted_mu_cost(p: int, n_h: float, grid: float, n: int) -> Cost:
     seconds = grid * MU_ANGLE_FLOP_FACTOR * FLOP_S * size**3 + switched_cost(1, n_h, n + 2 * p).seconds
     memory = grid * size**2 * 8.0 * 1.5 + as_count(n_h) * (n + 2 * p) ** 2 * 8.0 * 10 + 1e6
     return Cost(seconds, memory, f"a lifted model of {size:.3g} x {size:.3g} on {grid:.3g} angles")
+
+
+# --- systems other than the rotor (grstab.systems) ------------------------------------------
+
+_ROTOR_OPTIONS = ("preset", "rotor", "omega", "aging", "blades")
+
+
+def add_system_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--system NAME|YAML`` and ``--param k=v,...`` (a built-in of :mod:`grstab.systems` or a
+    YAML file of harmonic coefficient matrices, instead of the rotor)."""
+    from ..systems import SYSTEMS
+
+    group = parser.add_argument_group("a system other than the rotor (docs/systems.md)")
+    group.add_argument("--system", metavar="NAME|YAML",
+                       help=f"analyse this system instead of the rotor: {', '.join(SYSTEMS)}, or a YAML file of "
+                            "harmonic coefficient matrices")
+    group.add_argument("--param", action="append", default=[], metavar="K=V,..",
+                       help="parameters of a built-in --system, e.g. a=1.2,q=0.4 (repeatable)")
+
+
+def parse_params(values) -> dict[str, float]:
+    """``--param`` strings (``a=1.2,q=0.4``, repeatable) -> ``{name: value}``; ``pi`` allowed."""
+    params: dict[str, float] = {}
+    for text in ([values] if isinstance(values, str) else values or []):
+        for token in str(text).split(","):
+            token = token.strip()
+            if not token:
+                continue
+            if "=" not in token:
+                raise CliError(f"--param: expected NAME=VALUE, got {token!r}")
+            key, value = (part.strip() for part in token.split("=", 1))
+            if key in params:
+                raise CliError(f"--param: {key} given twice")
+            params[key] = parse_float(value, f"--param {key}")
+    return params
+
+
+def system_from_args(args):
+    """The system of ``--system``/``--param``, or None when no ``--system`` was given (the rotor)."""
+    name = getattr(args, "system", None)
+    params = parse_params(getattr(args, "param", None))
+    if name is None:
+        if params:
+            raise CliError("--param: only meaningful with --system")
+        return None
+    given = [option for option in _ROTOR_OPTIONS if getattr(args, option, None)]
+    if given:
+        raise CliError(f"--{given[0]}: a rotor option; --system {name} describes the system instead")
+    from ..systems import get_system
+
+    return get_system(name, **params)
+
+
+def system_rate(system, option: str = "--param") -> float:
+    """:func:`fastest_rate` of a system's ``state_matrix`` (8 instants over its period), 1 / time unit."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        a_stack = system.state_matrix(np.linspace(0.0, system.period, 8, endpoint=False))
+    return fastest_rate(a_stack, option)
+
+
+def system_payload(system) -> dict:
+    """The keys every ``--system`` result starts with."""
+    return {"system": system.name, "parameters": getattr(system, "parameters", None),
+            "period": system.period, "time_unit": system.time_unit}

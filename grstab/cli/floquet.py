@@ -1,4 +1,5 @@
-"""``grstab floquet``: characteristic multipliers and Floquet exponents of the rotor at one speed."""
+"""``grstab floquet``: characteristic multipliers and Floquet exponents of the rotor at one speed
+(or of another periodic system, ``--system``)."""
 from __future__ import annotations
 
 import time
@@ -6,8 +7,9 @@ import time
 import numpy as np
 
 from .. import floquet
-from .common import (add_json_argument, add_limit_arguments, add_rotor_arguments, check_cost, emit, integration_cost,
-                     parse_float, rotor_from_args, rotor_rate)
+from .common import (add_json_argument, add_limit_arguments, add_rotor_arguments, add_system_arguments, check_cost, emit,
+                     integration_cost, parse_float, rotor_from_args, rotor_rate, system_from_args, system_payload,
+                     system_rate)
 
 
 def register(subparsers) -> None:
@@ -19,14 +21,30 @@ def register(subparsers) -> None:
     parser.add_argument("--rtol", default="1e-10", help="integrator relative tolerance (default 1e-10)")
     add_json_argument(parser)
     add_limit_arguments(parser)
+    add_system_arguments(parser)
     parser.set_defaults(func=run)
 
 
-def run(args) -> int:
-    rotor, omega = rotor_from_args(args)
+def _rtol(args) -> float:
     rtol = parse_float(args.rtol, "--rtol")
     if not 0.0 < rtol < 1.0:
         raise ValueError(f"--rtol: must be in (0, 1), got {rtol}")
+    return rtol
+
+
+def _table(mu, exponents, unit: str) -> list[str]:
+    lines = [f"{'multiplier':>28}  {'|mu|':>9}  {f'Re(log mu)/T (1/{unit})':>19}  {f'Im(log mu)/T (rad/{unit})':>20}"]
+    for m, e in zip(mu, exponents):
+        lines.append(f"{m.real:+13.6f} {m.imag:+13.6f}j  {abs(m):9.6f}  {e.real:+19.6f}  {e.imag:+20.6f}")
+    return lines
+
+
+def run(args) -> int:
+    system = system_from_args(args)
+    if system is not None:
+        return run_system(args, system)
+    rotor, omega = rotor_from_args(args)
+    rtol = _rtol(args)
     check_cost(args, integration_cost(rotor.n_states, rotor_rate(rotor, omega), floquet.rotor_period(omega), rtol))
     start = time.perf_counter()
     period = floquet.rotor_period(omega)
@@ -42,9 +60,26 @@ def run(args) -> int:
         "floquet_exponents": exponents, "seconds": seconds,
     }
     lines = [f"{rotor.name} at Omega = {omega:.6g} rad/s (T = {period:.6g} s): "
-             f"max |mu| = {largest:.6f} ({'stable' if largest < 1.0 else 'UNSTABLE'})",
-             f"{'multiplier':>28}  {'|mu|':>9}  {'Re(log mu)/T (1/s)':>19}  {'Im(log mu)/T (rad/s)':>20}"]
-    for m, e in zip(mu, exponents):
-        lines.append(f"{m.real:+13.6f} {m.imag:+13.6f}j  {abs(m):9.6f}  {e.real:+19.6f}  {e.imag:+20.6f}")
+             f"max |mu| = {largest:.6f} ({'stable' if largest < 1.0 else 'UNSTABLE'})"] + _table(mu, exponents, "s")
     emit(args, payload, "\n".join(lines))
+    return 0
+
+
+def run_system(args, system) -> int:
+    """``grstab floquet --system NAME --param ...``: the same for any periodic system (for a
+    nonlinear one, its linearisation at x = 0); time in the system's unit."""
+    rtol = _rtol(args)
+    check_cost(args, integration_cost(system.n_states, system_rate(system), system.period, rtol))
+    start = time.perf_counter()
+    r = floquet.system_monodromy(system, rtol=rtol)
+    mu = floquet.multipliers(r)
+    exponents = floquet.floquet_exponents(r, system.period)
+    largest = float(np.abs(mu[0]))
+    payload = {**system_payload(system), "rtol": rtol, "max_multiplier": largest, "stable": largest < 1.0,
+               "multipliers": mu, "multiplier_moduli": np.abs(mu), "floquet_exponents": exponents,
+               "linearised": not system.linear, "seconds": time.perf_counter() - start}
+    note = "" if system.linear else " (linearisation at x = 0)"
+    lines = [f"{system.name}{note}: T = {system.period:.6g} {system.time_unit}, "
+             f"max |mu| = {largest:.6f} ({'stable' if largest < 1.0 else 'UNSTABLE'})"]
+    emit(args, payload, "\n".join(lines + _table(mu, exponents, system.time_unit.split()[0])))
     return 0

@@ -34,7 +34,7 @@ class Mathieu(LinearPeriodicSystem):
 
     n_states = 2
     period = np.pi
-    time_unit = "1 (t of the equation)"
+    time_unit = "t"
     channels = ("a", "q")
 
     def __init__(self, a: float = 1.2, q: float = 0.4, c: float = 0.0):
