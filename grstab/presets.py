@@ -7,6 +7,11 @@ A YAML description names a preset to start from (optional) and overrides any fie
     name: my_rotor
     lag_stiffness: [4.07e4, 4.07e4, 4.07e4, 3.5e4]
     damper: {law: saturated, cl_ratio: 0.2}
+
+Numbers are YAML numbers (not booleans or strings); ``hinge_offset``, ``omega_nominal`` and
+``damper_v_limit`` take one number, the hub fields one or two, ``damper_law`` one law or one per
+blade. ``name`` defaults to the file's stem. A file has at most :data:`MAX_DESCRIPTION_BYTES`;
+:func:`load_rotor` reports every problem as one line naming the file and the field.
 """
 from __future__ import annotations
 
