@@ -288,3 +288,11 @@ def test_damaged_profile_in_the_header_is_damage_not_a_foreign_file(sample, tmp_
         BagReader(bag)
     (report,) = recover(bag)
     assert report.lost_count == 0 and _read(bag) == _all(sample[1])
+
+
+def test_recovering_one_file_counts_its_losses_from_its_bag(sample, tmp_path):
+    bag = copy_bag(sample[0], tmp_path)
+    path = bag / "bad_0.mcap"
+    path.write_bytes(path.read_bytes()[:sample[1][3]["index"].chunk_start_offset + 5])
+    (report,) = recover(path)
+    assert report.original_count == len(_all(sample[1])) and report.lost_count == len(_all(sample[1][3:]))

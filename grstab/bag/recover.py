@@ -89,17 +89,21 @@ def recover(path: str | os.PathLike) -> list[FileRecovery]:
     then rewrite metadata.yaml (for a single file: when its directory is a bag that lists it)."""
     path = pathlib.Path(path)
     if path.is_file():
-        bag_dir, files = path.parent, [path]
+        bag_dir, files, scans = path.parent, [path], check(path).files
+        try:  # the count metadata.yaml of the file's bag gives it, if any
+            expected = {pathlib.PurePath(f["path"]).name: f["message_count"]
+                        for f in metadata.read(bag_dir).get("files") or []}
+        except BagError:
+            expected = {}
     elif path.is_dir():
         bag_dir, files = path, bag_files(path)
         if not files:
             raise BagError(f"{path} holds no .mcap files: nothing to recover")
+        found = check(path)
+        scans, expected = found.files, found.expected_counts
     else:
         raise BagError(f"{path} does not exist")
-    found = check(bag_dir) if path.is_dir() else None
-    expected = found.expected_counts if found else {}
     report = []
-    scans = found.files if found else [check(path).files[0]]
     for scan in scans:
         if scan.intact:
             report.append(FileRecovery(scan.path, False, scan.salvaged_count, 0, scan.original_count))

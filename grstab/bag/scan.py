@@ -164,7 +164,8 @@ class FileScan:
     @property
     def intact(self) -> bool:
         """Nothing damaged, finished, and the summary trustworthy."""
-        return not self.damage and self.summary_state in ("ok", "unverified") and not self.tail_bytes
+        return (not self.damage and self.summary_state in ("ok", "unverified") and not self.tail_bytes
+                and not self.unknown_channel_count)
 
     @property
     def original_count(self) -> int | None:
