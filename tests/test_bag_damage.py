@@ -121,6 +121,8 @@ def test_damaged_summary_is_rebuilt_from_the_data_section(sample, tmp_path, caps
     with pytest.raises(BagError, match="summary section is damaged"):
         BagReader(bag)
     assert _run(capsys, "bag", "check", str(bag))[0] == 1
+    code, out, _ = _run(capsys, "bag", "info", str(bag))  # unreadable as it is: info says why
+    assert code == 1 and "summary at byte" in out and "summary CRC mismatch" in out
     code, out, err = _run(capsys, "bag", "recover", str(bag))  # used to fail: topic has more than one channel
     assert code == 0, err
     assert "0 lost" in out and "also damaged, and rebuilt: summary" in out

@@ -24,7 +24,17 @@ DAMAGED = 1
 
 def info(path: str, as_json: bool) -> int:
     verdict = check(path)
-    with BagReader(path) as reader:
+    try:
+        reader = BagReader(path)
+    except BagError:
+        if verdict.intact:
+            raise
+        if as_json:
+            print(json.dumps({"intact": False, "integrity": verdict.to_dict()}, indent=2))
+        else:  # what cannot be read, and why
+            print("\n".join(verdict.lines()))
+        return DAMAGED
+    with reader:
         summary = {
             "files": [str(p) for p in reader.files],
             "message_count": reader.message_count,
@@ -34,6 +44,7 @@ def info(path: str, as_json: bool) -> int:
                               "qos": [q.to_dict() for q in t.offered_qos_profiles]}
                        for name, t in reader.topics.items()},
             "intact": verdict.intact,
+            "integrity": verdict.to_dict(),
         }
     if as_json:
         print(json.dumps(summary, indent=2))
