@@ -115,8 +115,8 @@ def discretize(a, b, c, d, h: float, method: str = "foh") -> DiscreteLTP:
 
 
 def discretize_ltp(ltp: UncertainLTP, n_h: int, method: str = "foh") -> DiscreteLTP:
-    """Discretise the uncertain rotor LTP on ``n_h`` equal sub-intervals of one period, ``A, B, C, D``
-    taken at the start ``k h`` of each."""
+    """Discretise the uncertain rotor LTP (or any :class:`grstab.lft.PeriodicLFT`) on ``n_h`` equal
+    sub-intervals of one period, ``A, B, C, D`` taken at the start ``k h`` of each."""
     return discretize(*ltp.matrices(ltp.sample_azimuths(n_h)), ltp.period / n_h, method)
 
 
@@ -273,23 +273,26 @@ class DiscretisationErrors:
     reference_n_h: int
     reference_max_multiplier: np.ndarray
     nominal_margin: float
+    relative: bool = True  # False: error_percent holds absolute errors of max|mu| (not percent)
 
 
 def discretisation_errors(ltp: UncertainLTP, deltas, methods=METHODS, n_h=(10, 30, 100),
-                          reference_n_h: int = 100) -> DiscretisationErrors:
+                          reference_n_h: int = 100, relative: bool = True) -> DiscretisationErrors:
     """Compare ``prod_k A_dp(k, Delta)`` of each method and ``n_h`` with the switched monodromy
-    ``R_a(Delta)`` over the perturbations ``deltas`` (shape (q, p)); see :class:`DiscretisationErrors`."""
+    ``R_a(Delta)`` over the perturbations ``deltas`` (shape (q, p)); see :class:`DiscretisationErrors`.
+    ``ltp``: an :class:`UncertainLTP` or any LFT with its interface (:class:`grstab.lft.PeriodicLFT`).
+    ``relative=False``: absolute errors, for a nominal without a stability margin."""
     deltas = np.atleast_2d(np.asarray(deltas, dtype=float))
     reference = max_multiplier(ltp.switched_monodromy(deltas, reference_n_h))
     margin = 1.0 - float(max_multiplier(ltp.switched_monodromy(np.zeros(ltp.p), reference_n_h)))
-    if margin <= 0.0:
+    if relative and margin <= 0.0:
         raise ValueError(f"rotor: the nominal rotor is not stable at omega = {ltp.omega} rad/s "
                          f"(margin {margin:.3g}); the relative error table needs a positive margin")
     errors = np.empty((len(methods), len(n_h)))
     for i, method in enumerate(methods):
         for j, count in enumerate(n_h):
             approx = max_multiplier(closed_loop_product(discretize_ltp(ltp, count, method), deltas))
-            errors[i, j] = 100.0 * np.max(np.abs(approx - reference)) / margin
+            errors[i, j] = np.max(np.abs(approx - reference)) * (100.0 / margin if relative else 1.0)
     return DiscretisationErrors(methods=tuple(methods), n_h=tuple(int(c) for c in n_h), error_percent=errors,
                                 deltas=deltas, reference_n_h=int(reference_n_h),
-                                reference_max_multiplier=reference, nominal_margin=margin)
+                                reference_max_multiplier=reference, nominal_margin=margin, relative=bool(relative))

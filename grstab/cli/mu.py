@@ -11,10 +11,11 @@ import math
 import numpy as np
 
 from ..lifting import METHODS
-from ..margin import mu_margin
+from ..margin import lft_margin, mu_margin
 from . import CliError
-from .common import (add_blades_argument, add_json_argument, add_limit_arguments, add_rotor_arguments, check_cost,
-                     emit, integration_cost, lifted_mu_cost, parse_blades, parse_float, rotor_from_args, rotor_rate)
+from .common import (add_blades_argument, add_json_argument, add_limit_arguments, add_rotor_arguments,
+                     add_system_arguments, check_cost, emit, integration_cost, lifted_mu_cost, parse_blades, parse_float,
+                     rotor_from_args, rotor_rate, system_from_args, system_payload, system_rate)
 
 UNCERTAIN = ("stiffness", "damping", "both")
 
@@ -39,6 +40,7 @@ def register(subparsers) -> None:
                         help="largest max|delta_i| searched for a destabilising perturbation (default 2)")
     add_json_argument(parser)
     add_limit_arguments(parser)
+    add_system_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -74,30 +76,17 @@ def _aging_summary(args) -> str | None:
     return "; ".join(args.aging) if getattr(args, "aging", None) else None
 
 
-def run(args) -> int:
-    rotor, omega = rotor_from_args(args)
-    if args.uncertain not in UNCERTAIN:
-        raise CliError(f"--uncertain: expected stiffness, damping or both, got {args.uncertain!r}")
+def _settings(args) -> tuple[int, int, float]:
     if args.method not in METHODS:
         raise CliError(f"--method: expected one of {', '.join(METHODS)}, got {args.method!r}")
-    n_h = _positive_int(args.nh, "--nh", 1)
-    grid = _positive_int(args.grid, "--grid", 3)
-    search_limit = _positive_float(args.search_limit, "--search-limit")
-    blades = parse_blades(args.blades, rotor.n_blades)
-    p = (rotor.n_blades if blades is None else len(blades)) * (2 if args.uncertain == "both" else 1)
-    floquet_check = integration_cost(rotor.n_states, rotor_rate(rotor, omega), 2.0 * math.pi / omega)
-    check_cost(args, lifted_mu_cost(p, n_h, grid, rotor.n_states) + floquet_check + floquet_check)
-    try:
-        result = mu_margin(rotor, omega, args.uncertain, blades, n_h=n_h, method=args.method,
-                           grid_points=grid, search_limit=search_limit)
-    except RuntimeError as exc:  # an internal consistency check of the bounds failed: say so, in one line
-        raise CliError(f"mu: {exc}") from None
+    return (_positive_int(args.nh, "--nh", 1), _positive_int(args.grid, "--grid", 3),
+            _positive_float(args.search_limit, "--search-limit"))
+
+
+def _result_payload(result, search_limit: float, grid: int) -> dict:
+    """The keys of the margin itself, shared by the rotor and --system outputs."""
     timings = result.timings
-    channels = [{"parameter": parameter, "blade": k + 1} for parameter, k in result.channels]
-    found = bool(np.all(np.isfinite(result.worst_delta)))
-    payload = {
-        "rotor": rotor.name, "omega_rad_s": omega, "period_s": 2.0 * math.pi / omega, "aging": _aging_summary(args),
-        "uncertain": result.uncertain, "blades": [k + 1 for k in result.blades], "channels": channels,
+    return {
         "n_h": result.n_h, "method": result.method, "search_limit": search_limit, "grid_points": grid,
         "mu_upper": result.mu_upper, "mu_lower": result.mu_lower, "margin": result.margin,
         "bound_gap": result.bound_gap, "worst_delta": result.worst_delta,
@@ -111,8 +100,69 @@ def run(args) -> int:
         "timings_s": {"lifting": timings.lifting, "lower_bound": timings.lower_bound,
                       "upper_bound": timings.upper_bound, "floquet": timings.floquet},
     }
+
+
+def run(args) -> int:
+    system = system_from_args(args)
+    if system is not None:
+        return run_system(args, system)
+    rotor, omega = rotor_from_args(args)
+    if args.uncertain not in UNCERTAIN:
+        raise CliError(f"--uncertain: expected stiffness, damping or both, got {args.uncertain!r}")
+    n_h, grid, search_limit = _settings(args)
+    blades = parse_blades(args.blades, rotor.n_blades)
+    p = (rotor.n_blades if blades is None else len(blades)) * (2 if args.uncertain == "both" else 1)
+    floquet_check = integration_cost(rotor.n_states, rotor_rate(rotor, omega), 2.0 * math.pi / omega)
+    check_cost(args, lifted_mu_cost(p, n_h, grid, rotor.n_states) + floquet_check + floquet_check)
+    try:
+        result = mu_margin(rotor, omega, args.uncertain, blades, n_h=n_h, method=args.method,
+                           grid_points=grid, search_limit=search_limit)
+    except RuntimeError as exc:  # an internal consistency check of the bounds failed: say so, in one line
+        raise CliError(f"mu: {exc}") from None
+    channels = [{"parameter": parameter, "blade": k + 1} for parameter, k in result.channels]
+    found = bool(np.all(np.isfinite(result.worst_delta)))
+    payload = {
+        "rotor": rotor.name, "omega_rad_s": omega, "period_s": 2.0 * math.pi / omega, "aging": _aging_summary(args),
+        "uncertain": result.uncertain, "blades": [k + 1 for k in result.blades], "channels": channels,
+        **_result_payload(result, search_limit, grid),
+    }
     payload = {key: _finite_or_none(value) for key, value in payload.items()}
     emit(args, payload, _text(rotor.name, omega, args, result, found, search_limit))
+    return 0
+
+
+def run_system(args, system) -> int:
+    """``grstab mu --system NAME --param ...``: the margin of a system's uncertain part (its
+    channels, each an independent real scalar in the system's own units)."""
+    from ..systems import uncertain_ltp
+
+    if args.uncertain != "stiffness":
+        raise CliError("--uncertain: a rotor option; a --system's uncertain part is its channels")
+    n_h, grid, search_limit = _settings(args)
+    ltp = uncertain_ltp(system)
+    floquet_check = integration_cost(ltp.n + 2 * ltp.p, system_rate(system), system.period)
+    check_cost(args, lifted_mu_cost(ltp.p, n_h, grid, ltp.n) + floquet_check + floquet_check)
+    try:
+        result = lft_margin(ltp, n_h=n_h, method=args.method, grid_points=grid, search_limit=search_limit)
+    except RuntimeError as exc:
+        raise CliError(f"mu: {exc}") from None
+    payload = {**system_payload(system), "channels": [name for name, _ in result.channels],
+               **_result_payload(result, search_limit, grid)}
+    payload = {key: _finite_or_none(value) for key, value in payload.items()}
+    found = bool(np.all(np.isfinite(result.worst_delta)))
+    lines = [f"{system.name}: mu margin for {', '.join(payload['channels'])} ({ltp.p} independent real scalars), "
+             f"lifted model {result.method}, n_h = {result.n_h}",
+             f"  mu upper bound   {result.mu_upper:.6g}   ({result.angles_rad.size} angles evaluated)",
+             f"  mu lower bound   {result.mu_lower:.6g}   (gap {100.0 * result.bound_gap:.2g} %)",
+             f"  margin           stable for every |delta_j| < {result.margin:.6g}"]
+    if found:
+        lines.append("  worst case       " + ", ".join(f"{name} {value:+.6f}" for name, value
+                                                      in zip(payload["channels"], result.worst_delta)))
+        lines.append(f"  Floquet check    max|mu| nominal {result.floquet_max_multiplier_nominal:.6f}, at the worst case "
+                     f"{result.floquet_max_multiplier_at_worst:.6f}: "
+                     f"{'confirmed' if result.floquet_confirmed else 'NOT confirmed'}")
+    lines.append(f"  time             {result.seconds:.3f} s")
+    emit(args, payload, "\n".join(lines))
     return 0
 
 
