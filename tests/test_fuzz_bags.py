@@ -38,12 +38,14 @@ from grstab.bag import BagError, BagReader, BagWriter, recover
 from grstab.bag.check import check
 
 BAG = "fz"
+_ROOTS: list[pathlib.Path] = []  # the base bags' directories, removed at the end
 
 
 @functools.lru_cache(maxsize=None)
 def base_bag(compression: str) -> tuple[pathlib.Path, list]:
     """A two-file bag of small chunks and, per file, its ground truth (see :func:`_truth`)."""
     root = pathlib.Path(tempfile.mkdtemp(prefix=f"fuzzbase_{compression}_"))
+    _ROOTS.append(root)
     with BagWriter(root / BAG, compression=compression, chunk_size=1500, max_file_duration_s=0.3) as writer:
         write_sample(writer, duration_s=0.6)
     files = sorted((root / BAG).glob(f"{BAG}_*.mcap"))
@@ -210,9 +212,8 @@ def test_damaged_bags_read_check_and_recover(case):
 
 
 def teardown_module():
-    for compression in ("zstd", "lz4", "none"):
-        if base_bag.cache_info().currsize:
-            shutil.rmtree(base_bag(compression)[0].parent, ignore_errors=True)
+    for root in _ROOTS:
+        shutil.rmtree(root, ignore_errors=True)
 
 
 @pytest.mark.parametrize("compression", ["zstd", "none"])
