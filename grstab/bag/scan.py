@@ -518,11 +518,10 @@ def _read_summary(scan: FileScan, data) -> None:
     scan.channels.update(summary.channels)
 
 
-def _chunk_times(scan: FileScan, offset: int, chunk: Chunk | None) -> tuple[int | None, int | None]:
-    if scan.summary is not None:
-        for index in scan.summary.chunk_indexes:
-            if index.chunk_start_offset == offset:
-                return index.message_start_time, index.message_end_time
+def _chunk_times(indexes: dict[int, ChunkIndex], offset: int, chunk: Chunk | None) -> tuple[int | None, int | None]:
+    """A chunk's log-time range: from the trusted summary's chunk index, else its own fields if plausible."""
+    if offset in indexes:
+        return indexes[offset].message_start_time, indexes[offset].message_end_time
     if chunk is not None and chunk.message_start_time <= chunk.message_end_time:
         return chunk.message_start_time, chunk.message_end_time
     return None, None
@@ -541,7 +540,7 @@ def _walk(scan: FileScan, data, limit: int) -> None:
         nonlocal indexed, index_ok, last
         if last is not None:
             entries = sorted((c, t, o) for c, recs in indexed.items() for t, o in recs)
-            if last.intact and sorted(last_messages) != entries:
+            if last.intact and indexed and sorted(last_messages) != entries:  # (message indexes are optional)
                 scan.damage.append(Damage("message index", last.end, "the message indexes after the chunk at byte "
                                           f"{last.offset} do not match its messages"))
             elif not last.intact and index_ok and indexed:
@@ -615,12 +614,12 @@ def _walk(scan: FileScan, data, limit: int) -> None:
             try:
                 inner = list(_chunk_records(record))
             except _Bad as exc:
-                start_ns, end_ns = _chunk_times(scan, offset, record)
+                start_ns, end_ns = _chunk_times(indexed_chunks, offset, record)
                 last = ChunkScan(offset, end, start_ns, end_ns, False, str(exc))
                 scan.chunks.append(last)
                 last_messages = []
             else:
-                start_ns, end_ns = _chunk_times(scan, offset, record)
+                start_ns, end_ns = _chunk_times(indexed_chunks, offset, record)
                 last_messages = [(r.channel_id, r.log_time, o) for o, r in inner if isinstance(r, Message)]
                 last = ChunkScan(offset, end, start_ns, end_ns, True, "", len(last_messages),
                                  dict(collections.Counter(c for c, _, _ in last_messages)))
