@@ -298,3 +298,20 @@ def test_recovering_one_file_counts_its_losses_from_its_bag(sample, tmp_path):
     path.write_bytes(path.read_bytes()[:sample[1][3]["index"].chunk_start_offset + 5])
     (report,) = recover(path)
     assert report.original_count == len(_all(sample[1])) and report.lost_count == len(_all(sample[1][3:]))
+
+
+def test_a_bag_of_another_writer_checks_ok(tmp_path, capsys):
+    """No false alarm on an MCAP bag written independently (rosbags' rosbag2 writer)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    string = store.types["std_msgs/msg/String"]
+    with Writer(tmp_path / "other", version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connection = writer.add_connection("/chatter", string.__msgtype__, typestore=store)
+        for i in range(300):
+            writer.write(connection, 1000 + i, store.serialize_cdr(string(data=f"hello {i}" * 20), string.__msgtype__))
+    code, out, _ = _run(capsys, "bag", "check", str(tmp_path / "other"))
+    assert code == 0 and "300 messages" in out
+    (report,) = recover(tmp_path / "other")
+    assert not report.rewritten

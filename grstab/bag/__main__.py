@@ -18,6 +18,7 @@ from .errors import BagError
 from .reader import BagReader
 from .recover import recover
 
+INTACT = "ok (every record checked: chunk CRCs, data-section and summary CRCs where stored, metadata.yaml)"
 DAMAGED = 1
 """Exit code of ``check`` and ``info`` for a bag that is damaged (2 is an error: nothing could be checked)."""
 
@@ -55,7 +56,7 @@ def info(path: str, as_json: bool) -> int:
         durability = ",".join(q["durability"] for q in t["qos"]) or "-"
         print(f"  {name:<28} {t['type']:<40} {t['count']:>8}  {durability}")
     if verdict.intact:
-        print("integrity: ok (every chunk CRC, the summary CRC and metadata.yaml checked)")
+        print(f"integrity: {INTACT}")
         return 0
     print(f"integrity: DAMAGED: {'; '.join(line.strip() for line in verdict.lines()[:-1])}")
     print(f"  `grstab bag check {path}` says what in detail, `grstab bag recover {path}` salvages the intact chunks")
