@@ -69,9 +69,9 @@ class FileRecovery:
         text = f"{self.path}: rebuilt, {self.message_count} messages salvaged"
         text += f", {lost} lost" if lost is not None else ", an unknown number lost" if self.lost or self.dropped_bytes else ""
         stretches = [d for d in self.lost if d.what in ("chunk", "data")]
-        ranges = [d for d in stretches if d.start_ns is not None and d.end_ns is not None]
+        ranges = [d.times() for d in stretches if d.times()]
         if ranges:
-            text += "; lost log time " + ", ".join(f"{d.start_ns / 1e9:.3f}-{d.end_ns / 1e9:.3f} s" for d in ranges)
+            text += "; lost " + ", ".join(ranges)
         if len(stretches) > len(ranges):
             text += f"; {len(stretches) - len(ranges)} damaged stretch(es) of unknown log time"
         others = sorted({d.what for d in self.lost} - {"chunk", "data", "data section"})

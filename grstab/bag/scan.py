@@ -101,10 +101,21 @@ class Damage:
     end_ns: int | None = None
     message_count: int | None = None
 
+    between: bool = False
+    """The times are not the stretch's own but those of the intact chunks around it (either may be None)."""
+
+    def times(self) -> str:
+        """The lost log times in words ("" when unknown)."""
+        start = None if self.start_ns is None else f"{self.start_ns / 1e9:.3f}"
+        end = None if self.end_ns is None else f"{self.end_ns / 1e9:.3f}"
+        if not self.between:
+            return f"log time {start}-{end} s" if start and end else ""
+        if start and end:
+            return f"log time between {start} and {end} s"
+        return f"log time after {start} s" if start else f"log time before {end} s" if end else ""
+
     def describe(self) -> str:
-        times = ""
-        if self.start_ns is not None and self.end_ns is not None:
-            times = f", log time {self.start_ns / 1e9:.3f}-{self.end_ns / 1e9:.3f} s"
+        times = f", {self.times()}" if self.times() else ""
         count = f", {self.message_count} messages" if self.message_count is not None else ""
         return f"{self.what} at byte {self.offset}{times}{count}: {self.problem}"
 
@@ -466,8 +477,21 @@ def _scan(path: pathlib.Path, data) -> FileScan:
     if scan.summary_state.startswith("damaged"):
         scan.damage.append(Damage("summary", scan.summary_start or scan.footer_at,
                                   scan.summary_state.split(": ", 1)[1]))
+    _bound(scan)
     _count(scan)
     return scan
+
+
+def _bound(scan: FileScan) -> None:
+    """Damaged stretches of unknown times get the times of the intact chunks around them."""
+    intact = [c for c in scan.chunks if c.intact and c.start_ns is not None]
+    for damage in scan.damage:
+        if damage.what in ("chunk", "data") and (damage.start_ns is None or damage.end_ns is None):
+            before = [c.end_ns for c in intact if c.offset < damage.offset]
+            after = [c.start_ns for c in intact if c.offset > damage.offset]
+            damage.start_ns = max(before) if before else None
+            damage.end_ns = min(after) if after else None
+            damage.between = True
 
 
 def _read_summary(scan: FileScan, data) -> None:
