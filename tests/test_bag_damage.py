@@ -315,3 +315,15 @@ def test_a_bag_of_another_writer_checks_ok(tmp_path, capsys):
     assert code == 0 and "300 messages" in out
     (report,) = recover(tmp_path / "other")
     assert not report.rewritten
+
+
+def test_damage_of_unknown_times_is_placed_between_the_intact_chunks(sample, tmp_path):
+    bag = copy_bag(sample[0], tmp_path)
+    path = bag / "bad_0.mcap"
+    chunks = [c["index"] for c in sample[1]]
+    path.write_bytes(path.read_bytes()[:chunks[4].chunk_start_offset])  # killed: no summary to tell the times
+    _flip(path, chunks[2].chunk_start_offset + 3, 7)  # and chunk 2's length broken: its own times unreadable
+    (report,) = recover(bag)
+    assert (f"lost log time between {chunks[1].message_end_time / 1e9:.3f} and "
+            f"{chunks[3].message_start_time / 1e9:.3f} s") in report.describe()
+    assert _read(bag) == _all([c for i, c in enumerate(sample[1]) if i in (0, 1, 3)])
