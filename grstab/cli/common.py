@@ -315,24 +315,24 @@ def machine_memory_bytes() -> float:
     return limit
 
 
-def _limit(args, option: str, env: str, default) -> tuple[float, str]:
-    """The value of ``option`` (or of ``env``, or the default) and where it came from."""
+def _limit(args, option: str, env: str, default) -> float:
+    """The value of ``option``, else of the environment variable ``env``, else ``default()``."""
     text = getattr(args, option.lstrip("-").replace("-", "_"), None)
     source = option
     if text is None and os.environ.get(env):
         text, source = os.environ[env], f"${env}"
     if text is None:
-        return default(), "default"
+        return default()
     value = parse_float(text, source)
     if not value > 0.0:
         raise CliError(f"{source}: must be positive, got {value:g}")
-    return value, source
+    return value
 
 
 def limits(args) -> tuple[float, float]:
     """``(seconds, bytes)``: the time and memory limits of this run."""
-    seconds, _ = _limit(args, "--max-seconds", MAX_SECONDS_ENV, lambda: DEFAULT_MAX_SECONDS)
-    gigabytes, _ = _limit(args, "--max-memory-gb", MAX_MEMORY_ENV, lambda: machine_memory_bytes() / 1e9)
+    seconds = _limit(args, "--max-seconds", MAX_SECONDS_ENV, lambda: DEFAULT_MAX_SECONDS)
+    gigabytes = _limit(args, "--max-memory-gb", MAX_MEMORY_ENV, lambda: machine_memory_bytes() / 1e9)
     return seconds, 1e9 * gigabytes
 
 
