@@ -247,9 +247,11 @@ def test_player_says_a_non_bag_file_is_not_a_bag(tmp_path):
     assert "recover" not in line  # the old hint told to recover the file's parent directory
 
 
-def test_every_rotor_state_of_the_sample_is_in_some_chunk(sample):
-    assert sum(1 for t, _, _ in _all(sample[1]) if t == "/gr/rotor_state") == 200 and len(sample[1]) >= 5
-    assert ROTOR_STATE == TOPICS["/gr/rotor_state"][0]
+def test_the_sample_has_every_message_in_its_chunks(sample):
+    """The ground truth the tests above index into: five or more chunks holding all 238 messages."""
+    assert len(_all(sample[1])) == 238 and len(sample[1]) >= 5
+    with BagReader(sample[0]) as reader:
+        assert reader.message_count == 238 and reader.topics[ROTOR_STATE].message_count == 200
 
 
 def test_file_that_metadata_yaml_does_not_list_is_reported(sample, tmp_path, capsys):
