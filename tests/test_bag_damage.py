@@ -16,7 +16,7 @@ from mcap.records import Message
 from mcap.stream_reader import StreamReader
 from rosbags.rosbag2 import Reader as Rosbag2Reader
 
-from bag_samples import ROTOR_STATE, TOPICS, rosbags_read, write_sample
+from bag_samples import TOPICS, rosbags_read, write_sample
 from grstab.bag import BagError, BagReader, BagWriter, recover
 from grstab.bag.__main__ import main as bag_main
 from grstab.cli import plot
@@ -251,7 +251,7 @@ def test_the_sample_has_every_message_in_its_chunks(sample):
     """The ground truth the tests above index into: five or more chunks holding all 238 messages."""
     assert len(_all(sample[1])) == 238 and len(sample[1]) >= 5
     with BagReader(sample[0]) as reader:
-        assert reader.message_count == 238 and reader.topics[ROTOR_STATE].message_count == 200
+        assert reader.message_count == 238 and reader.topics["/gr/rotor_state"].message_count == 200
 
 
 def test_file_that_metadata_yaml_does_not_list_is_reported(sample, tmp_path, capsys):
