@@ -108,7 +108,7 @@ def test_not_a_bag(tmp_path):
     with pytest.raises(BagError, match="does not exist"):
         BagReader(tmp_path / "nowhere")
     (tmp_path / "empty").mkdir()
-    with pytest.raises(BagError, match="is not a bag: it holds neither metadata.yaml nor .mcap files"):
+    with pytest.raises(BagError, match="is not a bag: it has no metadata.yaml and no .mcap file"):
         BagReader(tmp_path / "empty")
     (tmp_path / "killed").mkdir()
     (tmp_path / "killed" / "killed_0.mcap").write_bytes(b"\x89MCAP0\r\n")

@@ -93,7 +93,7 @@ def check(path) -> BagCheck:
         problems.append(str(exc).removeprefix(f"{path}: "))
     if not files:
         if info is None:
-            raise BagError(f"{path} is not a bag: it holds neither {metadata.FILE_NAME} nor .mcap files")
+            raise BagError(f"{path} is not a bag: it has no {metadata.FILE_NAME} and no .mcap file")
         problems.append("it holds no .mcap file")
     scans = [scan_file(f, lenient=True) for f in files]
     if info is not None:

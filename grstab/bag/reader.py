@@ -200,7 +200,7 @@ class BagReader:
         self.path = pathlib.Path(path)
         if self.path.is_dir():
             if not (self.path / metadata.FILE_NAME).exists() and not bag_files(self.path):
-                raise BagError(f"{self.path} is not a bag: it holds neither {metadata.FILE_NAME} nor .mcap files")
+                raise BagError(f"{self.path} is not a bag: it has no {metadata.FILE_NAME} and no .mcap file")
             info = metadata.read(self.path)
             if info["storage_identifier"] != metadata.STORAGE_IDENTIFIER:
                 raise BagError(f"{self.path} uses storage {info['storage_identifier']!r}; only "
