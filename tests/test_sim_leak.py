@@ -1,0 +1,136 @@
+"""gr_sim_node's publishing path keeps no memory per published sample (issue 10: +1.55 MiB/min,
+~26 B per sample at 1 kHz, reported by an adversarial trial's 9-minute soak).
+
+The node runs in this process (``SimNode`` on the default context, unpaced) and publishes to a
+keep_all reader in another process (like the monitor or the recorder). The test counts what stays allocated per published sample, not RSS and not time:
+Python heap blocks (``sys.getallocatedblocks``) and the bytes malloc has handed out and not got
+back (``mallinfo2``: every arena, including the middleware's threads).
+
+The keep_all writer history has to fill up first: when a reader falls behind, the writer keeps
+every unacknowledged sample (up to the middleware's resource limits) and its sample pool grows to
+that size once; that is bounded and looks like a leak in a short RSS trace. So the reader is held
+still (SIGSTOP) until the simulator is blocked by back-pressure (``_publish_state``'s retry path has run),
+then released; only after that is anything counted, over normal publishing and a second stall.
+"""
+import ctypes
+import gc
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from ros_helpers import isolated_ros_env, stop_node
+
+pytestmark = pytest.mark.dds
+
+DOMAIN_ID = 86
+MEASURED_SAMPLES = 30_000
+LEAK_BYTES_PER_SAMPLE = 26  # what the trial saw; the bound below is a fifth of it
+
+
+class _MallInfo2(ctypes.Structure):
+    _fields_ = [(name, ctypes.c_size_t) for name in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks",
+                                                     "fsmblks", "uordblks", "fordblks", "keepcost")]
+
+
+def malloc_in_use() -> int:
+    """Bytes allocated by malloc and not freed (small-block arenas + mmap'd blocks), all arenas."""
+    libc = ctypes.CDLL("libc.so.6")
+    libc.mallinfo2.restype = _MallInfo2
+    info = libc.mallinfo2()
+    return info.uordblks + info.hblkhd
+
+
+# A keep_all reliable reader of /gr/rotor_state in its own process (like the monitor or the recorder)
+# that only counts; SIGSTOP holds it still (it stops acknowledging: back-pressure), SIGCONT releases it.
+READER = """
+import rclpy
+from gr_stability_msgs.msg import RotorState
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+rclpy.init()
+node = rclpy.create_node("sim_leak_reader")
+node.create_subscription(RotorState, "/gr/rotor_state", lambda msg: None,
+                         QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+"""
+
+
+@pytest.fixture
+def sim_with_reader():
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from gr_sim.sim_node import SimNode
+
+    env = isolated_ros_env(DOMAIN_ID)
+    reader = subprocess.Popen([sys.executable, "-c", READER], env=env, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)
+    saved = dict(os.environ)
+    os.environ.update(env)  # the loopback profile and the discovery settings are read at init
+    rclpy.init(args=["--ros-args", "-p", "real_time:=false", "-p", "time_scale:=0.0",
+                     "-p", "wait_for_subscribers:=1"], domain_id=DOMAIN_ID)
+    node = SimNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        yield node, executor, reader
+    finally:
+        reader.send_signal(signal.SIGCONT)
+        stop_node(reader)
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+        os.environ.clear()
+        os.environ.update(saved)
+
+
+def published(node) -> int:
+    return round(node.sim.time * node.rate_hz)
+
+
+def spin_until(executor, predicate, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        if predicate():
+            return True
+    return False
+
+
+def stall(node, executor, reader) -> None:
+    """Hold the reader until the simulator's writes block (the retry path runs), then release it."""
+    reader.send_signal(signal.SIGSTOP)
+    before = node._stalled_writes
+    try:
+        assert spin_until(executor, lambda: node._stalled_writes > before, 60.0), "no back-pressure"
+    finally:
+        reader.send_signal(signal.SIGCONT)
+
+
+def test_publishing_keeps_nothing_per_sample(sim_with_reader):
+    node, executor, reader = sim_with_reader
+    assert spin_until(executor, lambda: published(node) > 2000, 60.0), "the simulator did not start"
+    stall(node, executor, reader)  # the writer history reaches its limit: its pool is at full size
+    start_samples = published(node)
+    assert spin_until(executor, lambda: published(node) >= start_samples + 5000, 120.0)  # settle after the stall
+
+    gc.collect()
+    blocks0, bytes0, samples0 = sys.getallocatedblocks(), malloc_in_use(), published(node)
+    assert spin_until(executor, lambda: published(node) >= samples0 + MEASURED_SAMPLES // 2, 120.0)
+    stall(node, executor, reader)  # the retry path again, inside the measurement
+    assert spin_until(executor, lambda: published(node) >= samples0 + MEASURED_SAMPLES, 120.0)
+    gc.collect()
+    samples = published(node) - samples0
+    blocks = sys.getallocatedblocks() - blocks0
+    grown = malloc_in_use() - bytes0
+
+    assert node._stalled_writes >= 2 and reader.poll() is None
+    # one leaked Python object per sample would be >= 1 block per sample
+    assert blocks < 0.02 * samples, f"{blocks} Python heap blocks more after {samples} samples"
+    assert grown < LEAK_BYTES_PER_SAMPLE / 5 * samples, \
+        f"malloc in use grew by {grown} B over {samples} samples ({grown / samples:.1f} B per sample)"
