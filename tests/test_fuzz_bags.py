@@ -13,8 +13,9 @@ Invariants:
 - the counts add up: salvaged + lost = the original count wherever recover states one, and that
   count is the true one.
 
-``GRSTAB_FUZZ_EXAMPLES=N`` runs N examples instead of 120 (about 50 s here). The ground truth (chunk extents, the messages of each chunk) comes from the mcap library's own
-readers on the undamaged files, not from grstab's scanner.
+``GRSTAB_FUZZ_EXAMPLES=N`` runs N examples instead of 120 (docs/bags.md has the times). The ground
+truth (chunk extents, the messages of each chunk) comes from the mcap library's own readers on the
+undamaged files, not from grstab's scanner.
 """
 import functools
 import io
@@ -173,7 +174,8 @@ def _read_all(path):
         return [(m.topic, m.log_time_ns, m.publish_time_ns, m.data) for m in reader.messages(decode=False)]
 
 
-@settings(max_examples=int(os.environ.get("GRSTAB_FUZZ_EXAMPLES", "120")), deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(max_examples=int(os.environ.get("GRSTAB_FUZZ_EXAMPLES", "120")), deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(damage())
 def test_damaged_bags_read_check_and_recover(case):
     compression, index, kind, params = case

@@ -40,8 +40,8 @@ class BagCheck:
             out.append(f"{scan.path}: DAMAGED ({scan.salvaged_count} messages in intact chunks"
                        + (f" of {scan.original_count}" if scan.original_count is not None else "") + ")")
             if not scan.finished:
-                out.append(f"  no footer or summary: an unfinished recording"
-                           + (f", {scan.tail_bytes} bytes at the end hold no complete record" if scan.tail_bytes else ""))
+                tail = f", {scan.tail_bytes} bytes at the end hold no complete record" if scan.tail_bytes else ""
+                out.append(f"  no footer or summary: an unfinished recording{tail}")
             for damage in scan.damage:
                 out.append(f"  {damage.describe()}")
             if scan.unknown_channel_count:
@@ -52,9 +52,10 @@ class BagCheck:
             out.append(f"{self.path}: ok")
         else:
             damaged = sum(not f.intact for f in self.files)
-            out.append(f"{self.path}: damaged ({damaged} of {len(self.files)} file(s)"
-                       + (", metadata" if self.problems else "")
-                       + f"); `grstab bag recover {self.path}` salvages every intact chunk")
+            what = [f"{damaged} of {len(self.files)} file(s)"] if damaged else []
+            what += ["metadata.yaml"] if self.problems else []
+            out.append(f"{self.path}: damaged ({', '.join(what)}); `grstab bag recover {self.path}` salvages every "
+                       f"intact chunk and rebuilds metadata.yaml")
         return out
 
     def to_dict(self) -> dict:
@@ -70,7 +71,8 @@ class BagCheck:
 
 
 def _verified(scan: FileScan) -> str:
-    parts = [f"{len(scan.chunks)} chunk CRC{'' if len(scan.chunks) == 1 else 's'}", "summary CRC" if scan.summary_state == "ok" else "summary (no CRC)"]
+    parts = [f"{len(scan.chunks)} chunk CRC{'' if len(scan.chunks) == 1 else 's'}",
+             "summary CRC" if scan.summary_state == "ok" else "summary (no CRC)"]
     if scan.data_crc == "ok":
         parts.insert(1, "data-section CRC")
     return f"{scan.salvaged_count} messages; " + ", ".join(parts) + " checked"

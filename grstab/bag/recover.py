@@ -67,7 +67,10 @@ class FileRecovery:
             return f"{self.path}: {self.message_count} messages (complete): every CRC checks out, kept as it is"
         lost = self.lost_count
         text = f"{self.path}: rebuilt, {self.message_count} messages salvaged"
-        text += f", {lost} lost" if lost is not None else ", an unknown number lost" if self.lost or self.dropped_bytes else ""
+        if lost is not None:
+            text += f", {lost} lost"
+        elif self.lost or self.dropped_bytes:
+            text += ", an unknown number lost"
         stretches = [d for d in self.lost if d.what in ("chunk", "data")]
         ranges = [d.times() for d in stretches if d.times()]
         if ranges:
