@@ -73,9 +73,9 @@ class FileRecovery:
             text += ", an unknown number lost"
         stretches = [d for d in self.lost if d.what in ("chunk", "data")]
         ranges = [d.times() for d in stretches if d.times()]
-        if ranges:
+        if ranges and lost != 0:  # (a damaged stretch may have held message indexes only)
             text += "; lost " + ", ".join(ranges)
-        if len(stretches) > len(ranges):
+        if len(stretches) > len(ranges) and lost != 0:
             text += f"; {len(stretches) - len(ranges)} damaged stretch(es) of unknown log time"
         others = sorted({d.what for d in self.lost} - {"chunk", "data", "data section"})
         if others:

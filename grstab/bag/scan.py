@@ -560,11 +560,12 @@ def _walk(scan: FileScan, data, limit: int) -> None:
     index_ok = True
     indexed_chunks = {i.chunk_start_offset: i for i in (scan.summary.chunk_indexes if scan.summary else [])}
 
-    def close_chunk():
+    def close_chunk(complete: bool = True):
+        """The last chunk's message indexes are all read (``complete``: not cut short by damage)."""
         nonlocal indexed, index_ok, last
         if last is not None:
             entries = sorted((c, t, o) for c, recs in indexed.items() for t, o in recs)
-            if last.intact and indexed and sorted(last_messages) != entries:  # (message indexes are optional)
+            if complete and last.intact and indexed and sorted(last_messages) != entries:  # (indexes are optional)
                 scan.damage.append(Damage("message index", last.end, "the message indexes after the chunk at byte "
                                           f"{last.offset} do not match its messages"))
             elif not last.intact and index_ok and indexed:
@@ -574,7 +575,7 @@ def _walk(scan: FileScan, data, limit: int) -> None:
     def damaged_stretch(start: int, problem: str) -> int | None:
         """Record a damaged stretch from ``start``; the offset to go on from (None: nothing more)."""
         nonlocal last
-        close_chunk()
+        close_chunk(complete=False)
         found = _resync(data, start + 1, limit)
         stop = found[0] if found else limit
         # a chunk the trusted summary lists inside the stretch is damaged itself: say which
@@ -618,7 +619,7 @@ def _walk(scan: FileScan, data, limit: int) -> None:
             problem = f"a {type(record).__name__} record inside the data section"
         if problem is not None:
             if scan.summary_state == "absent" and _resync(data, offset + 1, limit) is None:
-                close_chunk()
+                close_chunk(complete=False)
                 scan.tail_bytes = limit - offset  # an unfinished recording ends in a partial record
                 return
             if scan.header is None and offset == len(MAGIC):
