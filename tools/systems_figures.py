@@ -20,7 +20,7 @@ import scipy.special  # noqa: E402
 
 from grstab import floquet, lce  # noqa: E402
 from grstab.systems import get_system  # noqa: E402
-from grstab.systems.sweep import parameter_map, plot, write_csv  # noqa: E402
+from grstab.systems.sweep import parameter_map, plot  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -28,7 +28,6 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 def mathieu(out: pathlib.Path) -> None:
     a, q = np.linspace(-2.0, 12.0, 281), np.linspace(0.0, 6.0, 121)
     pmap = parameter_map(lambda **p: get_system("mathieu", **p), "a", a, "q", q, n_h=200)
-    write_csv(pmap, out / "mathieu_ince_strutt.csv")
     qs = np.linspace(0.0, 6.0, 121)
     curves = [(f"a_{m}(q)", scipy.special.mathieu_a(m, qs), qs) for m in range(5)]
     curves += [(f"b_{m}(q)", scipy.special.mathieu_b(m, qs), qs) for m in range(1, 5)]
