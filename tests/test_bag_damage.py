@@ -329,3 +329,16 @@ def test_damage_of_unknown_times_is_placed_between_the_intact_chunks(sample, tmp
     assert (f"lost log time between {chunks[1].message_end_time / 1e9:.3f} and "
             f"{chunks[3].message_start_time / 1e9:.3f} s") in report.describe()
     assert _read(bag) == _all([c for i, c in enumerate(sample[1]) if i in (0, 1, 3)])
+
+
+@pytest.mark.parametrize("field", ["entry", "length"])
+def test_damaged_message_index_loses_nothing_and_is_one_finding(sample, tmp_path, capsys, field):
+    bag = copy_bag(sample[0], tmp_path)
+    index = sample[1][2]["index"]
+    at = min(index.message_index_offsets.values())  # the first message index record after chunk 2
+    _flip(bag / "bad_0.mcap", at + 9 + 2 + 4 + 3 if field == "entry" else at + 9 + 2, 1)  # a timestamp, the length
+    code, out, _ = _run(capsys, "bag", "check", str(bag))
+    assert code == 1 and sum(line.startswith("  ") for line in out.splitlines()) == 1, out
+    (report,) = recover(bag)
+    assert report.lost_count == 0 and "lost log time" not in report.describe()
+    assert _read(bag) == _all(sample[1])
