@@ -157,6 +157,24 @@ def test_damped_mathieu_obeys_liouville_and_hill():
                                hill_exponents(system), atol=1e-8)
 
 
+def test_mathieu_lifted_model_and_inverse_tustin_frequency():
+    """The lifted damped Mathieu model (foh, n_h = 60): its A_ has the accurate Floquet multipliers
+    (foh: prod A_d = R_a, second order), and the inverse-Tustin model's poles s map back to them by
+    z = (1 + s T / 2) / (1 - s T / 2) (spec 2.4)."""
+    system = Mathieu(a=2.5, q=0.5, c=0.1)
+    lifted = lifting.lifted_lft(lifting.discretize_ltp(uncertain_ltp(system), 60, "foh"))
+    accurate = floquet.multipliers(floquet.system_monodromy(system))
+    np.testing.assert_allclose(floquet.multipliers(lifted.a_), accurate, atol=2e-4)
+    poles = np.linalg.eigvals(lifting.inverse_tustin(lifted).a)
+    z = (1 + poles * np.pi / 2) / (1 - poles * np.pi / 2)
+    np.testing.assert_allclose(np.sort_complex(z), np.sort_complex(np.linalg.eigvals(lifted.a_)), atol=1e-10)
+    # the continuous poles of the accurate multipliers, s = (2 / T) (z - 1) / (z + 1)
+    np.testing.assert_allclose(np.sort_complex(poles), np.sort_complex((2 / np.pi) * (accurate - 1) / (accurate + 1)),
+                               atol=1e-3)
+    theta = np.abs(np.angle(accurate[0]))
+    assert lifting.theta_from_omega_c(lifting.omega_c_from_theta(theta, np.pi), np.pi) == pytest.approx(theta, abs=1e-12)
+
+
 # --- blade flapping (spec 03, Tamer and Masarati Fig. 1) ----------------------------------------
 
 MUS = [0.0, 0.4, 0.8, 1.2, 1.6]
