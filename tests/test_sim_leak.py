@@ -18,10 +18,11 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
-from ros_helpers import isolated_ros_env, stop_node
+from ros_helpers import isolated_ros_env, stop_node, wait_until
 
 pytestmark = pytest.mark.dds
 
@@ -134,3 +135,49 @@ def test_publishing_keeps_nothing_per_sample(sim_with_reader):
     assert blocks < 0.02 * samples, f"{blocks} Python heap blocks more after {samples} samples"
     assert grown < LEAK_BYTES_PER_SAMPLE / 5 * samples, \
         f"malloc in use grew by {grown} B over {samples} samples ({grown / samples:.1f} B per sample)"
+
+
+def rclpy_wake_callbacks() -> int:
+    """Live wake-up lambdas of rclpy's spin_once_until_future_complete (each holds a cell and a tuple)."""
+    gc.collect()
+    return sum(1 for o in gc.get_objects() if type(o).__name__ == "function"
+               and "spin_once_until_future_complete" in getattr(o, "__qualname__", ""))
+
+
+def test_spinning_until_finished_keeps_nothing_per_wake_up():
+    """The cause of issue 10's leak: the node is spun until its ``finished`` future completes, and
+    rclpy's ``spin_until_future_complete`` adds a callback to that future on every wake-up (100 per
+    second at the 10 ms tick) and keeps them until it completes: ~1.5 MiB/min for a node without
+    ``duration_s``. ``node_main.spin_until_finished`` (what every node's main spins with) must not."""
+    import rclpy
+
+    from grstab.ros import node_main
+    from gr_sim.sim_node import SimNode
+
+    env = isolated_ros_env(DOMAIN_ID + 1)
+    saved = dict(os.environ)
+    os.environ.update(env)
+    rclpy.init(args=["--ros-args", "-p", "real_time:=false", "-p", "time_scale:=1.0", "-p", "duration_s:=12.0"],
+               domain_id=DOMAIN_ID + 1)
+    node = SimNode()
+    spinner = threading.Thread(target=node_main.spin_until_finished, args=(node, node.finished), daemon=True)
+    try:
+        spinner.start()
+        assert wait_until(lambda: node.sim.time >= 2.0, 60.0, 0.1), "the simulator did not start"
+        gc.collect()
+        callbacks0, blocks0, samples0 = rclpy_wake_callbacks(), sys.getallocatedblocks(), published(node)
+        assert wait_until(lambda: node.sim.time >= 8.0, 60.0, 0.1)
+        callbacks, blocks, samples = rclpy_wake_callbacks(), sys.getallocatedblocks(), published(node)
+        assert not node.finished.done()
+        samples -= samples0
+        assert callbacks - callbacks0 <= 1, f"{callbacks - callbacks0} wake-up callbacks more after {samples} samples"
+        assert blocks - blocks0 < 0.1 * samples, f"{blocks - blocks0} Python heap blocks more after {samples} samples"
+        spinner.join(60.0)
+        assert node.finished.done() and not spinner.is_alive()  # and it still returns when finished
+    finally:
+        node.finished.set_result(True) if not node.finished.done() else None
+        spinner.join(10.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        os.environ.clear()
+        os.environ.update(saved)

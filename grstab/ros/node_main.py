@@ -39,6 +39,23 @@ def one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
+def spin_until_finished(node, finished) -> None:
+    """Spin ``node`` on the global executor until the future ``finished`` is done (or shutdown).
+
+    Not ``rclpy.spin_until_future_complete``: rclpy 7.1 (Jazzy) adds a wake-up done-callback to the
+    future on *every* executor wake-up and keeps them all until the future completes, so a node
+    that runs until stopped (gr_sim_node without ``duration_s``: 100 wake-ups/s) grew by ~1.5
+    MiB/min (issue 10; tests/test_sim_leak.py). ``finished`` is completed by the node's own
+    callbacks, so checking it after each one is enough."""
+    executor = rclpy.get_global_executor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not finished.done():
+            executor.spin_once()
+    finally:
+        executor.remove_node(node)
+
+
 def run(node_class, args=None) -> int:
     """Run one node of ``node_class`` (see the module docstring); returns the exit code."""
     argv = list(sys.argv if args is None else args)
@@ -66,7 +83,7 @@ def run(node_class, args=None) -> int:
         if finished is None:
             rclpy.spin(node)
         else:
-            rclpy.spin_until_future_complete(node, finished)
+            spin_until_finished(node, finished)
             if finished.done():
                 node.on_finished()
     except (KeyboardInterrupt, ExternalShutdownException):
