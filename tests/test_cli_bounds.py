@@ -9,7 +9,7 @@ import scipy.integrate
 
 from grstab import floquet, lce, stability_map
 from grstab.cli import CliError, common, lift_check, main, map as map_cli, mu as mu_cli
-from grstab.cli.common import (MAX_MEMORY_ENV, MAX_SECONDS_ENV, Cost, integration_cost, parse_range_spec, rotor_rate,
+from grstab.cli.common import (MAX_MEMORY_ENV, MAX_SECONDS_ENV, Cost, integration_cost, parse_range_spec, rotor_rates,
                                stepping_cost)
 from grstab.presets import hammond1974, sanches2013
 
@@ -97,6 +97,13 @@ def test_overflowing_speeds_are_one_line(capsys, no_compute, argv):
     assert "the model's matrices overflow" in one_line_error(capsys, argv)
 
 
+@pytest.mark.parametrize("command", ["floquet", "mu", "lce", "lift-check"])
+def test_speeds_beyond_double_precision_are_one_line(capsys, no_compute, command):
+    # at 1e20 rad/s the blades' centrifugal stiffness is 1e18 times the hub's: the integrator never finishes
+    err = one_line_error(capsys, [command, "--omega", "1e20"])
+    assert "--omega: the model's time scales span a factor" in err and "more than double precision resolves" in err
+
+
 @pytest.mark.parametrize("argv, fragment", [
     (["map", "--omega-range", "30:32:2", "--delta-range", "-2:0:3", "-o", "x.png"], "--delta-range: a relative"),
     (["lift-check", "--delta-range", "-1.5:1:3"], "--delta-range: a relative deviation must be finite and >= -1"),
@@ -120,7 +127,7 @@ def test_deviation_range_accepts_minus_one():
     (["analyze-bag", "b", "--damper", "x"], "grstab: analyze-bag: argument --damper: invalid choice"),
     ([], "grstab: the following arguments are required: COMMAND; see grstab --help"),
     (["nope"], "grstab: argument COMMAND: invalid choice: 'nope'"),
-    (["map"], "grstab: map: the following arguments are required: --omega-range"),
+    (["map"], "grstab: map: the following arguments are required: -o/--output"),
     (["floquet", "--preset", "a", "--rotor", "b"], "grstab: floquet: argument --rotor: not allowed with argument --preset"),
     (["map", "--nh", "x", "--omega-range", "1:2:2", "--delta-range", "0:1:2", "-o", "x"], "grstab: map: argument --nh: invalid int value: 'x'"),
     (["mu", "--bogus", "1"], "grstab: unrecognized arguments: --bogus 1"),
@@ -155,6 +162,7 @@ def test_memory_error_is_a_one_line_error(capsys, monkeypatch):
 @pytest.mark.parametrize("rotor, omega, rtol", [
     (sanches2013(), 10 * np.pi, 1e-10), (sanches2013(), np.pi, 1e-10), (sanches2013(), 0.1 * np.pi, 1e-6),
     (sanches2013(), 0.01, 1e-10), (hammond1974(), 20.7, 1e-10), (hammond1974(), 207.0, 1e-3),
+    (sanches2013(), 1e12, 1e-10), (sanches2013(), 1e14, 1e-10),
 ])
 def test_integration_estimate_is_within_a_factor_of_three_of_the_step_count(monkeypatch, rotor, omega, rtol):
     counted = {}
@@ -167,7 +175,8 @@ def test_integration_estimate_is_within_a_factor_of_three_of_the_step_count(monk
 
     monkeypatch.setattr(floquet, "solve_ivp", counting)
     floquet.monodromy(rotor, omega, rtol)
-    estimate = integration_cost(rotor.n_states, rotor_rate(rotor, omega), 2 * np.pi / omega, rtol)
+    fastest, slowest = rotor_rates(rotor, omega)
+    estimate = integration_cost(rotor.n_states, fastest, 2 * np.pi / omega, rtol, slowest)
     steps = float(estimate.size.split()[0])
     assert counted["steps"] / 3 <= steps <= 3 * counted["steps"]
 

@@ -382,34 +382,61 @@ def check_cost(args, cost: Cost) -> None:
         raise CliError(f"{command + ': ' if command else ''}{cost.size} would take {' and '.join(over)}")
 
 
-def fastest_rate(a_stack, option: str = "--omega") -> float:
-    """Largest eigenvalue modulus (1/s) of the state matrices ``a_stack`` (shape (m, n, n)) of a
-    periodic system over its period: the fastest motion an integrator has to follow. CliError when
-    the matrices are not finite (a speed so large that the model's terms overflow)."""
+MAX_TIME_SCALE_SPAN = 1e15
+"""Largest ratio of the fastest to the slowest (non-zero) rate of a model that an integration is
+attempted for: beyond it double precision (eps 2.2e-16) cannot carry both time scales, and the
+adaptive integrator's steps grow without bound (sanches2013 at 1e20 rad/s, a span of 1e19)."""
+
+
+def rate_range(a_stack, option: str = "--omega") -> tuple[float, float]:
+    """``(fastest, slowest)``: the largest and the smallest non-zero eigenvalue modulus (1/s) of
+    the state matrices ``a_stack`` (shape (m, n, n)) of a periodic system over its period; the
+    fastest is the motion an integrator has to follow. CliError when the matrices are not finite
+    (a speed so large that the model's terms overflow) or span more than :data:`MAX_TIME_SCALE_SPAN`."""
     a_stack = np.asarray(a_stack, dtype=float)
     if not np.all(np.isfinite(a_stack)):
         raise CliError(f"{option}: the model's matrices overflow (are not finite) at this speed")
-    return float(np.abs(np.linalg.eigvals(a_stack)).max())
+    moduli = np.abs(np.linalg.eigvals(a_stack)).ravel()
+    fastest = float(moduli.max())
+    nonzero = moduli[moduli > 1e-300]
+    slowest = float(nonzero.min()) if nonzero.size else fastest
+    if fastest > MAX_TIME_SCALE_SPAN * slowest:
+        raise CliError(f"{option}: the model's time scales span a factor {fastest / slowest:.2g} at this speed "
+                       f"(fastest / slowest motion), more than double precision resolves ({MAX_TIME_SCALE_SPAN:g})")
+    return fastest, slowest
 
 
-def rotor_rate(rotor: Rotor, omega: float, option: str = "--omega") -> float:
-    """:func:`fastest_rate` of the rotor's LTP model at ``omega`` (8 azimuths over a revolution)."""
+def fastest_rate(a_stack, option: str = "--omega") -> float:
+    """The fastest rate of :func:`rate_range`."""
+    return rate_range(a_stack, option)[0]
+
+
+def rotor_rates(rotor: Rotor, omega: float, option: str = "--omega") -> tuple[float, float]:
+    """:func:`rate_range` of the rotor's LTP model at ``omega`` (8 azimuths over a revolution)."""
     try:
         with np.errstate(over="ignore", invalid="ignore"):
             a_stack = state_matrix(rotor, np.linspace(0.0, 2.0 * np.pi, 8, endpoint=False), omega)
     except OverflowError:
         a_stack = np.full((1, 1, 1), np.inf)
-    return fastest_rate(a_stack, option)
+    return rate_range(a_stack, option)
 
 
-def integration_cost(n: int, rate: float, period: float, rtol: float = 1e-10) -> Cost:
+def rotor_rate(rotor: Rotor, omega: float, option: str = "--omega") -> float:
+    """The fastest rate of :func:`rotor_rates`."""
+    return rotor_rates(rotor, omega, option)[0]
+
+
+def integration_cost(n: int, rate: float, period: float, rtol: float = 1e-10, slowest: float | None = None) -> Cost:
     """Adaptive DOP853 integration of the ``n x n`` monodromy over ``period`` (s) of a system whose
     fastest rate is ``rate`` (1/s) (:func:`grstab.floquet.ltp_monodromy`). Steps (fitted to the
-    step counts of the presets from 0.01 to 3000 rad/s): accuracy-limited ``min(3x, 40 sqrt(x))``
-    for ``x = rate T`` radians of the fastest motion, at least the explicit method's stability
-    limit ``x / 6``; solve_ivp keeps every step's state."""
+    step counts of the presets from 0.01 to 1e16 rad/s): accuracy-limited ``min(3x, 40 sqrt(x))``
+    for ``x = rate T`` radians of the fastest motion, times ``1 + (span / 1e9)^0.42`` for a span
+    ``rate / slowest`` of time scales (rounding makes the error control work harder), at least the
+    explicit method's stability limit ``x / 6``; solve_ivp keeps every step's state."""
     x = rate * period
-    steps = max(20.0 + min(3.0 * x, 40.0 * math.sqrt(x)) * (1e-10 / rtol) ** 0.125, x / 6.0)
+    span = rate / slowest if slowest else 1.0
+    accuracy = min(3.0 * x, 40.0 * math.sqrt(x)) * (1e-10 / rtol) ** 0.125
+    steps = max((20.0 + accuracy) * (1.0 + (span / 1e9) ** 0.42), x / 6.0)
     seconds = steps * 12 * (FEV_S + FLOP_S * 2 * n**3)
     return Cost(seconds, steps * (n * n + 2) * 8.0 + 1e6, f"{steps:.2g} integration steps")
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import floquet
 from .common import (add_json_argument, add_limit_arguments, add_rotor_arguments, add_system_arguments, check_cost, emit,
-                     integration_cost, parse_float, rotor_from_args, rotor_rate, system_from_args, system_payload,
+                     integration_cost, parse_float, rotor_from_args, rotor_rates, system_from_args, system_payload,
                      system_rate)
 
 
@@ -45,7 +45,8 @@ def run(args) -> int:
         return run_system(args, system)
     rotor, omega = rotor_from_args(args)
     rtol = _rtol(args)
-    check_cost(args, integration_cost(rotor.n_states, rotor_rate(rotor, omega), floquet.rotor_period(omega), rtol))
+    fastest, slowest = rotor_rates(rotor, omega)
+    check_cost(args, integration_cost(rotor.n_states, fastest, floquet.rotor_period(omega), rtol, slowest))
     start = time.perf_counter()
     period = floquet.rotor_period(omega)
     r = floquet.monodromy(rotor, omega, rtol=rtol)

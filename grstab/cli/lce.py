@@ -9,7 +9,7 @@ import numpy as np
 from .. import floquet, lce
 from . import CliError
 from .common import (add_json_argument, add_limit_arguments, add_rotor_arguments, add_system_arguments, check_cost, emit,
-                     integration_cost, parse_float, parse_list, rotor_from_args, rotor_rate, stepping_cost,
+                     integration_cost, parse_float, parse_list, rotor_from_args, rotor_rates, stepping_cost,
                      system_from_args, system_payload, system_rate)
 
 RK4_STABLE = 2.5
@@ -115,14 +115,14 @@ def run(args) -> int:
         raise CliError(f"--duration: {duration} s is shorter than 4 time steps ({dt:.3g} s each)")
     state0 = np.zeros(rotor.n_states)
     state0[2] = np.deg2rad(parse_float(args.perturbation, "--perturbation"))
-    rate = rotor_rate(rotor, omega)
+    rate, slowest = rotor_rates(rotor, omega)
     if dt * rate > RK4_STABLE:
         raise CliError(f"--steps-per-rev: {steps} steps per revolution (dt = {dt:.3g} s) are too few for the "
                        f"fastest motion ({rate:.3g} 1/s): RK4 diverges; give at least "
                        f"{math.ceil(steps * dt * rate / RK4_STABLE)}")
     cost = stepping_cost((duration + transient) / dt, rotor.n_states)
     if all(law == "linear" for law in rotor.damper_law):  # the Floquet comparison
-        cost = cost + integration_cost(rotor.n_states, rate, period)
+        cost = cost + integration_cost(rotor.n_states, rate, period, slowest=slowest)
     check_cost(args, cost)
 
     start = time.perf_counter()

@@ -15,7 +15,7 @@ from ..margin import lft_margin, mu_margin
 from . import CliError
 from .common import (add_blades_argument, add_json_argument, add_limit_arguments, add_rotor_arguments,
                      add_system_arguments, check_cost, emit, integration_cost, lifted_mu_cost, parse_blades, parse_float,
-                     rotor_from_args, rotor_rate, system_from_args, system_payload, system_rate)
+                     rotor_from_args, rotor_rates, system_from_args, system_payload, system_rate)
 
 UNCERTAIN = ("stiffness", "damping", "both")
 
@@ -112,7 +112,8 @@ def run(args) -> int:
     n_h, grid, search_limit = _settings(args)
     blades = parse_blades(args.blades, rotor.n_blades)
     p = (rotor.n_blades if blades is None else len(blades)) * (2 if args.uncertain == "both" else 1)
-    floquet_check = integration_cost(rotor.n_states, rotor_rate(rotor, omega), 2.0 * math.pi / omega)
+    fastest, slowest = rotor_rates(rotor, omega)
+    floquet_check = integration_cost(rotor.n_states, fastest, 2.0 * math.pi / omega, slowest=slowest)
     check_cost(args, lifted_mu_cost(p, n_h, grid, rotor.n_states) + floquet_check + floquet_check)
     try:
         result = mu_margin(rotor, omega, args.uncertain, blades, n_h=n_h, method=args.method,
