@@ -35,6 +35,7 @@ import os
 import pathlib
 import re
 import shlex
+import struct
 import subprocess
 import sys
 import time
@@ -121,8 +122,12 @@ def check_bag(bag_dir: pathlib.Path, expected: int) -> dict:
 
     stamps = []
     with BagReader(bag_dir) as reader:
-        for m in reader.messages("/gr/rotor_state"):
-            stamps.append(m.message.header.stamp.sec * 1_000_000_000 + m.message.header.stamp.nanosec)
+        # the header stamp straight from the CDR bytes (4-byte encapsulation, then int32 sec,
+        # uint32 nanosec): decoding millions of whole messages in Python would take minutes
+        for m in reader.messages("/gr/rotor_state", decode=False):
+            little = m.data[1] & 1
+            sec, nanosec = struct.unpack_from("<iI" if little else ">iI", m.data, 4)
+            stamps.append(sec * 1_000_000_000 + nanosec)
         truth = sum(1 for _ in reader.messages("/gr/sim/truth", decode=False))
         outputs = {t: sum(1 for _ in reader.messages(t, decode=False))
                    for t in ("/gr/stability/lce", "/gr/stability/margin", "/diagnostics")}
@@ -222,10 +227,14 @@ def main(argv=None) -> int:
     procs = {"gr_sim_node": sim, **procs}
     print(f"soak: {args.minutes:g} min, output {out}", file=sys.stderr, flush=True)
 
-    samples = []  # (t_s, name, rss_mib, cpu_s)
+    samples = []  # (t_s, name, rss_mib, cpu_s), also written to samples.csv as they come
+    csv_file = open(out / "samples.csv", "w", newline="")
+    csv_writer = csv.writer(csv_file)
+    csv_writer.writerow(["t_s", "process", "rss_mib", "cpu_s"])
     t0 = time.monotonic()
     next_sample = t0
     rc_sim = None
+    written = 0
     try:
         while True:
             now = time.monotonic()
@@ -239,6 +248,9 @@ def main(argv=None) -> int:
                     rss, cpu = rss_mib(child), cpu_seconds(child)
                     if rss is not None and cpu is not None:
                         samples.append((t, "gr_monitor_node mu worker", rss, cpu))
+                csv_writer.writerows(samples[written:])
+                csv_file.flush()
+                written = len(samples)
                 next_sample += args.interval
                 if len(samples) and int(t) % 300 < args.interval:
                     last = {n: r for _, n, r, _ in samples[-len(procs) - 2:]}
@@ -261,10 +273,8 @@ def main(argv=None) -> int:
         watcher.close()
     load_end = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
 
-    with open(out / "samples.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["t_s", "process", "rss_mib", "cpu_s"])
-        w.writerows(samples)
+    csv_writer.writerows(samples[written:])
+    csv_file.close()
 
     warm = args.warmup_minutes * 60.0
     table = []
