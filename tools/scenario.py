@@ -115,11 +115,19 @@ def _stop(proc: subprocess.Popen, timeout: float) -> int:
 RECORDED_OUTPUTS = ("/gr/stability/lce", "/gr/stability/margin", "/gr/blade_health", "/diagnostics")
 
 
+# Localhost only, sockets included: the loopback Fast DDS profile (docs/security.md) with the
+# SYSTEM_DEFAULT discovery range (with LOCALHOST, rmw_fastrtps_cpp adds an unrestricted UDP transport).
+DDS_PROFILE = pathlib.Path(__file__).resolve().parents[1] / "dds" / "fastdds_localhost.xml"
+LOOPBACK_DDS = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT", "FASTRTPS_DEFAULT_PROFILES_FILE": str(DDS_PROFILE),
+                "FASTDDS_DEFAULT_PROFILES_FILE": str(DDS_PROFILE)}
+
+
 def _graph_node(domain_id: int):
     """An rclpy context and node on ``domain_id`` with the nodes' discovery settings."""
     import rclpy
 
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # as the nodes (read by rclpy.init)
+    os.environ.update(LOOPBACK_DDS)  # as the nodes (read by rclpy.init)
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id)
     return context, rclpy.create_node("scenario_runner", context=context)
@@ -186,9 +194,10 @@ def run(name: str, bag_dir: pathlib.Path, domain_id: int = 87, time_scale: float
         raise FileExistsError(f"{bag_dir} exists; refusing to overwrite a bag")
     logs = bag_dir.parent / f"{bag_dir.name}.logs"
     logs.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), **LOOPBACK_DDS,
                PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0")
     env.pop("ROS_STATIC_PEERS", None)
+    env.pop("ROS_LOCALHOST_ONLY", None)
     scale = scenario.time_scale if time_scale is None else time_scale
 
     def say(text):
