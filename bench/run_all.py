@@ -48,7 +48,11 @@ def main() -> int:
         "Timings on this 2-core machine vary with other load; ratios within a section were measured "
         "side by side in the same run.\n\n"
     )
-    args.output.write_text(header + "\n".join(sections))
+    # the soak section is written by bench/soak.py (an hour on its own, not part of this run): keep it
+    previous = args.output.read_text() if args.output.exists() else ""
+    begin, end = previous.find("<!-- soak:begin -->"), previous.find("<!-- soak:end -->")
+    soak = previous[begin:end + len("<!-- soak:end -->")] + "\n" if 0 <= begin < end else ""
+    args.output.write_text(header + "\n".join(sections) + ("\n" + soak if soak else ""))
     print(f"run_all: wrote {args.output}", file=sys.stderr)
     return 1 if failed else 0
 
