@@ -262,3 +262,14 @@ def test_cli_system_errors_are_one_line(capsys, argv, message):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+def test_the_python_example_of_docs_systems_md_runs(capsys):
+    import pathlib
+    import re
+
+    text = (pathlib.Path(__file__).resolve().parents[1] / "docs" / "systems.md").read_text()
+    exec(re.search(r"```python\n(.*?)```", text, re.S).group(1), {})
+    printed = capsys.readouterr().out.split("\n")
+    # its pendulum is the damped Mathieu equation a = 2.5, q = 0.5, c = 0.1: Liouville gives the modulus
+    assert float(printed[0]) == pytest.approx(np.exp(-0.1 * np.pi / 2), rel=1e-8)
