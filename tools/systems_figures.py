@@ -2,7 +2,7 @@
 blade-flapping LCEs against the advance ratio, and the tail-rotor LCEs against delta_3 with and
 without freeplay.
 
-    python tools/systems_figures.py [--out docs/img] [--only mathieu,flapping,tail_rotor]
+    python tools/systems_figures.py [--out docs/img] [--only mathieu,flapping,tail_rotor,flutter_band]
 
 Prints the numbers quoted in docs/systems.md (run after `. ros2_ws/env.sh`).
 """
@@ -130,15 +130,32 @@ def tail_rotor(out: pathlib.Path) -> None:
     print()
 
 
+def flutter_band(out: pathlib.Path) -> None:
+    """Where the partly engaged pitch link flutters: the linear blade with the link stiffness scaled
+    by a fraction of k_theta (the describing-function view of the freeplay), numpy eigenvalues."""
+    fractions = np.linspace(0.0, 1.0, 401)
+    print("## Tail rotor, partly engaged link (no freeplay law; stiffness = fraction x k_theta): unstable fractions")
+    print("| delta_3 (deg) | largest real part (1/rad) | unstable for fractions |")
+    print("|---|---|---|")
+    for d3 in np.arange(0.0, 46.0, 5.0):
+        system = get_system("tail_rotor_freeplay", delta3_deg=float(d3), delta_fp_deg=0.0)
+        growth = np.array([np.linalg.eigvals(system.engaged_matrix(f)).real.max() for f in fractions])
+        band = fractions[growth > 0]
+        where = f"{band.min():.4f} - {band.max():.4f}" if band.size else "none"
+        print(f"| {d3:g} | {growth.max():+.4f} | {where} |")
+    print()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(ROOT / "docs" / "img"))
-    parser.add_argument("--only", default="mathieu,flapping,tail_rotor")
+    parser.add_argument("--only", default="mathieu,flapping,tail_rotor,flutter_band")
     args = parser.parse_args()
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for name in args.only.split(","):
-        {"mathieu": mathieu, "flapping": flapping, "tail_rotor": tail_rotor}[name.strip()](out)
+        {"mathieu": mathieu, "flapping": flapping, "tail_rotor": tail_rotor,
+         "flutter_band": flutter_band}[name.strip()](out)
 
 
 if __name__ == "__main__":
