@@ -171,7 +171,7 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
             elif 0.0 < result.margin and t < th.forecast_warn_s:
                 findings.append((WARN, text))
     values += [("time_to_instability_s", _fmt(soonest.time_to_instability_s if soonest else math.inf, ".2f")),
-               ("time_to_instability_std_s", _fmt(soonest.time_to_instability_std_s if soonest else math.nan, ".2f")),
+               ("time_to_instability_std_s", _fmt(soonest.time_to_instability_std_s if soonest else math.inf, ".2f")),
                ("time_to_error_s", _fmt(min((m.forecast.time_to_error_s for m in margins.values() if m.forecast),
                                             default=math.inf), ".2f"))]
     if not converged and not margins and not findings:

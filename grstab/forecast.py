@@ -53,7 +53,7 @@ class MarginForecast:
 
     ``margin``: first-order margin now (relative; < 0: past the boundary); ``margin_std``: its
     1-sigma uncertainty; ``margin_rate`` (1/s) and ``margin_rate_std``; ``time_to_instability_s``
-    and ``time_to_instability_std_s`` (s; ``inf`` / ``nan`` when the margin is not falling
+    and ``time_to_instability_std_s`` (s; both ``inf`` when the margin is not falling
     significantly); ``time_to_error_s``: until the margin is below ``margin_error`` (0 when it is
     already; ``inf`` when not falling); ``driving_blade``: 1-based blade whose deviation since the
     check takes the most margin (``g_k delta_now,k``; 0: none takes any).
@@ -92,7 +92,7 @@ def forecast(plane: BoundaryPlane, identified, margin_error: float, rate_sigma: 
     delta_now = (1.0 + dev) / base - 1.0
     scale = float(np.sum(np.abs(g * (1.0 + delta_now))))
     if not (scale > 0.0 and math.isfinite(plane.margin)):
-        return MarginForecast(plane.uncertain, plane.margin, math.nan, 0.0, math.nan, math.inf, math.nan, math.inf)
+        return MarginForecast(plane.uncertain, plane.margin, math.nan, 0.0, math.nan, math.inf, math.inf, math.inf)
     weight = g / (base * scale)  # d margin / d d_k
     margin = (plane.margin * float(np.sum(np.abs(g))) - float(g @ delta_now)) / scale
     loss = g * delta_now  # the margin each blade's change since the check takes
@@ -103,7 +103,7 @@ def forecast(plane: BoundaryPlane, identified, margin_error: float, rate_sigma: 
     margin_rate_std = float(np.sqrt(np.sum((weight * finite_rate_std) ** 2)))
     falling = margin_rate < 0.0 and -margin_rate > rate_sigma * margin_rate_std
     if not falling:
-        return MarginForecast(plane.uncertain, margin, margin_std, margin_rate, margin_rate_std, math.inf, math.nan,
+        return MarginForecast(plane.uncertain, margin, margin_std, margin_rate, margin_rate_std, math.inf, math.inf,
                               0.0 if margin < margin_error else math.inf, driving)
     speed = -margin_rate
     remaining = max(margin, 0.0)

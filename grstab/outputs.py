@@ -166,7 +166,9 @@ def margin_fields(report: MarginReport) -> dict:
             "discretization": report.discretization, "omega": float(report.omega),
             "nominal_stiffness_deviation": _floats(report.nominal_stiffness_deviation),
             "nominal_damping_deviation": _floats(report.nominal_damping_deviation),
-            "compute_time": float(r.seconds)}
+            "compute_time": float(r.seconds),
+            "time_to_instability_s": float(report.time_to_instability_s),
+            "time_to_instability_std_s": float(report.time_to_instability_std_s)}
 
 
 def diagnostics_fields(statuses: Iterable[Status], stamp_s: float, hardware_id: str,

@@ -142,7 +142,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   0.0, 3600.0),
     ParameterSpec("margin_min_spacing_s", 2.0, "s",
                   "least data time between event-triggered mu checks (moved rotor, low margin)", 0.0, 3600.0),
-    ParameterSpec("margin_event_sigma", 3.0, "-",
+    ParameterSpec("margin_event_sigma", 4.0, "-",
                   "a mu check is triggered when an identified deviation has moved by this many standard "
                   "deviations since the last check", 0.1, 100.0),
     ParameterSpec("n_h", 30, "-", "lifting: sub-intervals per rotor period", 4, 400),
@@ -306,7 +306,7 @@ class MarginReport:
     def time_to_instability_std_s(self) -> float:
         if self.result.floquet_max_multiplier_nominal >= 1.0:
             return 0.0
-        return self.forecast.time_to_instability_std_s if self.forecast else math.nan
+        return self.forecast.time_to_instability_std_s if self.forecast else math.inf
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ takes about half a second; between checks the monitor reads the margin to first 
 - ``period``: ``period_s`` of data time after the last check started;
 - ``change``: an abrupt change was detected (:mod:`grstab.changepoint`): at once;
 - ``moved``: a deviation the last check was made around has moved by more than
-  ``event_sigma`` combined standard deviations since;
+  ``event_sigma`` combined standard deviations, and by at least ``min_move`` (1 %), since;
 - ``low_margin``: the first-order margin is below the WARN threshold (the linearisation is least
   trustworthy where it matters most).
 
@@ -173,13 +173,15 @@ class MarginScheduler:
 
     ``period_s``: regular checks (0: none, and no event checks either); ``min_spacing_s``:
     between event-triggered check starts; ``event_sigma``: how far (in combined standard
-    deviations) a deviation must move to trigger one; ``first_check_after_s``: identification
+    deviations) a deviation must move to trigger one, ``min_move`` how much at least (relative);
+    ``first_check_after_s``: identification
     data needed for the first check.
     """
 
-    def __init__(self, period_s: float, min_spacing_s: float = 2.0, event_sigma: float = 3.0,
-                 first_check_after_s: float = 2.0):
+    def __init__(self, period_s: float, min_spacing_s: float = 2.0, event_sigma: float = 4.0,
+                 first_check_after_s: float = 2.0, min_move: float = 0.01):
         self.period_s = float(period_s)
+        self.min_move = float(min_move)
         self.min_spacing_s = float(min_spacing_s)
         self.event_sigma = float(event_sigma)
         self.first_check_after_s = float(first_check_after_s)
@@ -225,7 +227,7 @@ class MarginScheduler:
         for now_dev, now_std, was_dev, was_std in (
                 (identified.stiffness_deviation, identified.stiffness_std, before.stiffness_deviation, before.stiffness_std),
                 (identified.damping_deviation, identified.damping_std, before.damping_deviation, before.damping_std)):
-            spread = np.hypot(now_std, was_std)
-            if np.any(np.abs(now_dev - was_dev) > self.event_sigma * spread):
+            moved = np.abs(now_dev - was_dev)
+            if np.any((moved > self.event_sigma * np.hypot(now_std, was_std)) & (moved >= self.min_move)):
                 return True
         return False

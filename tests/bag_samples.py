@@ -67,7 +67,7 @@ def margin(i: int) -> dict:
             "critical_frequency": 12.3, "critical_angle": 0.4, "floquet_max_multiplier_nominal": 0.98,
             "floquet_max_multiplier_at_worst": 1.0, "floquet_confirmed": True, "n_h": 32, "discretization": "tustin",
             "omega": 30.0, "nominal_stiffness_deviation": [0.0] * 4, "nominal_damping_deviation": [0.0] * 4,
-            "compute_time": 0.25}
+            "compute_time": 0.25, "time_to_instability_s": 40.0 - i, "time_to_instability_std_s": 2.5}
 
 
 def blade_health(i: int) -> dict:

@@ -47,13 +47,18 @@ SCENARIOS = {
         "sanches2013, all four lag stiffnesses drift +0.15 %/s from t = 5 s (true onset near +8.3 %, t ~ 60 s)",
         duration_s=70.0,
         # the demo's installed params files (what `ros2 launch gr_monitor grstab.launch.py` takes too):
-        # the drift; a 5 s identification window (lag 2.5 s behind the drift) and a check every 4 s of data
+        # the drift, and the monitor at its defaults
         params_files={"sim": ("gr_sim", "sim_demo.yaml"), "monitor": ("gr_monitor", "monitor_demo.yaml")}),
+    "damping_drift": Scenario(
+        "sanches2013, all four lag dampers drift -0.5 %/s from t = 5 s (true onset near -19.8 %, t ~ 44 s)",
+        duration_s=50.0,
+        sim={"preset": "sanches2013", "damping_aging": FOUR("drift:start=5,rate=-0.005")},
+        monitor={"preset": "sanches2013"}),
     "damper_failure": Scenario(
         "sanches2013, blade 3's lag damper fails (dC = -1) at t = 10 s",
         duration_s=35.0,
         sim={"preset": "sanches2013", "damping_aging": ["const:0", "const:0", "step:t=10,value=-1", "const:0"]},
-        monitor={"preset": "sanches2013", "id_window_s": 5.0, "margin_period_s": 5.0}),
+        monitor={"preset": "sanches2013"}),
     "limit_cycle": Scenario(
         "hammond1974, saturated lag dampers, C_L = 0.05 C_d, unforced from a 0.01 deg lag: a limit cycle "
         "(largest LCE ~ 0, WARN)",

@@ -37,3 +37,9 @@ float64[] nominal_stiffness_deviation
 float64[] nominal_damping_deviation
 # Wall-clock time the check took, in s.
 float64 compute_time
+# Forecast from the identified deviations' trend when the check finished: time until this margin
+# reaches 0 (s) and its 1-sigma uncertainty; both inf when the margin is not falling
+# significantly, 0 when the identified rotor is already unstable. Between checks the stability
+# status carries the live forecast (keys time_to_instability_s, time_to_instability_std_s).
+float64 time_to_instability_s
+float64 time_to_instability_std_s
