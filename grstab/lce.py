@@ -34,7 +34,7 @@ from scipy.linalg import lapack
 
 from .floquet import expm_stack
 from .model import Rotor, jacobian, ltp_matrices
-from .simulate import RotorSimulator, SpeedProfile, _rk4
+from .simulate import RotorSimulator, SpeedProfile
 
 METHODS = ("cn", "expm")
 REGIMES = ("stable", "limit_cycle", "unstable", "unknown")
@@ -347,21 +347,25 @@ def _step_counts(duration: float, transient: float, dt: float) -> tuple[int, int
 
 
 def _lce_chunked(jacobians, n_transient: int, n_total: int, dt: float, n_exponents, *, method, pair_tol,
-                 history, state_scale, chunk_steps) -> LCEResult:
+                 history, state_scale, chunk_steps, propagators=None) -> LCEResult:
     """Drive :func:`lce_along_trajectory` over steps ``[0, n_total)`` in chunks, the first
-    ``n_transient`` steps only aligning the basis. ``jacobians(start, stop)`` -> (stop-start, n, n)."""
+    ``n_transient`` steps only aligning the basis. ``jacobians(start, stop)`` -> (stop-start, n, n);
+    or, with ``propagators(start, stop)`` (the steps' STMs), :func:`lce_from_propagators`."""
     if int(chunk_steps) != chunk_steps or chunk_steps < 1:
         raise ValueError(f"chunk_steps: must be a positive integer, got {chunk_steps}")
+
+    def run(start, stop, **options):
+        if propagators is not None:
+            return lce_from_propagators(propagators(start, stop), dt, n_exponents, method=method, **options)
+        return lce_along_trajectory(jacobians(start, stop), dt, n_exponents, method=method, **options)
+
     basis, result, runs = None, None, []
     for start in range(0, n_transient, chunk_steps):
-        part = lce_along_trajectory(jacobians(start, min(start + chunk_steps, n_transient)), dt, n_exponents,
-                                    method=method, basis=basis, state_scale=state_scale)
+        part = run(start, min(start + chunk_steps, n_transient), basis=basis, state_scale=state_scale)
         basis = part.basis
     for start in range(n_transient, n_total, chunk_steps):
-        result = lce_along_trajectory(jacobians(start, min(start + chunk_steps, n_total)), dt, n_exponents,
-                                      method=method, basis=basis if result is None else None,
-                                      continue_from=result, pair_tol=pair_tol, history=history,
-                                      state_scale=state_scale)
+        result = run(start, min(start + chunk_steps, n_total), basis=basis if result is None else None,
+                     continue_from=result, pair_tol=pair_tol, history=history, state_scale=state_scale)
         runs.append(result.history)
     if history and len(runs) > 1:
         result = LCEResult(**{**result.__dict__, "history": np.concatenate(runs)})
@@ -406,8 +410,26 @@ def rotor_lce(rotor: Rotor, state0, duration: float, dt: float, n_exponents: int
     return RotorLCE(lce=result, t=t, states=states)
 
 
+TRAJECTORY_METHODS = METHODS + ("rk4",)
+"""Step propagators of :func:`system_lce`: ``"rk4"`` is the exact derivative of the RK4 step that
+makes the trajectory (the stages' Jacobians chained), so the exponents are those of the discrete
+trajectory itself: a limit cycle's zero exponent is zero at any step, where ``"cn"`` and
+``"expm"`` (the Jacobian held over the step) carry a second-order bias."""
+
+
+def _rk4_tangents(system, t, states, stages, dt) -> np.ndarray:
+    """``d x_{j+1} / d x_j`` of RK4 steps from ``t`` (m,), ``states`` (m, n) with the stage states
+    ``stages`` (m, 3, n) (``x + h k1/2``, ``x + h k2/2``, ``x + h k3``); shape (m, n, n)."""
+    eye = np.eye(states.shape[-1])
+    k1 = system.jacobian(t, states)
+    k2 = system.jacobian(t + 0.5 * dt, stages[:, 0]) @ (eye + 0.5 * dt * k1)
+    k3 = system.jacobian(t + 0.5 * dt, stages[:, 1]) @ (eye + 0.5 * dt * k2)
+    k4 = system.jacobian(t + dt, stages[:, 2]) @ (eye + dt * k3)
+    return eye + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
 def system_lce(system, state0, duration: float, dt: float, n_exponents: int | None = None, *,
-               transient: float = 0.0, method: str = "cn", pair_tol: float = DEFAULT_PAIR_TOL,
+               transient: float = 0.0, method: str = "rk4", pair_tol: float = DEFAULT_PAIR_TOL,
                history: bool = False, state_scale=None, chunk_steps: int = 4096) -> TrajectoryLCE:
     """Exponents along a trajectory of any system ``x' = f(t, x)`` (the protocol of
     :mod:`grstab.systems`: ``n_states``, ``rhs(t, x)`` and ``jacobian(t, x)``, vectorised over a
@@ -415,22 +437,34 @@ def system_lce(system, state0, duration: float, dt: float, n_exponents: int | No
 
     The trajectory is integrated by fixed-step RK4 (``dt``, in the system's time unit) from
     ``state0`` (n,) at ``t = 0`` for ``transient + duration``; the exponents (1 / time unit) are
-    accumulated over the last ``duration`` with the Jacobian at the end of each step, as in
-    :func:`rotor_lce`. ``state_scale`` (n,): QR coordinates ``D y`` (default: the system's own
-    ``state_scale`` attribute if it has one, else none).
+    accumulated over the last ``duration``. ``method`` (:data:`TRAJECTORY_METHODS`): ``"rk4"``
+    (default) propagates with the derivative of each RK4 step; ``"cn"``/``"expm"`` with the
+    Jacobian at the end of each step, as :func:`rotor_lce`. ``state_scale`` (n,): QR coordinates
+    ``D y`` (default: the system's own ``state_scale`` attribute if it has one, else none).
     """
+    if method not in TRAJECTORY_METHODS:
+        raise ValueError(f"method: {method!r} is not one of {TRAJECTORY_METHODS}")
     n_steps, n_transient = _step_counts(duration, transient, dt)
     state = np.asarray(state0, dtype=float)
     if state.shape != (system.n_states,) or not np.all(np.isfinite(state)):
         raise ValueError(f"state0: expected {system.n_states} finite values, got shape {state.shape}")
     total = n_transient + n_steps
     states = np.empty((total + 1, state.shape[0]))
+    stages = np.empty((total, 3, state.shape[0])) if method == "rk4" else None
     states[0] = state
-    for j in range(total):
+    half = 0.5 * dt
+    for j in range(total):  # classical RK4 (grstab.simulate), keeping the stage states
         t = j * dt
-        taus = (t, t + 0.5 * dt, t + dt)
-        state = _rk4(lambda s, stage: system.rhs(taus[stage], s), state, dt)
+        k1 = system.rhs(t, state)
+        x2 = state + half * k1
+        k2 = system.rhs(t + half, x2)
+        x3 = state + half * k2
+        k3 = system.rhs(t + half, x3)
+        x4 = state + dt * k3
+        state = state + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + system.rhs(t + dt, x4))
         states[j + 1] = state
+        if stages is not None:
+            stages[j] = (x2, x3, x4)
     if not np.all(np.isfinite(states[-1])):
         raise ValueError(f"system {system.name!r}: the trajectory diverged (non-finite state); reduce dt or the "
                          "initial state")
@@ -439,10 +473,14 @@ def system_lce(system, state0, duration: float, dt: float, n_exponents: int | No
     def jacobians(start, stop):  # step j ends at sample j + 1
         return system.jacobian(t_all[start + 1:stop + 1], states[start + 1:stop + 1])
 
+    def tangents(start, stop):
+        return _rk4_tangents(system, t_all[start:stop], states[start:stop], stages[start:stop], dt)
+
     if state_scale is None:
         state_scale = getattr(system, "state_scale", None)
     result = _lce_chunked(jacobians, n_transient, total, dt, n_exponents, method=method, pair_tol=pair_tol,
-                          history=history, state_scale=state_scale, chunk_steps=chunk_steps)
+                          history=history, state_scale=state_scale, chunk_steps=chunk_steps,
+                          propagators=tangents if method == "rk4" else None)
     return TrajectoryLCE(lce=result, t=t_all, states=states)
 
 

@@ -19,10 +19,10 @@ T = 2 * np.pi
 
 
 @functools.lru_cache(maxsize=None)
-def lco_run(delta3_deg, delta_fp_deg=0.1, steps=256, periods=100, transient=150, x0=None):
+def lco_run(delta3_deg, delta_fp_deg=0.1, steps=256, periods=100, transient=150, x0=None, method="rk4"):
     system = TailRotorFreeplay(delta3_deg=delta3_deg, delta_fp_deg=delta_fp_deg)
     start = system.initial_state if x0 is None else np.deg2rad(np.array(x0))
-    run = lce.system_lce(system, start, periods * T, T / steps, transient=transient * T)
+    run = lce.system_lce(system, start, periods * T, T / steps, transient=transient * T, method=method)
     return system, run
 
 
@@ -63,19 +63,41 @@ def test_without_freeplay_the_blade_is_exponentially_stable(delta3_deg):
 def test_with_freeplay_the_largest_exponent_is_zero_a_limit_cycle(delta3_deg):
     system, run = lco_run(delta3_deg)
     exponents = run.lce.exponents
-    # zero up to the second-order step bias of the tangent propagation (about 0.0033 at 256 steps
-    # per period, see the convergence test), the rest clearly negative
-    assert abs(exponents[0]) < 0.006 and exponents[1] < -0.05
+    # the tangents of the RK4 steps themselves: zero up to the finite averaging time (1e-5 here)
+    assert abs(exponents[0]) < 3e-4 and exponents[1] < -0.05
     amplitude = link_amplitude_deg(system, run.states[-run.lce.steps:])
     assert 0.1 < amplitude < 0.2  # the link swings just past the freeplay (delta_FP = 0.1 deg)
 
 
 def test_zero_exponent_bias_is_second_order_in_the_step():
-    _, coarse = lco_run(30, steps=128, periods=60)
-    _, fine = lco_run(30, steps=256, periods=60)
+    """With the Jacobian held over each step (Crank-Nicolson) the zero exponent carries a bias of
+    second order in the step; with the RK4 step's own derivative it has none."""
+    _, coarse = lco_run(30, steps=128, periods=60, method="cn")
+    _, fine = lco_run(30, steps=256, periods=60, method="cn")
     ratio = coarse.lce.exponents[0] / fine.lce.exponents[0]
-    assert 3.0 < ratio < 5.0  # so the extrapolated exponent is ~0:
+    assert 3.0 < ratio < 5.0 and fine.lce.exponents[0] > 1e-3  # so the extrapolated exponent is ~0:
     assert abs((4 * fine.lce.exponents[0] - coarse.lce.exponents[0]) / 3) < 1e-3
+    _, rk4 = lco_run(30, steps=128, periods=60)
+    assert abs(rk4.lce.exponents[0]) < 3e-4
+    np.testing.assert_allclose(rk4.lce.exponents[1:], fine.lce.exponents[1:], atol=3e-3)
+
+
+def test_rk4_tangents_are_the_derivative_of_the_rk4_step():
+    system, dt = TailRotorFreeplay(delta3_deg=45, mu=0.3), 2 * np.pi / 64
+    x = np.deg2rad(np.array([0.05, 0.08, 0.3, -0.2]))
+    run = lce.system_lce(system, x, 4 * dt, dt, method="rk4")  # the first step's stages, recomputed
+    k1 = system.rhs(0.0, x)
+    stages = np.array([[x + 0.5 * dt * k1, x + 0.5 * dt * system.rhs(0.5 * dt, x + 0.5 * dt * k1), x]])
+
+    def step(x0):
+        return lce.system_lce(system, x0, dt, dt, method="cn").states[1]
+
+    np.testing.assert_allclose(step(x), run.states[1], atol=1e-16)
+    numeric = np.column_stack([(step(x + 1e-8 * e) - step(x - 1e-8 * e)) / 2e-8 for e in np.eye(4)])
+    x2, x3 = stages[0, 0], stages[0, 1]
+    x4 = x + dt * system.rhs(0.5 * dt, x3)
+    tangent = lce._rk4_tangents(system, np.array([0.0]), x[None], np.array([[x2, x3, x4]]), dt)[0]
+    np.testing.assert_allclose(tangent, numeric, atol=1e-7)
 
 
 def test_dead_band_without_coupling_is_stable():
@@ -88,7 +110,7 @@ def test_the_same_orbit_from_several_initial_conditions():
     amplitudes = []
     for x0 in [None, (0.0, 3.0, 0.0, 0.0), (0.05, 0.1, 0.0, 0.2)]:
         system, run = lco_run(30, x0=x0)
-        assert abs(run.lce.exponents[0]) < 0.006
+        assert abs(run.lce.exponents[0]) < 3e-4
         tail = run.states[-run.lce.steps:]
         amplitudes.append((link_amplitude_deg(system, tail), np.rad2deg(np.abs(tail[:, 0]).max())))
     np.testing.assert_allclose(amplitudes, [amplitudes[0]] * 3, rtol=2e-3)

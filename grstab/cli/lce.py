@@ -37,7 +37,9 @@ def register(subparsers) -> None:
     parser.add_argument("--perturbation", default="0.01", metavar="DEG",
                         help="initial lag angle of blade 1 in degrees (default 0.01)")
     parser.add_argument("--exponents", metavar="Q", help="number of leading exponents (economy QR; default all)")
-    parser.add_argument("--method", choices=lce.METHODS, default="cn", help="step propagator (default cn)")
+    parser.add_argument("--method", choices=lce.TRAJECTORY_METHODS,
+                        help="step propagator (default cn; rk4, the derivative of each RK4 step, and its default: "
+                             "a nonlinear --system)")
     parser.add_argument("--pair-tol", default=str(lce.DEFAULT_PAIR_TOL), metavar="1/S",
                         help=f"exponents closer than this are pair-averaged (default {lce.DEFAULT_PAIR_TOL})")
     parser.add_argument("--zero-tol", default="0.01", metavar="1/S",
@@ -126,7 +128,9 @@ def run(args) -> int:
     check_cost(args, cost)
 
     start = time.perf_counter()
-    run_ = lce.rotor_lce(rotor, state0, duration, dt, q, omega=omega, transient=transient, method=args.method,
+    if args.method == "rk4":
+        raise CliError("--method: rk4 is for a nonlinear --system; the rotor uses cn or expm")
+    run_ = lce.rotor_lce(rotor, state0, duration, dt, q, omega=omega, transient=transient, method=args.method or "cn",
                          pair_tol=pair_tol, history=True)
     seconds = time.perf_counter() - start
     result = run_.lce
@@ -223,11 +227,13 @@ def run_system(args, system) -> int:
     start = time.perf_counter()
     amplitude = None
     if system.linear:
-        result = lce.lce_linear(system.state_matrix, duration, dt, q, transient=transient, method=args.method,
+        if args.method == "rk4":
+            raise CliError("--method: rk4 is for a nonlinear system; a linear one uses cn or expm")
+        result = lce.lce_linear(system.state_matrix, duration, dt, q, transient=transient, method=args.method or "cn",
                                 vectorized=True, pair_tol=pair_tol, history=True,
                                 state_scale=getattr(system, "state_scale", None))
     else:
-        run_ = lce.system_lce(system, state0, duration, dt, q, transient=transient, method=args.method,
+        run_ = lce.system_lce(system, state0, duration, dt, q, transient=transient, method=args.method or "rk4",
                               pair_tol=pair_tol, history=True)
         result = run_.lce
         amplitude = np.abs(run_.states[-result.steps - 1:]).max(axis=0)
