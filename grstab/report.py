@@ -128,7 +128,8 @@ def _series_from_rows(rows: dict, state_total: int) -> BagSeries:
         out.lce_regime = [m.regime for m in msgs]
     for m in rows.get(MARGIN, []):
         d = out.margin.setdefault(m.uncertain, {k: [] for k in (
-            "t", "margin", "mu_upper", "mu_lower", "nominal_multiplier", "worst_multiplier", "confirmed", "seconds")})
+            "t", "margin", "mu_upper", "mu_lower", "nominal_multiplier", "worst_multiplier", "confirmed", "seconds",
+            "time_to_instability", "time_to_instability_std")})
         d["t"].append(_stamp_s(m.header))
         d["margin"].append(m.margin)
         d["mu_upper"].append(m.mu_upper)
@@ -137,6 +138,9 @@ def _series_from_rows(rows: dict, state_total: int) -> BagSeries:
         d["worst_multiplier"].append(m.floquet_max_multiplier_at_worst)
         d["confirmed"].append(bool(m.floquet_confirmed))
         d["seconds"].append(m.compute_time)
+        # bags recorded before the forecast existed have no such fields: no forecast (inf)
+        d["time_to_instability"].append(getattr(m, "time_to_instability_s", float("inf")))
+        d["time_to_instability_std"].append(getattr(m, "time_to_instability_std_s", float("inf")))
     out.margin = {k: {name: np.array(v) for name, v in d.items()} for k, d in out.margin.items()}
     if rows.get(BLADE_HEALTH):
         msgs = rows[BLADE_HEALTH]
@@ -224,6 +228,9 @@ def summarize(series: BagSeries, *, with_truth_floquet: bool = True, truth=None)
                                           "median": float(np.nanmedian(values)),
                                           "final": float(series.lce_largest[-1]),
                                           "final_regime": series.lce_regime[-1]}
+    forecast = _first_forecast(series)
+    if forecast:
+        summary["forecast"] = forecast
     if series.health_t.size:
         summary["identified_final"] = {
             "stiffness_deviation": series.health_dk[-1].round(4).tolist(),
@@ -256,7 +263,23 @@ def summarize(series: BagSeries, *, with_truth_floquet: bool = True, truth=None)
             for key in ("first_warn_s", "first_error_s", "first_warn_data_s", "first_error_data_s"):
                 if onset is not None and summary.get(key) is not None:
                     summary[key.replace("first_", "lead_time_")] = onset - summary[key]
+            if forecast and onset is not None:
+                forecast["true_remaining_s"] = onset - forecast["t_s"]
     return summary
+
+
+def _first_forecast(series: BagSeries) -> dict | None:
+    """The first finite forecast of any margin check: its data time ``t_s``, the set, and the
+    predicted time to instability with its 1-sigma (s)."""
+    best = None
+    for uncertain, d in series.margin.items():
+        finite = np.flatnonzero(np.isfinite(d["time_to_instability"]) & (d["time_to_instability"] > 0.0))
+        if finite.size and (best is None or d["t"][finite[0]] < best["t_s"]):
+            i = finite[0]
+            best = {"t_s": float(d["t"][i]), "uncertain": uncertain,
+                    "time_to_instability_s": float(d["time_to_instability"][i]),
+                    "time_to_instability_std_s": float(d["time_to_instability_std"][i])}
+    return best
 
 
 def format_summary(summary: dict) -> str:
@@ -332,6 +355,17 @@ def plot_report(series: BagSeries, path, title: str = "", truth=None) -> pathlib
     ax_margin.set_ylabel("margin (%)")
     if series.margin:
         ax_margin.legend(loc="upper right", fontsize=7)
+    # forecast: the predicted time of instability (check time + time to instability), +- 1 sigma
+    ax_onset = ax_margin.twinx()
+    for uncertain, d in sorted(series.margin.items()):
+        ok = np.isfinite(d["time_to_instability"]) & np.isfinite(d["time_to_instability_std"])
+        if ok.any():
+            ax_onset.errorbar(d["t"][ok], (d["t"] + d["time_to_instability"])[ok], yerr=d["time_to_instability_std"][ok],
+                              fmt="s", ms=3, capsize=2, color="tab:purple", alpha=0.7,
+                              label=f"forecast: unstable at ({uncertain})")
+    if ax_onset.has_data():
+        ax_onset.set_ylabel("predicted onset (s)", color="tab:purple")
+        ax_onset.legend(loc="lower left", fontsize=7)
     if series.health_t.size:
         for k in range(series.health_dk.shape[1]):
             line, = ax_aging.plot(series.health_t, 100 * series.health_dk[:, k], label=f"dK blade {k + 1} (identified)")

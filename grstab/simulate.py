@@ -106,6 +106,24 @@ DEFAULT_NOISE_STD = {"hub_displacement": 1e-6, "lag_angle": 1e-5, "hub_velocity"
                      "hub_acceleration": 1e-3, "lag_acceleration": 1e-2}
 DEFAULT_EXCITATION = ExcitationSettings(force_std=200.0, cutoff_hz=20.0)
 DEFAULT_INITIAL_LAG_RAD = 0.01  # blade 1 (breaks the symmetry, so every mode starts moving)
+# Validity of the small-angle (linearised) equations of motion: lag angles up to 0.1 rad (5.7 deg:
+# sin and cos within 0.17 % and 0.5 % of phi and 1) and hub displacements up to 0.1 m (an assumed
+# linear range of the landing gear; the presets give none). Beyond them the simulator keeps
+# integrating the same equations, which no longer describe a real rotor.
+SMALL_ANGLE_LAG_RAD = 0.1
+SMALL_ANGLE_HUB_M = 0.1
+
+
+def small_angle_excess(n_blades: int, states) -> str | None:
+    """Why ``states`` (m, 2(N+2)) leave the small-angle model's validity, or None while they do not."""
+    states = np.asarray(states, dtype=float)
+    lag = float(np.max(np.abs(states[:, 2:2 + n_blades]), initial=0.0))
+    hub = float(np.max(np.abs(states[:, :2]), initial=0.0))
+    if lag > SMALL_ANGLE_LAG_RAD:
+        return f"a lag angle reached {lag:.3g} rad (> {SMALL_ANGLE_LAG_RAD} rad)"
+    if hub > SMALL_ANGLE_HUB_M:
+        return f"the hub moved {hub:.3g} m (> {SMALL_ANGLE_HUB_M} m)"
+    return None
 
 
 def channel_slices(n_blades: int) -> dict[str, slice]:

@@ -183,3 +183,17 @@ def test_stale_margin_does_not_hold_the_level_at_ok():
     stability = pipe.statuses()[0]
     assert pipe.margin_failures >= 3
     assert stability.level == diagnostics.WARN and "margin checks failing" in stability.message
+
+
+def test_small_angle_validity_bounds():
+    """The simulator's warning when its motion leaves the linearised model (once, in gr_sim_node)."""
+    from grstab.simulate import SMALL_ANGLE_LAG_RAD, small_angle_excess
+
+    states = np.zeros((3, ROTOR.n_states))
+    assert small_angle_excess(4, states) is None
+    states[1, 4] = -1.5 * SMALL_ANGLE_LAG_RAD  # blade 3
+    assert "lag angle reached 0.15 rad" in small_angle_excess(4, states)
+    states[1, 4], states[2, 0] = 0.0, 0.2
+    assert "hub moved 0.2 m" in small_angle_excess(4, states)
+    states[2, 0], states[2, 6] = 0.0, 5.0  # a lag rate is no angle
+    assert small_angle_excess(4, states) is None

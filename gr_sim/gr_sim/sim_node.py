@@ -55,7 +55,8 @@ from grstab.model import DAMPER_LAWS
 from grstab.pipeline import ParameterSpec
 from grstab.presets import load_rotor
 from grstab.ros import node_main, params, topics
-from grstab.simulate import CHANNELS, RotorSimulator, SpeedProfile
+from grstab.simulate import (CHANNELS, DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, RotorSimulator,
+                             SpeedProfile, small_angle_excess)
 
 # Real-time / paced tick, s of wall time.
 TICK_S = 0.01
@@ -70,8 +71,6 @@ ACK_TIMEOUT_S = 60.0
 # Noise parameter names and units, per measured channel of grstab.simulate.CHANNELS.
 NOISE_UNITS = {"hub_displacement": "m", "lag_angle": "rad", "hub_velocity": "m_s", "lag_rate": "rad_s",
                "hub_acceleration": "m_s2", "lag_acceleration": "rad_s2"}
-NOISE_DEFAULTS = {"hub_displacement": 1e-6, "lag_angle": 1e-5, "hub_velocity": 1e-5, "lag_rate": 1e-4,
-                  "hub_acceleration": 1e-3, "lag_acceleration": 1e-2}
 # Excitation parameter -> ExcitationSettings field.
 EXCITATION_FIELDS = {"force_std_n": "force_std", "force_cutoff_hz": "cutoff_hz", "kick_amplitude_n": "kick_amplitude",
                      "kick_period_s": "kick_period", "kick_duration_s": "kick_duration",
@@ -108,9 +107,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     _spec("stiffness_aging", ("const:0",), f"Aging of the lag stiffness dK (relative, dimensionless), {_AGING}",
           live=True),
     _spec("damping_aging", ("const:0",), f"Aging of the lag damper dC (relative, dimensionless), {_AGING}", live=True),
-    _spec("force_std_n", 200.0, "Band-limited random hub force: standard deviation per axis in N (0 = off).",
+    _spec("force_std_n", DEFAULT_EXCITATION.force_std, "Band-limited random hub force: standard deviation per axis in N (0 = off).",
           live=True, low=0.0, high=_BIG),
-    _spec("force_cutoff_hz", 20.0, "Band-limited random hub force: Butterworth low-pass cutoff in Hz "
+    _spec("force_cutoff_hz", DEFAULT_EXCITATION.cutoff_hz, "Band-limited random hub force: Butterworth low-pass cutoff in Hz "
           "(below rate_hz / 2).", live=True, low=0.01, high=1e5),
     _spec("kick_amplitude_n", 0.0, "Periodic hub kicks: amplitude in N (0 = off).", live=True, low=0.0, high=_BIG),
     _spec("kick_period_s", 5.0, "Periodic hub kicks: period in s (first kick after one period).", live=True,
@@ -119,11 +118,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
           live=True, low=1e-6, high=_BIG),
     _spec("kick_direction_rad", math.pi / 4, "Periodic hub kicks: direction in rad from the hub x axis.",
           live=True, low=-2 * math.pi, high=2 * math.pi),
-    *(_spec(noise_parameter(channel), NOISE_DEFAULTS[channel],
+    *(_spec(noise_parameter(channel), DEFAULT_NOISE_STD[channel],
             f"Measurement noise on {channel.replace('_', ' ')}: standard deviation in "
             f"{NOISE_UNITS[channel].replace('_s2', '/s^2').replace('_s', '/s')} (0 = none).",
             live=True, low=0.0, high=_BIG) for channel in CHANNELS),
-    _spec("initial_lag_rad", 0.01, "Initial lag angle of blade 1 in rad (the others start at rest).",
+    _spec("initial_lag_rad", DEFAULT_INITIAL_LAG_RAD, "Initial lag angle of blade 1 in rad (the others start at rest).",
           low=-0.5, high=0.5),
     _spec("seed", 0, "Seed of the random hub force and the measurement noise.", low=0, high=2**31 - 1),
     _spec("duration_s", 0.0, "Sim time in s after which the node exits cleanly; 0 = run until stopped.",
@@ -188,6 +187,7 @@ class SimNode(Node):
         self._epoch_ns = self.get_clock().now().nanoseconds if self.real_time else 0
         self._next_truth = 0.0
         self._behind_since = None
+        self._left_small_angles = False
         self._stalled_writes = 0
 
         # names (relative: in the node's namespace; /clock absolute) and QoS from grstab.outputs.TOPICS
@@ -294,6 +294,12 @@ class SimNode(Node):
 
     def _publish(self, samples):
         n = self.sim.rotor.n_dof
+        if not self._left_small_angles:
+            excess = small_angle_excess(self.sim.rotor.n_blades, samples.state)
+            if excess:  # once: the run goes on (a diverging rotor is what the monitor must see)
+                self._left_small_angles = True
+                self.get_logger().warning(f"the motion leaves the small-angle model's validity at t = "
+                                          f"{samples.time[-1]:.3f} s: {excess}; simulating on with the same equations")
         measured = samples.measured
         stamps = [self._stamp_ns(t) for t in samples.time.tolist()]
         if self.clock_pub is not None:
