@@ -259,6 +259,11 @@ class SlidingWindowIdentifier:
         return in_window[:, None] & (self._t_first[:, None] >= self._start[None, :])
 
     @property
+    def newest_block(self) -> int:
+        """Index ``floor(stamp / block_s)`` of the block holding the newest sample (-1: none)."""
+        return int(np.floor(self._newest / self.block_s)) if np.isfinite(self._newest) else -1
+
+    @property
     def sample_count(self) -> int:
         """Samples in the window (of the blade with the most, after a restart)."""
         return int((self._count[:, None] * self._live()).sum(axis=0).max(initial=0))

@@ -438,6 +438,7 @@ class MonitorPipeline:
         self.growth = GrowthMonitor(min_rate=cfg.thresholds.lce_error)
         self.outliers = ResidualOutlierTest(self.rotor, accept_after=cfg.reset_after_samples)
         self.latest_growth = None
+        self._tested_block = -1
         self.scheduler.reset()
         self.lce = SlidingWindowLCE(self.rotor.n_states, cfg.lce_exponents, cfg.window_steps, method=cfg.lce_method,
                                     pair_tol=cfg.lce_pair_tol, zero_tol=cfg.lce_zero_tol,
@@ -676,8 +677,10 @@ class MonitorPipeline:
     def _detect_change(self, stamp: float) -> None:
         """An abrupt change restarts the changed blades' identification window there (post-change
         data only) and asks for a margin check at once."""
-        if self.identified.sample_count == 0:
-            return
+        block = self.identifier.newest_block
+        if self.identified.sample_count == 0 or block == self._tested_block:
+            return  # the candidates are block boundaries: test once per block (0.25 s), not per report
+        self._tested_block = block
         change = self.detector.test(self.identifier.block_sums())
         if change is None:
             return

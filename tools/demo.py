@@ -4,7 +4,8 @@ sanches2013 at 10 pi rad/s; all four lag stiffnesses drift from 0 at +0.15 %/s f
 past the true ground-resonance onset (about +8.3 %, t ~ 61 s). Simulator, monitor and recorder run as
 separate ROS 2 processes (``tools/scenario.py``) in sim time, faster than real time. The bag
 goes to ``out/demo/<name>/``, the figure to ``out/demo/report.png``, and a short summary (margin
-over time, first WARN and ERROR against the true onset, identified aging) is printed.
+over time, the first forecast of the time to instability, first WARN and ERROR against the true
+onset, identified aging) is printed. The monitor runs at its defaults.
 """
 from __future__ import annotations
 
@@ -48,6 +49,12 @@ def main(argv=None) -> int:
     if stiffness is not None:
         print("stiffness margin over time (data time s: margin %):")
         print("  " + ", ".join(f"{t:.0f}: {100 * m:.1f}" for t, m in zip(stiffness["t"], stiffness["margin"])))
+    forecast = summary.get("forecast")
+    if forecast:
+        truth = forecast.get("true_remaining_s")
+        print(f"first forecast, at {forecast['t_s']:.1f} s of data: {forecast['uncertain']} margin gone in "
+              f"{forecast['time_to_instability_s']:.1f} ± {forecast['time_to_instability_std_s']:.1f} s"
+              + (f" (true: {truth:.1f} s)" if truth is not None else ""))
     print(report.format_summary(summary))
     print(f"\nbag:    {bag}\nreport: {figure}\nsummary: {OUT / (name + '.summary.json')}")
     return 0
