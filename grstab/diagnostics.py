@@ -9,7 +9,8 @@ Levels are the ``diagnostic_msgs/DiagnosticStatus`` bytes: ``OK = 0``, ``WARN = 
            rotor is already unstable (``floquet_max_multiplier_nominal >= 1``); or the smallest
            margin (the last check's, carried to the rotor identified now to first order, see
            :mod:`grstab.forecast`) < ``margin_error``; or the forecast puts the margin at 0 within
-           ``forecast_error_s``; or the measured motion grows exponentially (diverging);
+           ``forecast_error_s``; or the measured motion grows exponentially (diverging), unless a
+           converged LCE reads clearly stable (then WARN);
     WARN   the smallest margin < ``margin_warn``; or the forecast puts it at 0 within
            ``forecast_warn_s``; or the converged largest LCE > ``-lce_warn`` (approaching 0); or
            the LCE reads a limit cycle; or the newest margin is older than ``margin_max_age_s``
@@ -135,7 +136,10 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
             findings.append((WARN, f"largest LCE {largest:+.3g} 1/s is approaching 0 (> -{th.lce_warn:g})"))
     if growth is not None:
         values += [("growth_rate_1_s", _fmt(growth.rate)), ("growth_rate_std_1_s", _fmt(growth.rate_std))]
-        if growth.diverging:
+        if growth.diverging and converged and largest < -th.lce_warn:
+            findings.append((WARN, f"the motion grows at {growth.rate:+.3g} 1/s while the LCE reads "
+                                   f"{largest:+.3g} 1/s (stable)"))
+        elif growth.diverging:
             findings.append((ERROR, f"diverging: the motion grows at {growth.rate:+.3g} 1/s"))
     soonest = None
     for name, result in sorted(margins.items()):

@@ -3,11 +3,14 @@
 The LCE and the μ margin judge the *identified model*; a rotor that is already in ground resonance
 also shows it directly: the lag motion grows exponentially. :class:`GrowthMonitor` keeps the mean
 square of the measured lag angles per block of data time and fits a line to its logarithm over the
-last ``fit_s``: for an exponential ``phi ~ exp(lambda t)`` the slope is ``2 lambda``. The motion is
+last ``fit_s`` (8 s): for an exponential ``phi ~ exp(lambda t)`` the slope is ``2 lambda``. The motion is
 **diverging** when ``lambda`` exceeds ``min_rate`` (1/s), is significant (``> sigma`` standard
 errors of the fit), the fit is good (``R^2 >= min_r2``: forced or decaying motion, a kick, a
 saturating limit cycle are not straight lines in log scale), and the amplitude grew by at least
-``exp(min_growth)`` over the fit. Large values are evidence here, not bad input: the monitor accepts
+``exp(min_growth)`` (1.8 times) over the fit. A randomly forced rotor whose margin shrinks also
+responds more and more, but not along a clean exponential for 8 s; where a converged LCE still
+reads clearly stable, the growth is reported as a WARN, not an ERROR
+(:func:`grstab.diagnostics.stability_status`). Large values are evidence here, not bad input: the monitor accepts
 them (it rejects only what cannot be a motion at all, :mod:`grstab.pipeline`).
 """
 from __future__ import annotations
@@ -34,8 +37,8 @@ class GrowthMonitor:
     """Exponential growth of the lag motion over the last ``fit_s`` of data time (see the module
     docstring); blocks of ``block_s``."""
 
-    def __init__(self, fit_s: float = 5.0, block_s: float = 0.25, min_rate: float = 0.05, sigma: float = 4.0,
-                 min_r2: float = 0.9, min_growth: float = 0.5):
+    def __init__(self, fit_s: float = 8.0, block_s: float = 0.25, min_rate: float = 0.05, sigma: float = 5.0,
+                 min_r2: float = 0.95, min_growth: float = 0.6):
         if not 0.0 < 2.0 * block_s <= fit_s:
             raise ValueError(f"fit_s: must hold at least two blocks of {block_s} s, got {fit_s}")
         self.fit_s, self.block_s = float(fit_s), float(block_s)

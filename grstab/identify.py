@@ -42,9 +42,11 @@ Estimation: **instrumental variables** over a sliding window, with a Bayesian pr
   each block to the common reference ``c`` is the congruence ``T S T^T`` with
   ``T = [[I, 0], [delta I, I]]``), so the same 2SLS gives the value at the newest sample and the
   rate ``theta_1``, with their covariance (prior on the rate: ``prior_std / window_s`` per s).
-  A parameter whose rate is significant (``|theta_1| > rate_sigma * std``) is reported at the
-  newest sample (no lag); the others by the window mean, whose variance is four times smaller.
-  The trend is fitted over the newer half of the window (``TREND_FRACTION``): a drift that began
+  Each deviation is reported as whichever of the two has the smaller estimated mean square error:
+  the trend's value at the newest sample (unbiased under a drift, larger variance) where the lag
+  bias of the window mean, ``(rate * (t_newest - t_centroid))^2``, exceeds the variance the trend
+  adds (``var_trend - var_mean``); the window mean otherwise. The rates are always reported, with
+  their standard deviations (the forecast judges their significance). The trend is fitted over the newer half of the window (``TREND_FRACTION``): a drift that began
   inside the window bends a line fitted over all of it (the flat part holds the rate down), and
   a margin that falls at 1 %/s leaves no time for that lag.
 - **Restart** (:meth:`SlidingWindowIdentifier.restart`): after an abrupt change (found by
@@ -158,12 +160,11 @@ class SlidingWindowIdentifier:
     ``window_s`` (s) of data time, held in a ring of ``blocks`` blocks of ``window_s / blocks`` s
     (plus the one being filled); ``prior_std``: 1-sigma width of the prior on each relative
     deviation; ``delay``: instrument delay in samples; ``model_sigma``: significance a deviation
-    needs to enter :attr:`IdentificationResult.rotor`; ``rate_sigma``: significance a rate needs
-    for the deviation to be reported at the newest sample (``inf``: always the window mean).
+    needs to enter :attr:`IdentificationResult.rotor`.
     """
 
     def __init__(self, rotor: Rotor, window_s: float, prior_std: float = 1.0, delay: int = 5,
-                 model_sigma: float = 3.0, blocks: int = 40, rate_sigma: float = 3.0):
+                 model_sigma: float = 3.0, blocks: int = 40):
         if not window_s > 0.0:
             raise ValueError(f"window_s: must be positive, got {window_s}")
         if not prior_std > 0.0:
@@ -172,13 +173,10 @@ class SlidingWindowIdentifier:
             raise ValueError(f"delay: must be an integer >= 1 (samples), got {delay}")
         if not model_sigma >= 0.0:
             raise ValueError(f"model_sigma: must be >= 0, got {model_sigma}")
-        if not rate_sigma >= 0.0:
-            raise ValueError(f"rate_sigma: must be >= 0, got {rate_sigma}")
         if blocks < 2:
             raise ValueError(f"blocks: need at least 2, got {blocks}")
         self.rotor = rotor
         self.model_sigma = float(model_sigma)
-        self.rate_sigma = float(rate_sigma)
         self.equations = BladeEquations.of(rotor)
         self.window_s = float(window_s)
         self.prior_std = float(prior_std)
@@ -315,11 +313,16 @@ class SlidingWindowIdentifier:
         rate, rate_std = trend[:, p:], trend_std[:, p:]
         informative = np.einsum("kii->ki", constant["phiphi"]) > 0.0
         rate_std = np.where(informative & (counts[:, None] > 0), rate_std, np.inf)
-        drifting = np.abs(rate) > self.rate_sigma * rate_std
+        # the window mean lags by (newest - centroid of the data): its bias under the trend
+        weight = self._count[:, None] * live
+        centroid = (weight * (0.5 * (self._t_first + self._t_last))[:, None]).sum(axis=0) / np.maximum(weight.sum(axis=0), 1)
+        lag = np.where(counts > 0, self._newest - centroid, 0.0)[:, None]
+        finite_rate = np.where(np.isfinite(rate_std), rate, 0.0)
+        drifting = (finite_rate * lag) ** 2 > trend_std[:, :p] ** 2 - std ** 2
         theta = np.where(drifting, trend[:, :p], theta)
         std = np.where(drifting, trend_std[:, :p], std)
         known = np.isfinite(noise_var)
-        return self._result(theta, std, np.where(drifting, rate, 0.0), rate_std,
+        return self._result(theta, std, finite_rate, rate_std,
                             np.where(known, np.sqrt(noise_var), np.nan), span, count)
 
     def _result(self, theta, std, rate, rate_std, residual_std, span, count) -> IdentificationResult:

@@ -131,9 +131,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("id_model_sigma", 3.0, "-",
                   "an identified deviation enters the LCE/margin model when beyond this many standard deviations",
                   0.0, 100.0, read_only=True),
-    ParameterSpec("id_rate_sigma", 3.0, "-",
-                  "a deviation whose trend over the window is beyond this many standard deviations is reported "
-                  "at the newest sample (lag-compensated), and its rate feeds the forecast", 0.0, 100.0,
+    ParameterSpec("forecast_sigma", 3.0, "-",
+                  "the forecast counts a margin as falling when its rate (from the identified trends) is beyond "
+                  "this many standard deviations", 0.0, 100.0,
                   read_only=True),
     ParameterSpec("change_threshold", 60.0, "-",
                   "GLR statistic of an abrupt change of a blade's parameters (the blade's identification "
@@ -207,7 +207,7 @@ class MonitorConfig:
     id_prior_std: float = _default("id_prior_std")
     id_instrument_delay: int = _default("id_instrument_delay")
     id_model_sigma: float = _default("id_model_sigma")
-    id_rate_sigma: float = _default("id_rate_sigma")
+    forecast_sigma: float = _default("forecast_sigma")
     change_threshold: float = _default("change_threshold")
     margin_period_s: float = _default("margin_period_s")
     margin_min_spacing_s: float = _default("margin_min_spacing_s")
@@ -432,8 +432,7 @@ class MonitorPipeline:
         cfg = self.config
         self._generation += 1
         self.identifier = SlidingWindowIdentifier(self.rotor, cfg.id_window_s, cfg.id_prior_std,
-                                                  cfg.id_instrument_delay, cfg.id_model_sigma,
-                                                  rate_sigma=cfg.id_rate_sigma)
+                                                  cfg.id_instrument_delay, cfg.id_model_sigma)
         self.detector = ChangeDetector(threshold=cfg.change_threshold, prior_std=cfg.id_prior_std)
         self.growth = GrowthMonitor(min_rate=cfg.thresholds.lce_error)
         self.outliers = ResidualOutlierTest(self.rotor, accept_after=cfg.reset_after_samples)
@@ -707,7 +706,7 @@ class MonitorPipeline:
         """The first-order margin and forecast of every set with a boundary plane, for the rotor
         identified now."""
         margin_error = self.config.thresholds.margin_error
-        self.forecasts = {name: forecast(plane, self.identified, margin_error, self.config.id_rate_sigma)
+        self.forecasts = {name: forecast(plane, self.identified, margin_error, self.config.forecast_sigma)
                           for name, plane in self.planes.items()}
 
     def _schedule_margin(self, stamp: float) -> None:
@@ -756,7 +755,7 @@ class MonitorPipeline:
                 self.planes.pop(uncertain, None)
             else:
                 self.planes[uncertain] = outcome.plane
-            now = forecast(outcome.plane, self.identified, margin_error, self.config.id_rate_sigma) \
+            now = forecast(outcome.plane, self.identified, margin_error, self.config.forecast_sigma) \
                 if outcome.plane is not None else None
             reports.append(MarginReport(stamp, uncertain, blades, outcome.result, request.omega, request.n_h,
                                         request.method, identified.stiffness_deviation, identified.damping_deviation,
