@@ -6,7 +6,8 @@
 Each ``bench/bench_<topic>.py`` prints a markdown section (with the machine line) on stdout;
 this script runs them one after the other in one process tree on the same machine, so the ratios
 in each section are measured side by side, and collects them under one header that names the
-command, the date and the machine.
+command, the date and the machine. Then ``bench/detection.py`` measures the detection quality into
+``docs/detection.md`` (``--no-detection`` skips it).
 """
 from __future__ import annotations
 
@@ -26,6 +27,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default="", help="comma-separated topics (bench_<topic>.py); default: all")
     parser.add_argument("-o", "--output", type=pathlib.Path, default=OUTPUT)
+    parser.add_argument("--no-detection", action="store_true",
+                        help="skip bench/detection.py (detection quality, docs/detection.md; the longest part)")
     args = parser.parse_args()
     scripts = sorted(BENCH.glob("bench_*.py"))
     if args.only:
@@ -40,6 +43,10 @@ def main() -> int:
             sections.append(f"## {script.stem}\n\nFAILED (exit {proc.returncode}):\n\n```\n{proc.stderr[-2000:]}\n```\n")
         else:
             sections.append(proc.stdout.strip() + "\n")
+    if not args.only and not args.no_detection:  # its own document: docs/detection.md
+        print("run_all: detection.py ...", file=sys.stderr, flush=True)
+        if subprocess.run([sys.executable, str(BENCH / "detection.py")], cwd=BENCH).returncode != 0:
+            failed.append("detection.py")
     header = (
         "# Performance\n\n"
         f"Produced by `make bench` (`python bench/run_all.py`) on {datetime.date.today().isoformat()}.\n"

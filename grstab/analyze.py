@@ -31,7 +31,8 @@ import numpy as np
 from .bag import BagReader, BagWriter, MessageDefinition
 from .bag.errors import BagError
 from .model import Rotor
-from .outputs import DIAGNOSTICS, RESULT_TOPICS, ROTOR_STATE, SIM_TRUTH, TOPICS, diagnostics_fields, report_messages
+from .outputs import (DIAGNOSTICS, RESULT_TOPICS, ROTOR_STATE, SIM_TRUTH, TOPICS, diagnostics_fields, report_messages,
+                      stamp_seconds)
 from .pipeline import (STAGE_CAPACITY, TIME_EPS, InputStats, MonitorConfig, MonitorPipeline, SampleBatch,
                        SynchronousExecutor)
 from .presets import PRESETS, preset
@@ -75,7 +76,7 @@ def default_output(bag) -> pathlib.Path:
 
 
 def _stamp_s(msg) -> float:
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    return stamp_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
 
 
 def rotor_from_truth(reader: BagReader, check_dampers: bool = True) -> Rotor:

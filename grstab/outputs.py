@@ -119,6 +119,12 @@ def pipeline_status_name(name: str) -> str:
 
 # --- fields ----------------------------------------------------------------------------------
 
+def stamp_seconds(sec: int, nanosec: int) -> float:
+    """A ``builtin_interfaces/Time`` in s; -1 (an invalid stamp, which the monitor rejects as
+    ``bad_stamp``) when ``nanosec`` is outside [0, 1e9)."""
+    return sec + 1e-9 * nanosec if 0 <= nanosec < 1_000_000_000 else -1.0
+
+
 def stamp_fields(seconds: float) -> dict:
     """A ``builtin_interfaces/Time`` as ``{"sec", "nanosec"}`` (rounded to the nanosecond)."""
     ns = round(seconds * 1e9)

@@ -52,7 +52,9 @@ from .scheduling import (SCHEDULE_REASONS, CheckedMargin, DataTimeExecutor, Marg
                          MarginScheduler, SynchronousExecutor, UnstableNominal, check_margins, compute_margins,
                          margin_worker_init)
 
-REJECT_REASONS = ("wrong_length", "not_finite", "implausible", "omega_out_of_range", "outlier", "stamp_not_increasing")
+REJECT_REASONS = ("wrong_length", "not_finite", "implausible", "bad_stamp", "azimuth_out_of_range", "omega_out_of_range",
+                  "outlier", "stamp_jump", "stamp_not_increasing")
+MAX_STAMP_S = 2**31 - 1  # builtin_interfaces/Time seconds are int32: the largest is a sentinel, not a time
 # Largest magnitude of any sample value (rad, m, their rates, SI) that is still a motion: a diverging
 # rotor's samples are evidence, not bad input; beyond this the identification's sums of squares
 # could overflow (1e100^2 * 1e5 samples stays far below 1.8e308).
@@ -372,6 +374,10 @@ class SampleBatch:
         return cls(np.asarray(stamps, dtype=float), np.asarray(azimuth, dtype=float), np.asarray(omega, dtype=float),
                    measured[:, :n], measured[:, n:2 * n], measured[:, 2 * n:])
 
+    @classmethod
+    def concat(cls, *batches: "SampleBatch") -> "SampleBatch":
+        return cls(*(np.concatenate([getattr(b, f.name) for b in batches]) for f in dataclasses.fields(cls)))
+
     def take(self, index) -> "SampleBatch":
         return SampleBatch(*(getattr(self, f.name)[index] for f in dataclasses.fields(self)))
 
@@ -421,6 +427,7 @@ class MonitorPipeline:
         self._back_last = -math.inf
         self._margin_future = None
         self._margin_meta = None
+        self._held = None  # a sample whose stamp jumped ahead, waiting for the next one (_drop_stamp_jumps)
         self._generation = 0  # bumped by a time reset: checks started before it are discarded
         self._last_omega = math.nan
         self._clear_stream()
@@ -528,14 +535,18 @@ class MonitorPipeline:
         values = np.column_stack([batch.stamps, batch.azimuth, batch.omega, batch.q, batch.qd, batch.qdd])
         finite = np.all(np.isfinite(values), axis=1)
         plausible = np.all(np.abs(np.where(np.isfinite(values), values, 0.0))[:, 1:] <= MAX_ABS_VALUE, axis=1)
+        stamp_ok = (batch.stamps >= 0.0) & (batch.stamps < MAX_STAMP_S)
+        azimuth_ok = (batch.azimuth >= 0.0) & (batch.azimuth < 2.0 * math.pi)
         w0 = self.rotor.omega_nominal
         in_range = (batch.omega >= self.config.omega_min_fraction * w0) & (batch.omega <= self.config.omega_max_fraction * w0)
-        valid = finite & plausible & in_range
+        valid = finite & plausible & stamp_ok & azimuth_ok & in_range
         # newest valid stamp up to each sample: the data time a fault there is dated with
         seen = np.maximum.accumulate(np.r_[self._last_stamp, np.where(valid, batch.stamps, -math.inf)])[1:]
         faults = sorted((int(np.flatnonzero(bad)[-1]), reason, int(bad.sum())) for reason, bad in
                         (("not_finite", ~finite), ("implausible", finite & ~plausible),
-                         ("omega_out_of_range", finite & plausible & ~in_range)) if bad.any())
+                         ("bad_stamp", finite & plausible & ~stamp_ok),
+                         ("azimuth_out_of_range", finite & plausible & stamp_ok & ~azimuth_ok),
+                         ("omega_out_of_range", finite & plausible & stamp_ok & azimuth_ok & ~in_range)) if bad.any())
         for last, reason, count in faults:
             self._reject(reason, count, float(seen[last]))
         candidates = np.flatnonzero(valid)
@@ -545,6 +556,7 @@ class MonitorPipeline:
             if outlier.any():
                 self._reject("outlier", int(outlier.sum()), float(seen[candidates[np.flatnonzero(outlier)[-1]]]))
                 candidates = candidates[~outlier]
+        candidates = self._drop_stamp_jumps(batch, candidates, seen)
         stamps = batch.stamps[candidates]
         if stamps.size == 0 or (stamps[0] > self._last_stamp and np.all(np.diff(stamps) > 0.0)):
             self._back_run = 0
@@ -565,7 +577,29 @@ class MonitorPipeline:
                 self._reject("stamp_not_increasing", 1, last)
         return np.asarray(accepted, dtype=int), resets
 
+    def _drop_stamp_jumps(self, batch: SampleBatch, candidates: np.ndarray, seen: np.ndarray) -> np.ndarray:
+        """An isolated stamp far ahead (a forward jump past ``gap_s`` after which the stream comes
+        back between the stamps around it) is one bad sample, not a gap followed by a stream of
+        backwards stamps: it is dropped (``stamp_jump``). A jump at the end of the batch waits for
+        the next sample to tell (it is held and processed with the next batch)."""
+        stamps = batch.stamps[candidates]
+        if stamps.size == 0:
+            return candidates
+        prev = np.r_[self._last_stamp, stamps[:-1]]
+        jumps = np.flatnonzero((stamps - prev > self.config.gap_s) & np.isfinite(prev))
+        if jumps.size == 0:
+            return candidates
+        drop = [j for j in jumps if j + 1 < stamps.size and prev[j] < stamps[j + 1] < stamps[j]]
+        if drop:
+            self._reject("stamp_jump", len(drop), float(seen[candidates[drop[-1]]]))
+        if jumps[-1] == stamps.size - 1:
+            self._held = batch.take(candidates[-1:])
+            drop.append(stamps.size - 1)
+        return np.delete(candidates, drop)
+
     def _run(self, batch: SampleBatch) -> None:
+        if self._held is not None:
+            batch, self._held = SampleBatch.concat(self._held, batch), None
         accepted, resets = self._validate(batch)
         reset_at = set(np.searchsorted(accepted, resets).tolist())
         bounds = sorted(reset_at | {0, len(accepted)})
@@ -775,6 +809,11 @@ class MonitorPipeline:
         if not self.forecasts:
             return 0
         return min(self.forecasts.values(), key=lambda f: f.margin).driving_blade
+
+    @property
+    def held(self) -> int:
+        """Samples held back, not yet accepted or rejected (a stamp jump waiting for the next sample)."""
+        return 0 if self._held is None else len(self._held)
 
     @property
     def data_time(self) -> float:

@@ -197,3 +197,50 @@ def test_small_angle_validity_bounds():
     assert "hub moved 0.2 m" in small_angle_excess(4, states)
     states[2, 0], states[2, 6] = 0.0, 5.0  # a lag rate is no angle
     assert small_angle_excess(4, states) is None
+
+
+def test_an_isolated_future_stamp_costs_one_sample():
+    """One sample stamped 2 s ahead (issue: hardening): dropped as a stamp jump, no gap, no
+    rejected stream, no time reset; also when it is the last sample of a batch."""
+    batch = stream(6.0, seed=4)
+    for split in (None, 3001):  # inside a batch; at the end of one (held for the next)
+        stamps = batch.stamps.copy()
+        stamps[3000] += 2.0
+        bad = dataclasses.replace(batch, stamps=stamps)
+        pipe = MonitorPipeline(ROTOR, MonitorConfig(margin_period_s=0.0, window_s=3.0))
+        if split is None:
+            pipe.ingest(bad)
+        else:
+            pipe.ingest(bad.take(slice(0, split)))
+            pipe.ingest(bad.take(slice(split, None)))
+        assert pipe.rejected["stamp_jump"] == 1 and sum(pipe.rejected.values()) == 1, pipe.rejected
+        assert pipe.gaps == 0 and pipe.time_resets == 0 and pipe.accepted == len(batch) - 1
+
+
+def test_a_real_gap_is_still_a_gap():
+    batch = stream(6.0, seed=4)
+    later = batch.take(slice(3000, None))
+    gapped = SampleBatch.concat(batch.take(slice(0, 3000)), dataclasses.replace(later, stamps=later.stamps + 2.0))
+    pipe = MonitorPipeline(ROTOR, MonitorConfig(margin_period_s=0.0, window_s=3.0))
+    pipe.ingest(gapped)
+    assert pipe.gaps == 1 and sum(pipe.rejected.values()) == 0 and pipe.accepted == len(batch)
+
+
+@pytest.mark.parametrize("field, value, reason", [
+    ("stamps", float(2**31 - 1), "bad_stamp"), ("stamps", -1.0, "bad_stamp"),
+    ("azimuth", 7.0, "azimuth_out_of_range"), ("azimuth", -0.1, "azimuth_out_of_range"),
+])
+def test_invalid_stamps_and_azimuths_are_rejected_by_name(field, value, reason):
+    batch = stream(2.0, seed=4)
+    arrays = {name: getattr(batch, name).copy() for name in ("stamps", "azimuth")}
+    arrays[field][1000] = value
+    pipe = MonitorPipeline(ROTOR, MonitorConfig(margin_period_s=0.0, window_s=1.0, id_window_s=1.0))
+    pipe.ingest(dataclasses.replace(batch, **arrays))
+    assert pipe.rejected[reason] == 1 and sum(pipe.rejected.values()) == 1
+
+
+def test_stamp_with_nanoseconds_past_a_second_is_invalid():
+    from grstab.outputs import stamp_seconds
+
+    assert stamp_seconds(12, 500_000_000) == 12.5
+    assert stamp_seconds(12, 4_000_000_000) == -1.0 and stamp_seconds(12, -1) == -1.0

@@ -27,9 +27,9 @@ import scenario  # noqa: E402  (tools/scenario.py)
 
 pytestmark = [pytest.mark.dds, pytest.mark.slow]
 
-# Domain ids of this file: 100-109 (see ros_helpers.py for the other areas).
-DOMAINS = {"nominal": 100, "stiffness_drift": 101, "damper_failure": 102, "limit_cycle": 103,
-           "saturated_stable": 104}
+# Domain ids of this file: 94-100 (see ros_helpers.py for the other areas; Linux allows 0-101).
+DOMAINS = {"nominal": 94, "stiffness_drift": 95, "damper_failure": 96, "limit_cycle": 97,
+           "saturated_stable": 98, "damping_drift": 99}
 
 
 def run(name, tmp_path):
@@ -74,6 +74,7 @@ def test_nominal_is_ok_with_the_offline_margin_and_the_floquet_exponent(tmp_path
 
 
 def test_stiffness_drift_warns_then_errors_before_the_true_onset(tmp_path):
+    """The demo, with the monitor at its defaults (no per-scenario tuning)."""
     series, summary = run("stiffness_drift", tmp_path)
     onset = summary["true_onset_s"]
     assert onset is not None and 55.0 < onset < 66.0  # +8.3 % at +0.15 %/s from 5 s
@@ -83,17 +84,43 @@ def test_stiffness_drift_warns_then_errors_before_the_true_onset(tmp_path):
     warn, error = summary["first_warn_data_s"], summary["first_error_data_s"]
     assert warn is not None and error is not None
     assert warn < error < onset, (warn, error, onset)
+    assert onset - warn >= 10.0, (warn, onset)
+    forecast = summary["forecast"]  # the first finite forecast covers the true remaining time
+    assert abs(forecast["time_to_instability_s"] - forecast["true_remaining_s"]) <= \
+        3.0 * forecast["time_to_instability_std_s"] + 2.0, forecast
     print(f"[stiffness_drift] lead time before the true onset (data time): WARN {onset - warn:.1f} s, "
           f"ERROR {onset - error:.1f} s; publication: WARN {summary.get('lead_time_warn_s')} s, "
           f"ERROR {summary.get('lead_time_error_s')} s")
-    # the identified aging follows the truth (the identification window lags a drift by ~2.5 s)
+    # the identified aging follows the truth (lag-compensated: the trend's value at the newest sample)
     final = np.array(summary["identified_final"]["stiffness_deviation"])
     truth = np.array(summary["truth_final"]["stiffness_deviation"])
     assert np.all(np.abs(final - truth) < 0.01), (final, truth)
 
 
+def test_damping_drift_errors_before_the_true_onset(tmp_path):
+    """All four dampers -0.5 %/s from 5 s, the monitor at its defaults: ERROR before the onset."""
+    series, summary = run("damping_drift", tmp_path)
+    onset = summary["true_onset_s"]
+    assert onset is not None and 40.0 < onset < 48.0  # -19.8 % at -0.5 %/s from 5 s
+    warn, error = summary["first_warn_data_s"], summary["first_error_data_s"]
+    assert warn is not None and error is not None and warn < error < onset, (warn, error, onset)
+    print(f"[damping_drift] lead time before the true onset (data time): WARN {onset - warn:.1f} s, "
+          f"ERROR {onset - error:.1f} s")
+
+
 def test_damper_failure_names_the_blade_and_the_margin_sees_the_dissimilar_rotor(tmp_path):
+    """Blade 3's damper is lost at 10 s, the monitor at its defaults: the change is detected and a
+    check of the failed rotor starts within 2 s of data; the ERROR naming blade 3 follows with the
+    check's latency and the diagnostics period (1 s of wall time: 2 s of data at 2x real time)."""
     series, summary = run("damper_failure", tmp_path)
+    damping = series.margin["damping"]
+    failed_check = damping["t"][damping["nominal_multiplier"] > 1.0][0]  # stamp: the data it was made from
+    assert 10.0 < failed_check <= 12.0, failed_check
+    error = summary["first_error_data_s"]
+    assert error is not None and 10.0 <= error <= failed_check + 3.0, (error, failed_check)
+    t, level, message = levels(series, diagnostics.STABILITY)
+    first_error = next(m for m, lvl in zip(series.stability_messages, level) if lvl == diagnostics.ERROR)
+    assert "(worst blade 3)" in first_error, first_error
     dc = np.array(summary["identified_final"]["damping_deviation"])
     std = np.array(summary["identified_final"]["damping_deviation_std"])
     assert dc[2] == pytest.approx(-1.0, abs=0.05) and np.all(np.abs(dc[[0, 1, 3]]) < 0.05), dc
@@ -113,7 +140,7 @@ def test_damper_failure_names_the_blade_and_the_margin_sees_the_dissimilar_rotor
     assert after.size >= 50 and np.median(after) == pytest.approx(reference, abs=0.03)
     # the margin checks after the failure analysed the dissimilar rotor (nominal multiplier > 1)
     damping = series.margin["damping"]
-    late = damping["t"] >= 20.0
+    late = damping["t"] >= 12.0
     assert np.all(damping["nominal_multiplier"][late] > 1.0) and np.all(damping["margin"][late] == 0.0)
     assert np.all(damping["nominal_multiplier"][damping["t"] <= 10.0] < 1.0)
 

@@ -217,7 +217,7 @@ class MonitorNode(Node):
 
     def _ingest(self, msg: RotorState) -> None:
         self._last_message = time.monotonic()
-        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        stamp = outputs.stamp_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
         if self.pipeline.append(stamp, msg.azimuth, msg.omega, msg.lag_angle, msg.lag_rate, msg.lag_acceleration,
                                 msg.hub_displacement, msg.hub_velocity, msg.hub_acceleration):
             self._process()
