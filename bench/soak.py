@@ -234,6 +234,7 @@ def main(argv=None) -> int:
     t0 = time.monotonic()
     next_sample = t0
     rc_sim = None
+    sim_end = float("inf")
     written = 0
     try:
         while True:
@@ -244,10 +245,10 @@ def main(argv=None) -> int:
                     rss, cpu = rss_mib(proc.pid), cpu_seconds(proc.pid)
                     if rss is not None and cpu is not None:
                         samples.append((t, pname, rss, cpu))
-                for child in children(monitor.pid):
+                for k, child in enumerate(children(monitor.pid)):  # the mu worker, multiprocessing's helper
                     rss, cpu = rss_mib(child), cpu_seconds(child)
                     if rss is not None and cpu is not None:
-                        samples.append((t, "gr_monitor_node mu worker", rss, cpu))
+                        samples.append((t, f"gr_monitor_node child {k + 1}", rss, cpu))
                 csv_writer.writerows(samples[written:])
                 csv_file.flush()
                 written = len(samples)
@@ -258,6 +259,7 @@ def main(argv=None) -> int:
                           file=sys.stderr, flush=True)
             if sim.poll() is not None:
                 rc_sim = sim.returncode
+                sim_end = time.monotonic()  # statuses after this (STALE: no more samples) do not count
                 break
             for pname in ("gr_monitor_node", "gr_recorder_node"):
                 if procs[pname].poll() is not None:
@@ -277,6 +279,11 @@ def main(argv=None) -> int:
     csv_file.close()
 
     warm = args.warmup_minutes * 60.0
+    seen = {}
+    for i, (t, n, r, c) in enumerate(samples):  # two processes under one name (older runs): tell them apart
+        k = seen[(t, n)] = seen.get((t, n), 0) + 1
+        if k > 1:
+            samples[i] = (t, f"{n} #{k}", r, c)
     table = []
     for pname in sorted({n for _, n, _, _ in samples}, key=lambda n: list(procs).index(n.split(" ")[0]) +
                         (0.5 if " " in n else 0.0)):
@@ -291,7 +298,7 @@ def main(argv=None) -> int:
 
     first = statuses[0][0] if statuses else t0
     names = sorted({s[1] for s in statuses})
-    after = [s for s in statuses if s[0] - t0 >= warm]
+    after = [s for s in statuses if s[0] - t0 >= warm and s[0] <= sim_end]
     bad = [f"{s[0] - t0:.0f} s: {s[1]} {LEVELS.get(s[2], s[2])} '{s[3]}'" for s in after if s[2] != 0]
     diag = {"count": len(after), "names": len(names), "bad": bad,
             "warmup_bad": sum(1 for s in statuses if s[0] - t0 < warm and s[2] != 0), "first_s": first - t0}
