@@ -6,7 +6,9 @@ square of the measured lag angles per block of data time and fits a line to its 
 last ``fit_s`` (8 s): for an exponential ``phi ~ exp(lambda t)`` the slope is ``2 lambda``. The motion is
 **diverging** when ``lambda`` exceeds ``min_rate`` (1/s), is significant (``> sigma`` standard
 errors of the fit), the fit is good (``R^2 >= min_r2``: forced or decaying motion, a kick, a
-saturating limit cycle are not straight lines in log scale), and the amplitude grew by at least
+saturating limit cycle are not straight lines in log scale), the newer half of the fit grows as
+fast as the older (a ramp or power law of the amplitude slows down), the fit spans all of
+``fit_s``, and the amplitude grew by at least
 ``exp(min_growth)`` (1.8 times) over the fit. A randomly forced rotor whose margin shrinks also
 responds more and more, but not along a clean exponential for 8 s; where a converged LCE still
 reads clearly stable, the growth is reported as a WARN, not an ERROR
@@ -78,7 +80,8 @@ class GrowthMonitor:
         self._sum, self._count, self._t_sum = 0.0, 0, 0.0
 
     def estimate(self) -> Growth | None:
-        """The growth over the completed blocks of the last ``fit_s``; None with fewer than half of them."""
+        """The growth over the completed blocks of the last ``fit_s`` (None with fewer than half of
+        them; diverging only once they span the whole ``fit_s``)."""
         ok = np.isfinite(self._times)
         if ok.sum() < max(3, self._blocks // 2):
             return None
@@ -92,6 +95,11 @@ class GrowthMonitor:
         total = float(np.sum((y - y.mean()) ** 2))
         r2 = 1.0 - float(resid @ resid) / total if total > 0.0 else 0.0
         rate, rate_std, span = slope / 2.0, se / 2.0, float(t.max() - t.min())
-        diverging = (rate > self.min_rate and rate > self.sigma * rate_std and r2 >= self.min_r2
-                     and rate * span >= self.min_growth)
+        # an exponential grows at one rate: the newer half must grow as fast as the older (a ramp
+        # or power law of the amplitude, e.g. excitation rising in a run-up, slows down)
+        half = t > 0.0
+        halves = [float(np.polyfit(t[m], y[m], 1)[0]) / 2.0 if m.sum() >= 3 else math.nan for m in (~half, half)]
+        steady = bool(np.all(np.isfinite(halves))) and halves[1] >= 0.7 * halves[0]
+        diverging = (rate > self.min_rate and rate > self.sigma * rate_std and r2 >= self.min_r2 and steady
+                     and span >= 0.9 * (self.fit_s - self.block_s) and rate * span >= self.min_growth)
         return Growth(rate, rate_std, r2, span, bool(diverging))

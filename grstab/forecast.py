@@ -91,8 +91,10 @@ def forecast(plane: BoundaryPlane, identified, margin_error: float, rate_sigma: 
     g = plane.normal
     delta_now = (1.0 + dev) / base - 1.0
     scale = float(np.sum(np.abs(g * (1.0 + delta_now))))
-    if not (scale > 0.0 and math.isfinite(plane.margin)):
+    if not math.isfinite(plane.margin):
         return MarginForecast(plane.uncertain, plane.margin, math.nan, 0.0, math.nan, math.inf, math.inf, math.inf)
+    if not scale > 0.0:  # every blade of the set at -1 (all dampers lost): nothing left to lose
+        return MarginForecast(plane.uncertain, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     weight = g / (base * scale)  # d margin / d d_k
     margin = (plane.margin * float(np.sum(np.abs(g))) - float(g @ delta_now)) / scale
     loss = g * delta_now  # the margin each blade's change since the check takes

@@ -44,8 +44,9 @@ Estimation: **instrumental variables** over a sliding window, with a Bayesian pr
   rate ``theta_1``, with their covariance (prior on the rate: ``prior_std / window_s`` per s).
   Each deviation is reported as whichever of the two has the smaller estimated mean square error:
   the trend's value at the newest sample (unbiased under a drift, larger variance) where the lag
-  bias of the window mean, ``(rate * (t_newest - t_centroid))^2``, exceeds the variance the trend
-  adds (``var_trend - var_mean``); the window mean otherwise. The rates are always reported, with
+  bias of the window mean, ``(rate^2 - var_rate) (t_newest - t_centroid)^2``, exceeds the variance
+  the trend adds (``var_trend - var_mean``) and the rate is beyond 2 standard deviations; the
+  window mean otherwise. The rates are always reported, with
   their standard deviations (the forecast judges their significance). The trend is fitted over the newer half of the window (``TREND_FRACTION``): a drift that began
   inside the window bends a line fitted over all of it (the flat part holds the rate down), and
   a margin that falls at 1 %/s leaves no time for that lag.
@@ -318,7 +319,11 @@ class SlidingWindowIdentifier:
         centroid = (weight * (0.5 * (self._t_first + self._t_last))[:, None]).sum(axis=0) / np.maximum(weight.sum(axis=0), 1)
         lag = np.where(counts > 0, self._newest - centroid, 0.0)[:, None]
         finite_rate = np.where(np.isfinite(rate_std), rate, 0.0)
-        drifting = (finite_rate * lag) ** 2 > trend_std[:, :p] ** 2 - std ** 2
+        # the squared rate is inflated by its own variance: subtract it (an unbiased bias^2), and
+        # ask for a rate of at least 2 sigma, so that nominal data keep the steadier mean
+        finite_std = np.where(np.isfinite(rate_std), rate_std, 0.0)
+        bias2 = np.maximum(finite_rate**2 - finite_std**2, 0.0) * lag**2
+        drifting = (bias2 > trend_std[:, :p] ** 2 - std ** 2) & (np.abs(finite_rate) > 2.0 * finite_std)
         theta = np.where(drifting, trend[:, :p], theta)
         std = np.where(drifting, trend_std[:, :p], std)
         known = np.isfinite(noise_var)

@@ -133,7 +133,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("id_model_sigma", 3.0, "-",
                   "an identified deviation enters the LCE/margin model when beyond this many standard deviations",
                   0.0, 100.0, read_only=True),
-    ParameterSpec("forecast_sigma", 3.0, "-",
+    ParameterSpec("forecast_sigma", 5.0, "-",
                   "the forecast counts a margin as falling when its rate (from the identified trends) is beyond "
                   "this many standard deviations", 0.0, 100.0,
                   read_only=True),
@@ -438,6 +438,7 @@ class MonitorPipeline:
         """Forget the stream (start, time reset): identification, LCE, schedules."""
         cfg = self.config
         self._generation += 1
+        self._margin_future = None  # a check still running belongs to the old stream (generation check)
         self.identifier = SlidingWindowIdentifier(self.rotor, cfg.id_window_s, cfg.id_prior_std,
                                                   cfg.id_instrument_delay, cfg.id_model_sigma)
         self.detector = ChangeDetector(threshold=cfg.change_threshold, prior_std=cfg.id_prior_std)
@@ -717,7 +718,8 @@ class MonitorPipeline:
         change = self.detector.test(self.identifier.block_sums())
         if change is None:
             return
-        self.identifier.restart(change.stamp, change.blades)
+        for blade in change.blades:  # each at its own most likely change time
+            self.identifier.restart(change.stamps[blade], [blade])
         self.identified = self.identifier.estimate()
         self.changes += 1
         self.scheduler.change_detected()
@@ -752,7 +754,7 @@ class MonitorPipeline:
         if self._margin_future is not None:  # one check at a time: events wait, a period is skipped
             if reason == "period":
                 self.margin_skipped += 1
-                self.scheduler.started(stamp, self.identified)
+                self.scheduler.skipped(stamp)
             return
         rotor = self.identified.rotor
         deviations = (("stiffness", self.identified.stiffness_deviation * (rotor.lag_stiffness != self.rotor.lag_stiffness)),
@@ -784,6 +786,9 @@ class MonitorPipeline:
             return
         margin_error = self.config.thresholds.margin_error
         reports = []
+        for gone in set(self.latest_margins) - {uncertain for uncertain, _ in request.sets}:
+            self.latest_margins.pop(gone)  # a set no check covers any more (its blades' nominal is 0)
+            self.planes.pop(gone, None)
         for (uncertain, blades), outcome in zip(request.sets, checked):
             if outcome.plane is None:
                 self.planes.pop(uncertain, None)
@@ -839,8 +844,9 @@ class MonitorPipeline:
         for name, report in self.latest_margins.items():
             now = self.forecasts.get(name)
             margin = report.result.margin if now is None else now.margin
-            margins[name] = MarginView(margin, report.result.floquet_max_multiplier_nominal, now,
-                                       max(self._last_stamp - report.stamp, 0.0))
+            # with checks off (margin_period_s 0) no newer margin is due: it does not age
+            age = max(self._last_stamp - report.stamp, 0.0) if self.config.margin_period_s > 0.0 else 0.0
+            margins[name] = MarginView(margin, report.result.floquet_max_multiplier_nominal, now, age)
         stability = diagnostics.stability_status(self.latest_lce, margins, valid_age_s, th,
                                                  saturated_dampers=bool(self.rotor.saturated.any()),
                                                  growth=self.latest_growth,

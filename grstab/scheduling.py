@@ -222,6 +222,11 @@ class MarginScheduler:
         self._checked = identified
         self._change_pending = False
 
+    def skipped(self, stamp: float) -> None:
+        """A regular check came due while one ran: the period restarts, the rotor the running
+        check was made around stays the reference for ``moved``."""
+        self.last_start = float(stamp)
+
     def _moved(self, identified) -> bool:
         before = self._checked
         for now_dev, now_std, was_dev, was_std in (
