@@ -23,7 +23,7 @@
     id_prior_std: 1.0
     id_instrument_delay: 5
     id_model_sigma: 3.0
-    forecast_sigma: 3.0
+    forecast_sigma: 5.0
     change_threshold: 60.0
     margin_period_s: 10.0
     margin_min_spacing_s: 2.0
