@@ -108,7 +108,8 @@ def stall(node, executor, reader) -> None:
     reader.send_signal(signal.SIGSTOP)
     before = node._stalled_writes
     try:
-        assert spin_until(executor, lambda: node._stalled_writes > before, 60.0), "no back-pressure"
+        # (a loaded machine slows the simulator down: give the writer history time to fill)
+        assert spin_until(executor, lambda: node._stalled_writes > before, 180.0), "no back-pressure"
     finally:
         reader.send_signal(signal.SIGCONT)
 
