@@ -33,6 +33,7 @@ import itertools
 import json
 import math
 import pathlib
+import re
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -381,6 +382,58 @@ def summarise(results: list[dict], left_out: list[str], args, wall_s: float) -> 
     return "\n".join(lines) + "\n"
 
 
+LOG_LINE = re.compile(r"^\[(\d+)/(\d+)\] (.+) seed (\d+): warn (\S+) error (\S+) onset (\S+) \((\d+) s\)$")
+
+
+def summarise_log(log: str, args) -> str:
+    """A shorter summary from the progress lines of a run that did not finish (first alarms only:
+    the lines do not carry the named blade, the forecast or later alarm episodes)."""
+    value = lambda text: math.nan if text == "–" else float(text)  # noqa: E731
+    rows = [m.groups() for m in map(LOG_LINE.match, log.splitlines()) if m]
+    total = int(rows[0][1]) if rows else 0
+    nominal = [r for r in rows if "nominal" in r[2]]
+    steps = [r for r in rows if " step " in r[2]]
+    drifts = [r for r in rows if r not in nominal and r not in steps]
+    lines = ["# Detection quality at the defaults (partial run)", "",
+             f"From the progress lines of `python bench/detection.py --family {args.family} --nominal-minutes "
+             f"{args.nominal_minutes:g}` (summarised with `--from-log`): the run was stopped after {len(rows)} of its "
+             f"{total} scenarios (the longest come first), so only these are in the tables; {machine_info()}. "
+             "Everything else as in the full benchmark: the monitor pipeline at `MonitorConfig()` defaults on the "
+             "simulator's default excitation and noise, μ checks' latency modelled in data time, levels read once "
+             "per second of data, the onset from the accurate Floquet multiplier of the true aged rotor. How the "
+             "level is decided: [gr_monitor.md](gr_monitor.md#how-the-stability-level-is-decided).", "",
+             "## Nominal runs", "", "| run | data | first WARN s | first ERROR s |", "|---|---|---|---|"]
+    for r in nominal:
+        lines.append(f"| {r[2]}, seed {r[3]} | {args.nominal_minutes:g} min | {r[4]} | {r[5]} |")
+    hours = len(nominal) * args.nominal_minutes / 60.0
+    alarmed = sum(1 for r in nominal if r[4] != "–" or r[5] != "–")
+    lines += ["", f"{alarmed} of {len(nominal)} runs ({hours:.1f} h of data) had a stability alarm (the lines show "
+              "the first only).", "", "## Drifts (and the limit-cycle runs)", "",
+              "Lead = onset − first alarm (positive: the alarm came first). The μ margin is the smallest change of "
+              "*every* blade's parameter (inf-norm) that destabilises the rotor, so for a drift on fewer than all "
+              "blades it runs out long before the drift's own onset: those alarms come early by design.", "",
+              "| scenario | seed | onset s | WARN lead s | ERROR lead s |", "|---|---|---|---|---|"]
+    counted = []
+    for r in drifts:
+        onset, warn, error = value(r[6]), value(r[4]), value(r[5])
+        rate = abs(float(r[2].split()[2])) / 100.0
+        marginal_onset = rate * (onset - DRIFT_START_S) >= 0.99
+        warn = min(warn, error) if math.isfinite(error) else warn
+        lines.append(f"| {r[2]}{' (onset only with the property gone: not counted)' if marginal_onset else ''} | "
+                     f"{r[3]} | {fmt(onset)} | {fmt(onset - warn)} | {fmt(onset - error)} |")
+        if not marginal_onset and rate <= 0.01:
+            counted.append((onset, warn, error))
+    before = sum(1 for onset, _, error in counted if math.isfinite(error) and error < onset)
+    warned = sum(1 for onset, warn, _ in counted if math.isfinite(warn) and onset - warn >= 10.0)
+    lines += ["", f"Drifts up to 1 %/s in this part: ERROR before the onset in {before} of {len(counted)}; WARN at "
+              f"least 10 s before it in {warned} of {len(counted)}.", "", "## Steps", "",
+              "Delay from the step (t = 15 s) to the first stability ERROR.", "",
+              "| scenario | seed | delay s |", "|---|---|---|"]
+    for r in steps:
+        lines.append(f"| {r[2]} | {r[3]} | {fmt(value(r[5]) - STEP_AT_S, '.2f')} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--family", choices=("quick", "full"), default="quick",
@@ -390,8 +443,15 @@ def main(argv=None) -> int:
     parser.add_argument("--output", default=str(ROOT / "docs" / "detection.md"))
     parser.add_argument("--from-json", default="", help="only summarise the results of an earlier run "
                         "(out/bench/detection.json) again")
+    parser.add_argument("--from-log", default="", help="summarise the per-scenario lines of a run's log (a run "
+                        "stopped before its end: the scenarios it finished)")
     args = parser.parse_args(argv)
     start = time.perf_counter()
+    if args.from_log:
+        text = summarise_log(pathlib.Path(args.from_log).read_text(), args)
+        pathlib.Path(args.output).write_text(text)
+        print(text)
+        return 0
     if args.from_json:
         saved = json.loads(pathlib.Path(args.from_json).read_text())
         if isinstance(saved, list):  # written before the run's settings were saved with it
