@@ -75,7 +75,7 @@ def test_nominal_regenerates_statistically(tmp_path):
     sys.path.insert(0, str(ROOT / "tools"))
     import scenario  # tools/scenario.py, as bags/README.md gives it
 
-    fresh = scenario.run("nominal", tmp_path / "nominal", domain_id=105, quiet=True)
+    fresh = scenario.run("nominal", tmp_path / "nominal", domain_id=100, quiet=True)
     old, new = read_series(BAGS["nominal"]), read_series(fresh)
     assert new.state_count == old.state_count == 25000
     # the simulated motion: same seed, same model -> the same lag and hub statistics
