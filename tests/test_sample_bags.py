@@ -83,7 +83,10 @@ def test_nominal_regenerates_statistically(tmp_path):
         np.testing.assert_allclose(np.std(getattr(new, name), axis=0), np.std(getattr(old, name), axis=0), rtol=0.02)
     # the monitor's outputs: same margins, LCE and identification within their noise
     for uncertain in ("stiffness", "damping"):
-        np.testing.assert_allclose(new.margin[uncertain]["margin"][-1], old.margin[uncertain]["margin"][-1], rtol=0.02)
+        # within 10 %: the lag-compensated identification (the trend, where it is chosen) is noisier than
+        # the window mean the bag was recorded with, and a check can take a spurious few-tenths-of-a-per-cent
+        # deviation into the model
+        np.testing.assert_allclose(new.margin[uncertain]["margin"][-1], old.margin[uncertain]["margin"][-1], rtol=0.1)
     late_old = old.lce_largest[old.lce_converged & (old.lce_t > 12.0)]
     late_new = new.lce_largest[new.lce_converged & (new.lce_t > 12.0)]
     assert np.median(late_new) == pytest.approx(np.median(late_old), abs=0.01)
