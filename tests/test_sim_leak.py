@@ -145,6 +145,17 @@ def rclpy_wake_callbacks() -> int:
                and "spin_once_until_future_complete" in getattr(o, "__qualname__", ""))
 
 
+def settled_heap_blocks(reads: int = 5, interval_s: float = 0.05) -> int:
+    """Python heap blocks while another thread runs: the least of a few reads, so that samples a
+    catching-up simulator holds in flight at one instant are not counted as kept (a leak stays)."""
+    counts = []
+    for _ in range(reads):
+        gc.collect()
+        counts.append(sys.getallocatedblocks())
+        time.sleep(interval_s)
+    return min(counts)
+
+
 def test_spinning_until_finished_keeps_nothing_per_wake_up():
     """The cause of issue 10's leak: the node is spun until its ``finished`` future completes, and
     rclpy's ``spin_until_future_complete`` adds a callback to that future on every wake-up (100 per
@@ -165,10 +176,9 @@ def test_spinning_until_finished_keeps_nothing_per_wake_up():
     try:
         spinner.start()
         assert wait_until(lambda: node.sim.time >= 2.0, 60.0, 0.1), "the simulator did not start"
-        gc.collect()
-        callbacks0, blocks0, samples0 = rclpy_wake_callbacks(), sys.getallocatedblocks(), published(node)
+        callbacks0, blocks0, samples0 = rclpy_wake_callbacks(), settled_heap_blocks(), published(node)
         assert wait_until(lambda: node.sim.time >= 8.0, 60.0, 0.1)
-        callbacks, blocks, samples = rclpy_wake_callbacks(), sys.getallocatedblocks(), published(node)
+        callbacks, blocks, samples = rclpy_wake_callbacks(), settled_heap_blocks(), published(node)
         assert not node.finished.done()
         samples -= samples0
         assert callbacks - callbacks0 <= 1, f"{callbacks - callbacks0} wake-up callbacks more after {samples} samples"
