@@ -136,7 +136,16 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
             findings.append((WARN, f"largest LCE {largest:+.3g} 1/s is approaching 0 (> -{th.lce_warn:g})"))
     if growth is not None:
         values += [("growth_rate_1_s", _fmt(growth.rate)), ("growth_rate_std_1_s", _fmt(growth.rate_std))]
-        if growth.diverging and converged and largest < -th.lce_warn:
+        lce_stable = converged and largest < -th.lce_warn
+        # a randomly forced stable rotor can grow along a clean exponential for a few seconds now and
+        # then (once in 2 h of nominal data): when both model-based checks read the rotor clearly
+        # stable, such growth is no finding (its rate stays in the values)
+        margins_stable = bool(margins) and all(
+            m.floquet_max_multiplier_nominal < 1.0 and m.margin >= th.margin_warn and m.age_s <= th.margin_max_age_s
+            for m in margins.values())
+        if growth.diverging and lce_stable and margins_stable:
+            values.append(("growth_contradicted", "True"))
+        elif growth.diverging and lce_stable:
             findings.append((WARN, f"the motion grows at {growth.rate:+.3g} 1/s while the LCE reads "
                                    f"{largest:+.3g} 1/s (stable)"))
         elif growth.diverging:

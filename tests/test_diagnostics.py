@@ -63,6 +63,20 @@ def test_diverging_motion_is_an_error_even_before_any_estimate():
     assert status.level == ERROR and "diverging" in status.message and "+0.1 1/s" in status.message
 
 
+@pytest.mark.parametrize("margins, level", [
+    ({"stiffness": margin(0.6), "damping": margin(0.2)}, OK),  # both model checks contradict: no finding
+    ({}, WARN),  # no margin yet: only the LCE contradicts
+    ({"stiffness": margin(0.6), "damping": margin(0.04)}, WARN),  # a low margin: the growth may be real
+    ({"stiffness": margin(0.6, age_s=45.0)}, WARN),  # an old margin does not contradict
+])
+def test_growth_against_a_stable_lce_is_a_finding_unless_the_margins_also_contradict(margins, level):
+    growth = Growth(rate=0.1, rate_std=0.001, r2=0.999, span_s=7.75, diverging=True)
+    status = stability_status(lce(-0.09), margins, 0.0, TH, growth=growth)
+    assert status.level == level
+    assert ("grows at +0.1 1/s" in status.message) == (level == WARN), status.message
+    assert dict(status.values)["growth_rate_1_s"] == "0.1"
+
+
 @pytest.mark.parametrize("estimate, margins, level, words", [
     (lce(-0.09), {"stiffness": margin(0.6), "damping": margin(0.083)}, OK, "stable: largest LCE -0.09 1/s, margin 8.3% (damping)"),
     (lce(-0.09), {"stiffness": margin(0.04)}, WARN, "stiffness margin 4.0%"),
