@@ -30,6 +30,7 @@ import numpy as np
 
 from .bag import BagReader, BagWriter, MessageDefinition
 from .bag.errors import BagError
+from .bag.rotor_state_cdr import decode_rotor_states
 from .model import Rotor
 from .outputs import (DIAGNOSTICS, RESULT_TOPICS, ROTOR_STATE, SIM_TRUTH, TOPICS, diagnostics_fields, report_messages,
                       stamp_seconds)
@@ -41,6 +42,8 @@ DIAGNOSTICS_PERIOD_S = 1.0
 """Data time between two ``/diagnostics`` arrays (REP-107: about 1 Hz, as the node)."""
 COPIED_TOPICS = (ROTOR_STATE, SIM_TRUTH)
 OUTPUT_SUFFIX = "_analysis"
+DECODE_BLOCK = 1000
+"""Rotor-state messages decoded together (at most; a message of another topic ends a block)."""
 
 
 @dataclass(frozen=True)
@@ -187,20 +190,51 @@ class _Run:
         self.time_resets = 0
         self.samples = 0
         self.first_stamp = math.nan
+        self.decode_one = reader.decoder(ROTOR_STATE)
 
     def run(self, topics) -> None:
-        for item in self.reader.messages(topics):
+        """Read the bag once, raw; rotor-state messages are decoded in blocks (:meth:`_samples`)."""
+        block: list = []
+        for item in self.reader.messages(topics, decode=False):
             if item.topic == ROTOR_STATE:
-                self._sample(item)
-            else:
-                self.pending.append((item, None, None))
+                block.append(item)
+                if len(block) >= DECODE_BLOCK:
+                    self._samples(block)
+                    block = []
+                continue
+            if block:  # the samples before this message first: the output stays in log-time order
+                self._samples(block)
+                block = []
+            self.pending.append((item, None, None))
+        self._samples(block)
         self._flush()
         if self.samples:
             self._diagnostics(self.last_stamp, self.last_log_ns)
 
-    def _fields(self, item) -> tuple:
+    def _samples(self, items: list) -> None:
+        """Decode consecutive rotor-state messages in bulk (:func:`~grstab.bag.rotor_state_cdr.decode_rotor_states`)
+        and take each one in order; a message of another layout goes through the schema's decoder."""
+        if not items:
+            return
+        arrays, index = decode_rotor_states([item.data for item in items])
+        if arrays is not None:
+            sec, nanosec = arrays.sec, arrays.nanosec
+            valid = (nanosec >= 0) & (nanosec < 1_000_000_000)
+            stamps = np.where(valid, sec + 1e-9 * nanosec, -1.0)  # as outputs.stamp_seconds, element-wise
+            rows = np.column_stack([stamps, arrays.azimuth, arrays.omega, arrays.measured()])
+            fits = arrays.lag_angle.shape[1] == self.n_blades
+        for item, k in zip(items, index.tolist()):
+            if k < 0:
+                self._sample(item, self._fields(self._decode(item.data)))
+                continue
+            row = rows[k]
+            fields = (float(row[0]), row[1], row[2], arrays.lag_angle[k], arrays.lag_rate[k],
+                      arrays.lag_acceleration[k], arrays.hub_displacement[k], arrays.hub_velocity[k],
+                      arrays.hub_acceleration[k])
+            self._sample(item, fields, row if fits else None)
+
+    def _fields(self, msg) -> tuple:
         """The sample's values in the order of :meth:`MonitorPipeline.append`."""
-        msg = item.message
         try:
             return (_stamp_s(msg), msg.azimuth, msg.omega, msg.lag_angle, msg.lag_rate, msg.lag_acceleration,
                     msg.hub_displacement, msg.hub_velocity, msg.hub_acceleration)
@@ -208,8 +242,16 @@ class _Run:
             raise BagError(f"{self.reader.path}: {ROTOR_STATE} messages do not have the RotorState fields "
                            f"({exc}); its stored schema is not gr_stability_msgs/msg/RotorState's") from None
 
-    def _sample(self, item) -> None:
-        fields = self._fields(item)
+    def _decode(self, data: bytes):
+        try:
+            return self.decode_one(data)
+        except Exception as exc:  # noqa: BLE001 - bytes that do not match the schema
+            raise BagError(f"{self.reader.path}: a message on {ROTOR_STATE} does not decode with its schema "
+                           f"({type(exc).__name__}: {exc})") from None
+
+    def _sample(self, item, fields: tuple, row=None) -> None:
+        """One rotor-state sample: ``fields`` as :meth:`_fields`; ``row`` its measurement row (stamp,
+        azimuth, omega, [q, q', q'']) when the arrays fit the rotor (else built or rejected here)."""
         stamp, _, _, lag, lag_rate, lag_acc, hub, hub_rate, hub_acc = fields
         if self.tick is None:
             self.first_stamp = stamp
@@ -218,15 +260,16 @@ class _Run:
         self.samples += 1
         self.last_stamp, self.last_log_ns = stamp, item.log_time_ns
         n = self.n_blades
-        if not (len(lag) == len(lag_rate) == len(lag_acc) == n and len(hub) == len(hub_rate) == len(hub_acc) == 2):
+        if row is None and not (len(lag) == len(lag_rate) == len(lag_acc) == n
+                                and len(hub) == len(hub_rate) == len(hub_acc) == 2):
             self._flush()
             self.pending.append((item, None, None))
             self._flush()
             self.pipeline.append(*fields)  # rejected (wrong_length) and counted by the pipeline
             return
-        # the measurement layout [q, q', q''] of SampleBatch.from_measured, q = [hub x, y, lag 1..N]
-        self.pending.append((item, stamp, [stamp, fields[1], fields[2], *hub, *lag, *hub_rate, *lag_rate,
-                                           *hub_acc, *lag_acc]))
+        if row is None:  # the measurement layout [q, q', q''] of SampleBatch.from_measured, q = [hub x, y, lag 1..N]
+            row = [stamp, fields[1], fields[2], *hub, *lag, *hub_rate, *lag_rate, *hub_acc, *lag_acc]
+        self.pending.append((item, stamp, row))
         self.rows += 1
         if self.rows >= STAGE_CAPACITY:
             self._flush()

@@ -298,6 +298,12 @@ class BagReader:
         source = next(s for s in self._sources if topic in s.channels)
         return source.schema_of(topic).data.decode("utf-8", errors="replace")
 
+    def decoder(self, topic: str) -> Callable[[bytes], Any]:
+        """The dynamic decoder (``mcap_ros2``) of a topic's stored schema: CDR bytes -> message
+        (BagError when the schema cannot be parsed)."""
+        self._require([topic])
+        return next(s for s in self._sources if topic in s.channels).decoder(topic)
+
     def messages(self, topics: Iterable[str] | str | None = None, *, decode: bool = True) -> Iterator[BagMessage]:
         """Messages of ``topics`` (default: all) in log-time order; decoded unless ``decode`` is False.
 
