@@ -25,6 +25,7 @@ import pathlib
 import shutil
 import time
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -37,6 +38,7 @@ from .outputs import (DIAGNOSTICS, RESULT_TOPICS, ROTOR_STATE, SIM_TRUTH, TOPICS
 from .pipeline import (STAGE_CAPACITY, TIME_EPS, InputStats, MonitorConfig, MonitorPipeline, SampleBatch,
                        SynchronousExecutor)
 from .presets import PRESETS, preset
+from .report import PLOT_SAMPLES, SERIES_TOPICS, BagSeries, series_from_messages
 
 DIAGNOSTICS_PERIOD_S = 1.0
 """Data time between two ``/diagnostics`` arrays (REP-107: about 1 Hz, as the node)."""
@@ -64,6 +66,9 @@ class AnalysisResult:
     data_s: float
     wall_s: float
     rotor_mismatch: str = ""  # what the forced rotor contradicts in the bag's sim truth ("" if nothing)
+    series: BagSeries | None = None
+    """The output bag's suite topics as :func:`grstab.report.read_series` reads them, from the
+    messages as they were written (the output is not read again)."""
 
     @property
     def real_time_factor(self) -> float:
@@ -76,6 +81,15 @@ def default_output(bag) -> pathlib.Path:
     path = pathlib.Path(bag)
     name = path.stem if path.suffix == ".mcap" else path.name
     return path.parent / f"{name}{OUTPUT_SUFFIX}"
+
+
+def _namespace(value):
+    """Message fields (nested dicts and lists) as attribute objects, like a decoded message."""
+    if isinstance(value, dict):
+        return SimpleNamespace(**{k: _namespace(v) for k, v in value.items()})
+    if isinstance(value, list):
+        return [_namespace(v) for v in value]
+    return value
 
 
 def _stamp_s(msg) -> float:
@@ -190,7 +204,11 @@ class _Run:
         self.time_resets = 0
         self.samples = 0
         self.first_stamp = math.nan
-        self.decode_one = reader.decoder(ROTOR_STATE)
+        # the suite topics as written, for the summary (report.series_from_messages)
+        self.series_rows: dict[str, list] = {t: [] for t in SERIES_TOPICS}
+        self.state_total = reader.topics[ROTOR_STATE].message_count
+        self.stride = max(1, math.ceil(self.state_total / PLOT_SAMPLES))  # as report.read_series
+        self.decoders = {t: reader.decoder(t) for t in (ROTOR_STATE, SIM_TRUTH) if t in reader.topics}
 
     def run(self, topics) -> None:
         """Read the bag once, raw; rotor-state messages are decoded in blocks (:meth:`_samples`)."""
@@ -205,6 +223,8 @@ class _Run:
             if block:  # the samples before this message first: the output stays in log-time order
                 self._samples(block)
                 block = []
+            if item.topic == SIM_TRUTH:
+                self.series_rows[SIM_TRUTH].append(self._decode(item.data, SIM_TRUTH))
             self.pending.append((item, None, None))
         self._samples(block)
         self._flush()
@@ -225,13 +245,15 @@ class _Run:
             fits = arrays.lag_angle.shape[1] == self.n_blades
         for item, k in zip(items, index.tolist()):
             if k < 0:
-                self._sample(item, self._fields(self._decode(item.data)))
+                msg = self._decode(item.data)
+                fields = self._fields(msg)
+                self._sample(item, fields, (msg.header.stamp.sec, msg.header.stamp.nanosec))
                 continue
             row = rows[k]
             fields = (float(row[0]), row[1], row[2], arrays.lag_angle[k], arrays.lag_rate[k],
                       arrays.lag_acceleration[k], arrays.hub_displacement[k], arrays.hub_velocity[k],
                       arrays.hub_acceleration[k])
-            self._sample(item, fields, row if fits else None)
+            self._sample(item, fields, (int(sec[k]), int(nanosec[k])), row if fits else None)
 
     def _fields(self, msg) -> tuple:
         """The sample's values in the order of :meth:`MonitorPipeline.append`."""
@@ -242,21 +264,26 @@ class _Run:
             raise BagError(f"{self.reader.path}: {ROTOR_STATE} messages do not have the RotorState fields "
                            f"({exc}); its stored schema is not gr_stability_msgs/msg/RotorState's") from None
 
-    def _decode(self, data: bytes):
+    def _decode(self, data: bytes, topic: str = ROTOR_STATE):
+        """One message decoded with its stored schema (BagError when its bytes do not match it)."""
         try:
-            return self.decode_one(data)
+            return self.decoders[topic](data)
         except Exception as exc:  # noqa: BLE001 - bytes that do not match the schema
-            raise BagError(f"{self.reader.path}: a message on {ROTOR_STATE} does not decode with its schema "
+            raise BagError(f"{self.reader.path}: a message on {topic} does not decode with its schema "
                            f"({type(exc).__name__}: {exc})") from None
 
-    def _sample(self, item, fields: tuple, row=None) -> None:
-        """One rotor-state sample: ``fields`` as :meth:`_fields`; ``row`` its measurement row (stamp,
-        azimuth, omega, [q, q', q'']) when the arrays fit the rotor (else built or rejected here)."""
+    def _sample(self, item, fields: tuple, sec_ns: tuple[int, int], row=None) -> None:
+        """One rotor-state sample: ``fields`` as :meth:`_fields`, ``sec_ns`` its header stamp's
+        (sec, nanosec); ``row`` its measurement row (stamp, azimuth, omega, [q, q', q'']) when the
+        arrays fit the rotor (else built or rejected here)."""
         stamp, _, _, lag, lag_rate, lag_acc, hub, hub_rate, hub_acc = fields
         if self.tick is None:
             self.first_stamp = stamp
             self.tick = math.floor(stamp / self.period + TIME_EPS) + 1
         self._ticks_before(stamp, item.log_time_ns)
+        if self.samples % self.stride == 0:
+            header = SimpleNamespace(stamp=SimpleNamespace(sec=sec_ns[0], nanosec=sec_ns[1]))
+            self.series_rows[ROTOR_STATE].append(SimpleNamespace(header=header, lag_angle=lag, hub_displacement=hub))
         self.samples += 1
         self.last_stamp, self.last_log_ns = stamp, item.log_time_ns
         n = self.n_blades
@@ -316,12 +343,20 @@ class _Run:
 
     def _write_results(self, reports, log_ns: int) -> None:
         for topic, fields in report_messages(reports):
-            self.writer.write_message(topic, fields, log_ns)
+            self._write(topic, fields, log_ns)
+
+    def _write(self, topic: str, fields: dict, log_ns: int) -> None:
+        self.writer.write_message(topic, fields, log_ns)
+        self.series_rows[topic].append(_namespace(fields))
+
+    def series(self) -> BagSeries:
+        """The output's suite topics (:class:`~grstab.report.BagSeries`) from the messages written."""
+        return series_from_messages(self.series_rows, self.state_total)
 
     def _diagnostics(self, t: float, log_ns: int) -> None:
         statuses = self.pipeline.statuses(message_age_s=max(t - self.last_stamp, 0.0),
                                           valid_age_s=max(t - self.last_valid, 0.0))
-        self.writer.write_message(DIAGNOSTICS, diagnostics_fields(statuses, t, self.hardware_id), log_ns)
+        self._write(DIAGNOSTICS, diagnostics_fields(statuses, t, self.hardware_id), log_ns)
 
 
 def analyze_bag(bag, output=None, *, rotor: Rotor | None = None, damper_law: str = "", cl_ratio: float = 1.0,
@@ -381,4 +416,4 @@ def analyze_bag(bag, output=None, *, rotor: Rotor | None = None, damper_law: str
                           written=written, input=pipeline.input_stats(), margin_checks=pipeline.margin_checks,
                           margin_skipped=pipeline.margin_skipped, margin_failures=pipeline.margin_failures,
                           data_s=max(run.last_stamp - run.first_stamp, 0.0), wall_s=time.perf_counter() - started,
-                          rotor_mismatch=mismatch)
+                          rotor_mismatch=mismatch, series=run.series())

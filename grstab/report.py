@@ -94,13 +94,17 @@ def read_series(bag_path, *, with_rotor_state: bool = True) -> BagSeries:
                     continue
             rows[item.topic].append(msg)
     try:
-        return _series_from_rows(rows, state_total)
+        return series_from_messages(rows, state_total)
     except (AttributeError, IndexError, TypeError, ValueError) as exc:
         raise BagError(f"{bag_path}: the messages do not have the fields of the grstab types ({exc}); "
                        f"their stored schemas differ from the installed ones") from None
 
 
-def _series_from_rows(rows: dict, state_total: int) -> BagSeries:
+def series_from_messages(rows: dict, state_total: int) -> BagSeries:
+    """The :class:`BagSeries` of decoded messages: ``rows`` maps each suite topic to its messages
+    in log-time order (objects with the .msg fields as attributes; the rotor state decimated as
+    :func:`read_series` does, ``state_total`` messages before); what :func:`grstab.analyze.analyze_bag`
+    builds from the messages it writes, without reading its output again."""
     out = BagSeries(state_count=state_total)
     if rows.get(ROTOR_STATE):
         msgs = rows[ROTOR_STATE]

@@ -372,3 +372,40 @@ def test_console_script_bad_bag_no_traceback(sim_bag, tmp_path):
         assert code == 2 and reason in stderr and "Traceback" not in stderr and stderr.count("\n") == 1, stderr
     code, _, stderr = run_grstab("analyze-bag", sim_bag, "--n-h", "2", check=False)
     assert code == 2 and stderr.strip() == "grstab: n_h: must be in [4, 400], got 2"
+
+
+def assert_series_equal(a, b) -> None:
+    """Two :class:`grstab.report.BagSeries` field by field (arrays exactly)."""
+    import dataclasses
+
+    import numpy as np
+
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, dict):
+            assert x.keys() == y.keys(), f.name
+            for key in x:
+                if isinstance(x[key], dict):
+                    for name in x[key]:
+                        np.testing.assert_array_equal(x[key][name], y[key][name], err_msg=f"{f.name}.{key}.{name}")
+                else:
+                    for u, v in zip(x[key], y[key]):
+                        np.testing.assert_array_equal(u, v, err_msg=f"{f.name}.{key}")
+        elif isinstance(x, np.ndarray):
+            np.testing.assert_array_equal(x, y, err_msg=f.name)
+        else:
+            assert x == y, f.name
+
+
+def test_series_of_the_analysis_equals_its_output_read_again(tmp_path):
+    """analyze_bag's summary series (the messages as written) is what read_series reads from the output,
+    for the bulk-decoded samples and for the odd ones decoded one by one."""
+    from grstab.analyze import analyze_bag
+    from grstab.pipeline import MonitorConfig
+    from grstab.report import read_series
+
+    bag = write_sim_bag(tmp_path / "mixed", 2.5, short_rows={100, 1700})
+    config = MonitorConfig.from_parameters({"window_s": 1.0, "id_window_s": 1.0, "margin_period_s": 0.0})
+    result = analyze_bag(bag, tmp_path / "out", config=config)
+    assert result.input.rejected["wrong_length"] == 2
+    assert_series_equal(result.series, read_series(result.output))

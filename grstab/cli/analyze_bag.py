@@ -13,7 +13,7 @@ import argparse
 from ..analyze import analyze_bag
 from ..model import DAMPER_LAWS
 from ..pipeline import PARAMETERS, MonitorConfig
-from ..report import format_summary, plot_report, read_series, summarize, true_max_multiplier
+from ..report import format_summary, plot_report, summarize, true_max_multiplier
 from . import CliError
 from .common import add_json_argument, add_rotor_arguments, emit, load_rotor_arg, parse_float
 
@@ -98,7 +98,7 @@ def run(args) -> int:
     rotor = load_rotor_arg(args) if args.preset or args.rotor else None
     result = analyze_bag(args.bag, args.output, rotor=rotor, damper_law=damper_law, cl_ratio=cl_ratio,
                          config=config, hardware_id=args.hardware_id, force_rotor=args.force_rotor)
-    series = read_series(result.output)
+    series = result.series  # the output's topics as written: the output bag is not read again
     truth = true_max_multiplier(series)
     summary = summarize(series, truth=truth)
     stats = result.input
