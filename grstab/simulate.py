@@ -12,8 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .aging import AgingProfile, AgingProfileError, Constant, blade_deviations
-from .excitation import ExcitationSettings, HubExcitation, MeasurementNoise
+from .excitation import ExcitationSettings, HubExcitation
 from .model import AgedDynamics, Rotor, accelerations
+from .sensors import CHANNELS, IDEAL_NOISE_STD, PRESETS, SensorFaults, SensorModel, SensorStage, channel_slices
+from .sensors import preset as preset_sensors
 
 
 @dataclass(frozen=True)
@@ -97,13 +99,13 @@ def integrate(rotor: Rotor, state0, speed: SpeedProfile, duration: float, dt: fl
     return t0 + dt * np.arange(n_samples + 1), states
 
 
-# Measured channels, in the order of the measurement vector [q, q', q''] (length 3 (N + 2)):
-# name -> (offset in q, q' or q'' block, which block, is it per blade).
-CHANNELS = ("hub_displacement", "lag_angle", "hub_velocity", "lag_rate", "hub_acceleration", "lag_acceleration")
-# The simulator's defaults (the gr_sim node's parameters take them): measurement noise, 1-sigma per
-# channel in SI units, and a band-limited random hub force of 200 N per axis below 20 Hz.
-DEFAULT_NOISE_STD = {"hub_displacement": 1e-6, "lag_angle": 1e-5, "hub_velocity": 1e-5, "lag_rate": 1e-4,
-                     "hub_acceleration": 1e-3, "lag_acceleration": 1e-2}
+# Measured channels (CHANNELS, channel_slices: grstab.sensors), in the order of the measurement
+# vector [q, q', q''] (length 3 (N + 2)). The simulator's defaults (the gr_sim node's parameters
+# take them): the ideal sensor preset (white noise only, 1-sigma per channel in SI units; the
+# default, so that every committed sample and benchmark stays as it was) and a band-limited random
+# hub force of 200 N per axis below 20 Hz.
+DEFAULT_SENSORS = "ideal"
+DEFAULT_NOISE_STD = IDEAL_NOISE_STD
 DEFAULT_EXCITATION = ExcitationSettings(force_std=200.0, cutoff_hz=20.0)
 DEFAULT_INITIAL_LAG_RAD = 0.01  # blade 1 (breaks the symmetry, so every mode starts moving)
 # Validity of the small-angle (linearised) equations of motion: lag angles up to 0.1 rad (5.7 deg:
@@ -126,17 +128,6 @@ def small_angle_excess(n_blades: int, states) -> str | None:
     return None
 
 
-def channel_slices(n_blades: int) -> dict[str, slice]:
-    """Where each of :data:`CHANNELS` sits in a measurement vector ``[q, q', q'']``."""
-    n = n_blades + 2
-    slices = {}
-    for block in range(3):
-        hub, blades = CHANNELS[2 * block], CHANNELS[2 * block + 1]
-        slices[hub] = slice(block * n, block * n + 2)
-        slices[blades] = slice(block * n + 2, (block + 1) * n)
-    return slices
-
-
 def noise_std_vector(n_blades: int, channel_std: dict[str, float]) -> np.ndarray:
     """Per-entry noise standard deviations (shape ``(3 (N+2),)``) from one value per channel name
     (units of the channel: m, rad, m/s, rad/s, m/s^2, rad/s^2); missing channels get 0."""
@@ -146,6 +137,8 @@ def noise_std_vector(n_blades: int, channel_std: dict[str, float]) -> np.ndarray
     std = np.zeros(3 * (n_blades + 2))
     for name, where in channel_slices(n_blades).items():
         std[where] = channel_std.get(name, 0.0)
+    if not np.all(np.isfinite(std)) or np.any(std < 0.0):
+        raise ValueError(f"noise std: must be finite and non-negative, got {std.tolist()}")
     return std
 
 
@@ -158,14 +151,17 @@ class SimulatorSamples:
     """
 
     time: np.ndarray  # (m,) s
-    azimuth: np.ndarray  # (m,) blade-1 azimuth, rad, wrapped to [0, 2 pi)
-    omega: np.ndarray  # (m,) rad/s
+    azimuth: np.ndarray  # (m,) true blade-1 azimuth, rad, wrapped to [0, 2 pi)
+    omega: np.ndarray  # (m,) true rad/s
     state: np.ndarray  # (m, 2n) true [q, q']
     acceleration: np.ndarray  # (m, n) true q''
-    measured: np.ndarray  # (m, 3n) [q, q', q''] plus measurement noise
+    measured: np.ndarray  # (m, 3n) [q, q', q''] as the sensors measure them (NaN: channel absent)
     force: np.ndarray  # (m, 2) hub force, N
     stiffness_deviation: np.ndarray  # (m, N)
     damping_deviation: np.ndarray  # (m, N)
+    measured_azimuth: np.ndarray = None  # (m,) rad in [0, 2 pi), as measured (once-per-rev pulse)
+    measured_omega: np.ndarray = None  # (m,) rad/s, as measured
+    present: tuple = CHANNELS  # the measured channels
 
     def channel(self, name: str) -> np.ndarray:
         """Measured values of one of :data:`CHANNELS`, shape ``(m, 2)`` or ``(m, N)``."""
@@ -192,8 +188,10 @@ class RotorSimulator:
     :mod:`grstab.model`, evaluated through :class:`grstab.model.AgedDynamics`. Speed from
     ``speed`` (quasi-steady, see :class:`SpeedProfile`). ``stiffness_aging``/``damping_aging``:
     one :mod:`grstab.aging` profile per blade (default: none). ``noise_std``: one standard
-    deviation per channel name of :data:`CHANNELS`. ``seed`` seeds the random force and the noise
-    (independent streams). ``initial_state`` (2n,), default at rest.
+    deviation per channel name of :data:`CHANNELS` (white noise only; channels not named: none);
+    ``sensors``: a :class:`grstab.sensors.SensorModel` or preset name instead (not both; neither:
+    white noise as ``noise_std``), ``sensor_faults`` its faults. ``seed`` seeds the random force
+    and the sensors (independent streams). ``initial_state`` (2n,), default at rest.
 
     ``step(m)`` returns the next ``m`` samples; aging, excitation and noise settings may be
     changed between calls and apply from the next sample.
@@ -201,7 +199,8 @@ class RotorSimulator:
 
     def __init__(self, rotor: Rotor, dt: float, speed: SpeedProfile | None = None, substeps: int = 1,
                  stiffness_aging=None, damping_aging=None, excitation: ExcitationSettings = ExcitationSettings(),
-                 noise_std: dict[str, float] | None = None, seed: int = 0, initial_state=None):
+                 noise_std: dict[str, float] | None = None, seed: int = 0, initial_state=None,
+                 sensors: SensorModel | str | None = None, sensor_faults: SensorFaults = SensorFaults()):
         if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
             raise ValueError(f"substeps: must be an integer >= 1, got {substeps!r}")
         self.rotor = rotor
@@ -210,7 +209,14 @@ class RotorSimulator:
         self.speed = SpeedProfile(rotor.omega_nominal) if speed is None else speed
         force_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
         self.excitation = HubExcitation(self.dt, excitation, seed=force_seed)
-        self._noise = MeasurementNoise(noise_std_vector(rotor.n_blades, noise_std or {}), seed=noise_seed)
+        if sensors is not None and noise_std is not None:
+            raise ValueError("RotorSimulator: give noise_std or sensors, not both")
+        if isinstance(sensors, str):
+            sensors = preset_sensors(sensors)
+        model = sensors if sensors is not None else PRESETS["ideal"].with_noise_std(
+            {c: (noise_std or {}).get(c, 0.0) for c in CHANNELS})
+        noise_std_vector(rotor.n_blades, noise_std or {})  # names checked
+        self.sensors = SensorStage(model, rotor.n_blades, self.dt, seed=noise_seed, faults=sensor_faults)
         self._dynamics = AgedDynamics(rotor)
         none = (Constant(0.0),) * rotor.n_blades
         self.stiffness_aging, self.damping_aging = none, none
@@ -235,8 +241,13 @@ class RotorSimulator:
         self.damping_aging = self.damping_aging if damping is None else tuple(damping)
 
     def set_noise_std(self, noise_std: dict[str, float]) -> None:
-        """New standard deviation per channel (channels not named are set to 0)."""
-        self._noise.set_std(noise_std_vector(self.rotor.n_blades, noise_std))
+        """New white-noise standard deviation per channel (channels not named are set to 0)."""
+        noise_std_vector(self.rotor.n_blades, noise_std)  # names and values checked
+        self.sensors.configure(self.sensors.model.with_noise_std({c: noise_std.get(c, 0.0) for c in CHANNELS}))
+
+    def set_sensors(self, model: SensorModel | None = None, faults: SensorFaults | None = None) -> None:
+        """New sensor model and/or faults (None keeps the current one), from the next sample."""
+        self.sensors.configure(model, faults)
 
     def step(self, m: int) -> SimulatorSamples:
         """Advance ``m`` samples; returns them (starting with the current state)."""
@@ -268,10 +279,12 @@ class RotorSimulator:
             raise FloatingPointError(f"RotorSimulator: the state diverged (non-finite) before t = {t[-1] + dt:g} s")
         self.state = s
         self._index += m
-        measured = np.concatenate([states, acc], axis=1) + self._noise.next(m)
-        return SimulatorSamples(time=t, azimuth=np.mod(np.array([p[0][0] for p in psi]), 2.0 * np.pi),
-                                omega=np.array([w[0][0] for w in omega]), state=states, acceleration=acc,
-                                measured=measured, force=force, stiffness_deviation=dk, damping_deviation=dc)
+        psi0, omega0 = np.array([p[0][0] for p in psi]), np.array([w[0][0] for w in omega])
+        measurement = self.sensors.measure(np.concatenate([states, acc], axis=1), psi0, omega0)
+        return SimulatorSamples(time=t, azimuth=np.mod(psi0, 2.0 * np.pi), omega=omega0, state=states,
+                                acceleration=acc, measured=measurement.values, force=force, stiffness_deviation=dk,
+                                damping_deviation=dc, measured_azimuth=measurement.azimuth,
+                                measured_omega=measurement.omega, present=measurement.present)
 
     def truth(self) -> SimulatorTruth:
         """The rotor's parameters at the time of the next sample."""

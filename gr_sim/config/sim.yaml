@@ -21,12 +21,19 @@
     kick_period_s: 5.0
     kick_duration_s: 0.02
     kick_direction_rad: 0.7853981633974483
+    sensors: ideal
     noise_hub_displacement_m: 1.0e-06
     noise_lag_angle_rad: 1.0e-05
     noise_hub_velocity_m_s: 1.0e-05
     noise_lag_rate_rad_s: 0.0001
     noise_hub_acceleration_m_s2: 0.001
     noise_lag_acceleration_rad_s2: 0.01
+    sensor_stuck:
+    - ''
+    sensor_dropped:
+    - ''
+    sensor_bias_drift:
+    - ''
     initial_lag_rad: 0.01
     seed: 0
     duration_s: 0.0

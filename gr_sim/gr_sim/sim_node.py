@@ -55,8 +55,10 @@ from grstab.model import DAMPER_LAWS
 from grstab.pipeline import ParameterSpec
 from grstab.presets import load_rotor
 from grstab.ros import node_main, params, topics
-from grstab.simulate import (CHANNELS, DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, RotorSimulator,
-                             SpeedProfile, small_angle_excess)
+from grstab.sensors import PRESETS as SENSOR_PRESETS
+from grstab.sensors import SensorFaults
+from grstab.simulate import (CHANNELS, DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, DEFAULT_SENSORS,
+                             RotorSimulator, SpeedProfile, small_angle_excess)
 
 # Real-time / paced tick, s of wall time.
 TICK_S = 0.01
@@ -76,6 +78,8 @@ EXCITATION_FIELDS = {"force_std_n": "force_std", "force_cutoff_hz": "cutoff_hz",
                      "kick_period_s": "kick_period", "kick_duration_s": "kick_duration",
                      "kick_direction_rad": "kick_direction"}
 AGING_PARAMETERS = ("stiffness_aging", "damping_aging")
+# Sensor-fault parameter -> SensorFaults.parse argument.
+FAULT_PARAMETERS = {"sensor_stuck": "stuck", "sensor_dropped": "dropped", "sensor_bias_drift": "bias_drift"}
 
 
 def noise_parameter(channel: str) -> str:
@@ -118,10 +122,22 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
           live=True, low=1e-6, high=_BIG),
     _spec("kick_direction_rad", math.pi / 4, "Periodic hub kicks: direction in rad from the hub x axis.",
           live=True, low=-2 * math.pi, high=2 * math.pi),
+    _spec("sensors", DEFAULT_SENSORS, "Sensor preset (docs/sensors.md): ideal (white noise on every channel, the "
+          "noise_* figures), typical (realistic lag-angle sensors and accelerometers: noise, bias, quantisation, "
+          "anti-alias filter, once-per-rev azimuth pulse), minimal (typical, but only lag angles, hub accelerations "
+          "and the azimuth: the other channels are published empty, hub arrays NaN).", live=True,
+          choices=tuple(SENSOR_PRESETS)),
     *(_spec(noise_parameter(channel), DEFAULT_NOISE_STD[channel],
-            f"Measurement noise on {channel.replace('_', ' ')}: standard deviation in "
-            f"{NOISE_UNITS[channel].replace('_s2', '/s^2').replace('_s', '/s')} (0 = none).",
-            live=True, low=0.0, high=_BIG) for channel in CHANNELS),
+            f"Measurement noise on {channel.replace('_', ' ')} with sensors ideal: standard deviation in "
+            f"{NOISE_UNITS[channel].replace('_s2', '/s^2').replace('_s', '/s')} (0 = none; other presets use "
+            f"their own figures).", live=True, low=0.0, high=_BIG) for channel in CHANNELS),
+    _spec("sensor_stuck", ("",), "Sensor fault: elements that stick at their value when the fault comes on, e.g. "
+          "'lag_angle/2' (blade 2; hub elements 1 = x, 2 = y) or 'lag_angle' (all); '' = none.", live=True),
+    _spec("sensor_dropped", ("",), "Sensor fault: channels that drop out (published empty, hub arrays NaN), e.g. "
+          "'lag_rate'; '' = none.", live=True),
+    _spec("sensor_bias_drift", ("",), "Sensor fault: elements whose bias ramps from when it is switched on, "
+          "'element:rate' with the rate in the channel's unit per s, e.g. 'hub_acceleration/1:0.001'; '' = none.",
+          live=True),
     _spec("initial_lag_rad", DEFAULT_INITIAL_LAG_RAD, "Initial lag angle of blade 1 in rad (the others start at rest).",
           low=-0.5, high=0.5),
     _spec("seed", 0, "Seed of the random hub force and the measurement noise.", low=0, high=2**31 - 1),
@@ -174,8 +190,8 @@ class SimNode(Node):
             rotor, 1.0 / self.rate_hz, speed=speed, substeps=p("substeps"),
             stiffness_aging=parse_blade_profiles(p("stiffness_aging"), rotor.n_blades, "stiffness_aging"),
             damping_aging=parse_blade_profiles(p("damping_aging"), rotor.n_blades, "damping_aging"),
-            excitation=self._excitation_settings({}), noise_std=self._noise_std({}), seed=p("seed"),
-            initial_state=state0)
+            excitation=self._excitation_settings({}), sensors=self._sensor_model({}),
+            sensor_faults=self._sensor_faults({}, rotor.n_blades), seed=p("seed"), initial_state=state0)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.real_time = p("real_time")
@@ -221,8 +237,19 @@ class SimNode(Node):
         return ExcitationSettings(**{field: float(changes.get(name, self._values(name)))
                                      for name, field in EXCITATION_FIELDS.items()})
 
-    def _noise_std(self, changes: dict) -> dict[str, float]:
-        return {c: float(changes.get(noise_parameter(c), self._values(noise_parameter(c)))) for c in CHANNELS}
+    def _sensor_model(self, changes: dict):
+        """The sensor preset with ``changes`` applied (ideal: white noise of the noise_* parameters)."""
+        name = changes.get("sensors", self._values("sensors"))
+        if name not in SENSOR_PRESETS:
+            raise ValueError(f"sensors: must be one of {list(SENSOR_PRESETS)}, got {name!r}")
+        if name != "ideal":
+            return SENSOR_PRESETS[name]
+        noise = {c: float(changes.get(noise_parameter(c), self._values(noise_parameter(c)))) for c in CHANNELS}
+        return SENSOR_PRESETS["ideal"].with_noise_std(noise)
+
+    def _sensor_faults(self, changes: dict, n_blades: int) -> SensorFaults:
+        return SensorFaults.parse(n_blades=n_blades, **{arg: list(changes.get(name, self._values(name)))
+                                                        for name, arg in FAULT_PARAMETERS.items()})
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         """Validate live changes with the core and apply them all, or none (with the reason)."""
@@ -235,15 +262,17 @@ class SimNode(Node):
                 excitation = self._excitation_settings(changes)
                 excitation.validate(self.rate_hz)
             # noise levels need no check beyond their descriptors' ranges (finite, >= 0)
-            noise = self._noise_std(changes) if any(noise_parameter(c) in changes for c in CHANNELS) else None
-        except ValueError as exc:  # AgingProfileError, ExcitationError
+            sensing = "sensors" in changes or any(noise_parameter(c) in changes for c in CHANNELS)
+            sensors = self._sensor_model(changes) if sensing else None
+            faults = self._sensor_faults(changes, n) if any(name in changes for name in FAULT_PARAMETERS) else None
+        except ValueError as exc:  # AgingProfileError, ExcitationError, SensorError
             self.get_logger().warning(f"rejected parameter change: {exc}")
             return SetParametersResult(successful=False, reason=str(exc))
         self.sim.set_aging(aging.get("stiffness_aging"), aging.get("damping_aging"))
         if excitation is not None:
             self.sim.excitation.configure(excitation)
-        if noise is not None:
-            self.sim.set_noise_std(noise)
+        if sensors is not None or faults is not None:
+            self.sim.set_sensors(sensors, faults)
         if aging:
             self._next_truth = self.sim.time  # publish the new truth with the next batch
         return SetParametersResult(successful=True)
@@ -304,16 +333,20 @@ class SimNode(Node):
         stamps = [self._stamp_ns(t) for t in samples.time.tolist()]
         if self.clock_pub is not None:
             self.clock_pub.publish(Clock(clock=_stamp(stamps[-1])))
-        for i, (stamp, azimuth, omega) in enumerate(zip(stamps, samples.azimuth.tolist(), samples.omega.tolist())):
+        # an absent per-blade channel is published empty; the fixed-size hub arrays stay NaN
+        present = set(samples.present)
+        lag_blocks = [(name, slice(block * n + 2, (block + 1) * n) if name in present else None)
+                      for block, name in enumerate(("lag_angle", "lag_rate", "lag_acceleration"))]
+        for i, (stamp, azimuth, omega) in enumerate(zip(stamps, samples.measured_azimuth.tolist(),
+                                                        samples.measured_omega.tolist())):
             row = measured[i]
             msg = RotorState()
             msg.header.stamp = _stamp(stamp)
             msg.header.frame_id = "rotor_hub"
             msg.azimuth, msg.omega = azimuth, omega
             msg.hub_displacement, msg.hub_velocity, msg.hub_acceleration = row[0:2], row[n:n + 2], row[2 * n:2 * n + 2]
-            msg.lag_angle = array.array("d", row[2:n].tobytes())
-            msg.lag_rate = array.array("d", row[n + 2:2 * n].tobytes())
-            msg.lag_acceleration = array.array("d", row[2 * n + 2:].tobytes())
+            for name, where in lag_blocks:
+                setattr(msg, name, array.array("d", row[where].tobytes() if where is not None else b""))
             self._publish_state(msg)
         if self.sim.time >= self._next_truth:
             self._publish_truth()
