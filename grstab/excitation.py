@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy import linalg, signal
+from scipy import signal
 
 
 class ExcitationError(ValueError):
@@ -52,18 +52,30 @@ class ExcitationSettings:
                           "kick_duration": "in (0, kick_period]", "filter_order": "an integer in [1, 10]",
                           "kick_period": "positive", "kick_direction": "finite"}.get(name, "finite and non-negative")
                 raise ExcitationError(f"{name}: must be {bounds}, got {value}")
+        lowpass_sos(self.cutoff_hz, sample_rate_hz, int(self.filter_order))  # a usable design, or ExcitationError
 
 
 def lowpass_sos(cutoff_hz: float, sample_rate_hz: float, order: int) -> tuple[np.ndarray, float]:
     """Digital Butterworth low-pass (second-order sections) and its white-noise gain.
 
     Returns ``(sos, rms_gain)``: ``rms_gain`` is the stationary output standard deviation for
-    unit-variance white input, from the discrete Lyapunov equation of the filter's state space.
+    unit-variance white input, ``sqrt(1/pi int_0^pi |H(e^jw)|^2 dw)`` (Parseval), integrated on a
+    grid that is logarithmic from a thousandth of the cutoff up: evaluated section by section, it
+    stays accurate where a state-space Lyapunov solution of the whole filter does not (order 6 at
+    5 Hz of 1 kHz read a gain 16 times too small, order 10 near Nyquist 3e5 times too large).
+    Raises :class:`ExcitationError` when the design is not a usable filter (a cutoff far too low
+    for the order in double precision).
     """
     sos = signal.butter(order, cutoff_hz, fs=sample_rate_hz, output="sos")
-    a, b, c, d = signal.zpk2ss(*signal.sos2zpk(sos))
-    covariance = linalg.solve_discrete_lyapunov(a, b @ b.T)
-    return sos, float(np.sqrt((c @ covariance @ c.T + d @ d.T)[0, 0]))
+    cutoff_rad = 2.0 * np.pi * cutoff_hz / sample_rate_hz
+    w = np.r_[0.0, np.geomspace(1e-3 * cutoff_rad, np.pi, 20001)]
+    _, response = signal.sosfreqz(sos, worN=w)
+    gain = float(np.sqrt(np.trapezoid(np.abs(response) ** 2, w) / np.pi))
+    poles = signal.sos2zpk(sos)[1]
+    if not (np.all(np.isfinite(sos)) and np.isfinite(gain) and gain > 0.0 and np.all(np.abs(poles) < 1.0)):
+        raise ExcitationError(f"cutoff_hz: {cutoff_hz:g} Hz at {sample_rate_hz:g} Hz gives no usable "
+                              f"order-{order} Butterworth filter (raise the cutoff)")
+    return sos, gain
 
 
 class HubExcitation:

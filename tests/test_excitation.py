@@ -17,11 +17,20 @@ def test_streaming_equals_one_block_and_seed_repeats():
     assert not np.allclose(HubExcitation(DT, settings, seed=8).next(1000), streamed)
 
 
-def test_white_noise_gain_matches_impulse_response_energy():
-    sos, gain = lowpass_sos(20.0, 1000.0, 4)
-    impulse = np.zeros(20000)
+@pytest.mark.parametrize("cutoff_hz, order", [(20.0, 4), (5.0, 6), (20.0, 8), (499.0, 10), (1.0, 10), (0.1, 4), (499.0, 1)])
+def test_white_noise_gain_matches_impulse_response_energy(cutoff_hz, order):
+    """Every order and cutoff the parameters allow (a state-space Lyapunov gain of the whole filter
+    was 16x too small at order 6, 5 Hz, and 3e5x too large at order 10 near Nyquist)."""
+    sos, gain = lowpass_sos(cutoff_hz, 1000.0, order)
+    impulse = np.zeros(int(100 * 1000.0 / cutoff_hz) + 20000)  # ~100 time constants of the slowest pole
     impulse[0] = 1.0
-    assert gain == pytest.approx(np.sqrt(np.sum(signal.sosfilt(sos, impulse) ** 2)), rel=1e-8)
+    assert gain == pytest.approx(np.sqrt(np.sum(signal.sosfilt(sos, impulse) ** 2)), rel=1e-4)
+
+
+@pytest.mark.parametrize("cutoff_hz", [1e-300, 1e-30])
+def test_a_cutoff_without_a_usable_filter_is_a_clear_error(cutoff_hz):
+    with pytest.raises(ExcitationError, match="cutoff_hz"):
+        ExcitationSettings(cutoff_hz=cutoff_hz, filter_order=10).validate(1000.0)
 
 
 def test_random_force_level_and_band_limit():
