@@ -12,7 +12,9 @@ A corrupted value (a 5e5 rad lag spike, a dropped bit) puts one term far from th
 a sample whose ``|y|`` exceeds ``factor`` times that blade's median is an outlier (rejected and
 counted as ``outlier``). After ``accept_after`` consecutive outliers the signal has really
 changed level: the history is cleared and the stream is followed from there, as a time reset is
-for stamps. Channels outside the blade equations (hub displacement and velocity) do not enter the
+for stamps. A sample with an absent channel of the blade equations (lag rate or acceleration not
+measured, :mod:`grstab.estimate`) has no residual to judge: it is never an outlier here and does
+not join the history (only the ingest's finiteness and range checks apply to it). Channels outside the blade equations (hub displacement and velocity) do not enter the
 identification, and enter the LCE only through the model's Jacobian, which does not depend on
 them.
 """
@@ -52,9 +54,16 @@ class ResidualOutlierTest:
         """Mask (m,) of the outliers among m consecutive samples (arrays as in
         :meth:`grstab.identify.BladeEquations.regression`); the others join the history. Judged
         in runs of ``CHUNK`` samples, each against the history before it."""
+        q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
+        judged = ~(np.isnan(q[:, 2:]).all(axis=1) | np.isnan(qd[:, 2:]).all(axis=1) | np.isnan(qdd[:, 2:]).all(axis=1)
+                   | np.isnan(qdd[:, :2]).all(axis=1))
+        out = np.zeros(len(judged), dtype=bool)
+        if not judged.all():
+            out[judged] = self.outliers(psi[judged], omega[judged], q[judged], qd[judged], qdd[judged]) \
+                if judged.any() else out[judged]
+            return out
         _, y = self.equations.regression(psi, omega, q, qd, qdd)
         size = np.abs(y)
-        out = np.zeros(size.shape[0], dtype=bool)
         for lo in range(0, size.shape[0], CHUNK):
             part = size[lo:lo + CHUNK]
             if self._recent.shape[0] >= self.min_history:

@@ -42,6 +42,7 @@ from . import diagnostics
 from .changepoint import ChangeDetector
 from .diagnostics import Status, Thresholds
 from .divergence import GrowthMonitor
+from .estimate import ChannelReconstruction, checkable_values
 from .forecast import MarginForecast, forecast
 from .identify import IdentificationResult, SlidingWindowIdentifier
 from .ingest import ResidualOutlierTest
@@ -133,6 +134,13 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("id_model_sigma", 3.0, "-",
                   "an identified deviation enters the LCE/margin model when beyond this many standard deviations",
                   0.0, 100.0, read_only=True),
+    ParameterSpec("id_input", "auto", "-",
+                  "what the identification runs on (docs/sensors.md): auto = the measured lag rates and accelerations, "
+                  "or the lag angles through the model prefilter where either is absent; lag_angle = the prefilter "
+                  "always (better with real sensors)", choices=("auto", "lag_angle"), read_only=True),
+    ParameterSpec("sensor_delay_s", 0.0, "s",
+                  "group delay of the acquisition's anti-alias filters, compensated in the azimuth", 0.0, 0.1,
+                  read_only=True),
     ParameterSpec("forecast_sigma", 5.0, "-",
                   "the forecast counts a margin as falling when its rate (from the identified trends) is beyond "
                   "this many standard deviations", 0.0, 100.0,
@@ -209,6 +217,8 @@ class MonitorConfig:
     id_prior_std: float = _default("id_prior_std")
     id_instrument_delay: int = _default("id_instrument_delay")
     id_model_sigma: float = _default("id_model_sigma")
+    id_input: str = _default("id_input")
+    sensor_delay_s: float = _default("sensor_delay_s")
     forecast_sigma: float = _default("forecast_sigma")
     change_threshold: float = _default("change_threshold")
     margin_period_s: float = _default("margin_period_s")
@@ -444,6 +454,8 @@ class MonitorPipeline:
         self.detector = ChangeDetector(threshold=cfg.change_threshold, prior_std=cfg.id_prior_std)
         self.growth = GrowthMonitor(min_rate=cfg.thresholds.lce_error)
         self.outliers = ResidualOutlierTest(self.rotor, accept_after=cfg.reset_after_samples)
+        self.reconstruction = ChannelReconstruction(self.rotor, cfg.sample_rate_hz, prefilter_always=cfg.id_input != "auto",
+                                                    sensor_delay_s=cfg.sensor_delay_s)
         self.latest_growth = None
         self._tested_block = -1
         self.scheduler.reset()
@@ -478,6 +490,9 @@ class MonitorPipeline:
         """Stage one sample (message fields, SI units). Returns True when :meth:`process` is due
         (a report time is reached or the stage is full)."""
         n = self.rotor.n_blades
+        # an empty per-blade array is an absent channel: staged as NaN, never as 0 (grstab.estimate)
+        lag_angle, lag_rate, lag_acceleration = (values if len(values) else np.full(n, np.nan)
+                                                 for values in (lag_angle, lag_rate, lag_acceleration))
         if not (len(lag_angle) == len(lag_rate) == len(lag_acceleration) == n
                 and len(hub_displacement) == len(hub_velocity) == len(hub_acceleration) == 2):
             staged = self._stage["stamps"][:self._staged]
@@ -533,7 +548,7 @@ class MonitorPipeline:
 
     def _validate(self, batch: SampleBatch) -> tuple[np.ndarray, list[int]]:
         """Accepted sample indices (ascending) and the indices at which a time reset happens."""
-        values = np.column_stack([batch.stamps, batch.azimuth, batch.omega, batch.q, batch.qd, batch.qdd])
+        values = np.column_stack([batch.stamps, batch.azimuth, batch.omega, checkable_values(batch.q, batch.qd, batch.qdd)])
         finite = np.all(np.isfinite(values), axis=1)
         plausible = np.all(np.abs(np.where(np.isfinite(values), values, 0.0))[:, 1:] <= MAX_ABS_VALUE, axis=1)
         stamp_ok = (batch.stamps >= 0.0) & (batch.stamps < MAX_STAMP_S)
@@ -657,6 +672,7 @@ class MonitorPipeline:
         self._fault(f"gap of {length:.3f} s", stamp)
         self.lce.reset()
         self.identifier.break_continuity()
+        self.reconstruction.reset()
         self.growth.reset()
         self._segment_count = 0
         self._lce_last_stamp = math.nan
@@ -664,8 +680,15 @@ class MonitorPipeline:
 
     def _consume(self, chunk: SampleBatch) -> None:
         """Identification and LCE for accepted, gap-free samples."""
-        self.identifier.update(chunk.stamps, chunk.azimuth, chunk.omega, chunk.q, chunk.qd, chunk.qdd)
-        self.growth.update(chunk.stamps, chunk.q[:, 2:])
+        used = self.reconstruction.process(chunk)  # what is measured, and what is estimated from it
+        if used.restart:
+            self.identifier.break_continuity()
+        ident = used.identification
+        if ident is not None and len(ident):
+            self.identifier.update(ident.stamps, ident.azimuth, ident.omega, ident.q, ident.qd, ident.qdd)
+        chunk = used.states
+        if not np.isnan(chunk.q[:, 2:]).any():
+            self.growth.update(chunk.stamps, chunk.q[:, 2:])
         d = self.config.lce_decimation
         index = np.arange(len(chunk))
         pushed = index[(self._segment_count + index) % d == 0]
@@ -863,4 +886,6 @@ class MonitorPipeline:
         stability = dataclasses.replace(stability, values=stability.values + extra)
         blades = diagnostics.blade_statuses(self.identified if self.identified.sample_count else None,
                                             self.rotor.n_blades, th)
-        return [stability, *blades, diagnostics.input_status(self.input_stats(), message_age_s, valid_age_s, th)]
+        inputs = diagnostics.input_status(self.input_stats(), message_age_s, valid_age_s, th)
+        inputs = dataclasses.replace(inputs, values=inputs.values + tuple(self.reconstruction.channels().items()))
+        return [stability, *blades, inputs]

@@ -108,6 +108,15 @@ class SensorModel:
         if not (math.isfinite(self.azimuth_jitter_s) and self.azimuth_jitter_s >= 0.0):
             raise SensorError(f"azimuth_jitter_s: must be finite and >= 0, got {self.azimuth_jitter_s!r}")
 
+    def anti_alias_delay_s(self, dt: float) -> float:
+        """Low-frequency group delay (s) of the anti-alias filter at sample interval ``dt`` (0: none)."""
+        if self.anti_alias_hz <= 0.0:
+            return 0.0
+        sos = signal.butter(self.anti_alias_order, self.anti_alias_hz, fs=1.0 / dt, output="sos")
+        b, a = signal.sos2tf(sos)
+        _, delay = signal.group_delay((b, a), w=[1e-4], fs=1.0 / dt)
+        return float(delay[0]) * dt
+
     @property
     def present(self) -> tuple[str, ...]:
         """Names of the measured channels."""

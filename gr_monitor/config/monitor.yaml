@@ -23,6 +23,8 @@
     id_prior_std: 1.0
     id_instrument_delay: 5
     id_model_sigma: 3.0
+    id_input: auto
+    sensor_delay_s: 0.0
     forecast_sigma: 5.0
     change_threshold: 60.0
     margin_period_s: 10.0

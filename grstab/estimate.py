@@ -1,0 +1,292 @@
+"""What the monitor does with what is measured: the identification input and the LCE states
+when channels are absent or noisy.
+
+**Channels.** A ``RotorState`` channel is absent when its per-blade array is empty or its fixed-size
+hub array is NaN; the pipeline stages an absent channel as NaN (never 0) and
+:func:`channel_presence` tells it apart from a corrupted value (some elements NaN).
+
+**Identification from lag angles and hub accelerations only** (:class:`LagAnglePrefilter`). The
+blade equation (:mod:`grstab.identify`) needs ``phi, phi', phi''`` and the hub accelerations; a
+real rotor measures ``phi`` and ``x'', y''``. Differentiating a 0.02 deg-noise angle twice makes an
+acceleration noisier than the signal, so the monitor does what the refined instrumental-variable
+method for continuous-time models does (Young's SRIVC; Garnier & Young, *Identification of
+continuous-time models from sampled data*, 2008): every term of the blade equation goes through
+the same linear prefilter ``F(s)``, and the prefiltered derivatives come exactly from the
+filter's states (``s F``, ``s^2 F`` applied to ``phi``: no differentiation of noise). With
+constant coefficients (constant Omega, linear dampers) the equation holds for the prefiltered
+signals as it does for the true ones::
+
+    J (s^2 F phi) + C (s F phi) + K_eff (F phi) + S (F [-x'' sin psi_k + y'' cos psi_k]) = 0
+
+The hub term is filtered in blade 1's rotating frame (``a_t = -x'' sin psi + y'' cos psi``,
+``a_r = x'' cos psi + y'' sin psi``; blade ``k`` sees ``a_t cos d_k - a_r sin d_k``, ``d_k`` its
+azimuth offset), so one filter serves every blade, and rotated back into hub accelerations that
+give exactly the filtered term in :meth:`grstab.identify.BladeEquations.regression`.
+
+``F(s) = omega_f^2 s / ((s^2 + 2 zeta_f omega_f s + omega_f^2)(s + omega_hp)) L(s)``:
+
+- ``omega_f^2 / (s^2 + 2 zeta_f omega_f s + omega_f^2)`` at the nominal lag frequency ``omega_f =
+  sqrt(K_eff / J)``: SRIVC's ``1 / A(s)``, which makes the equation error ``A F n_phi`` of a white
+  angle noise ``n_phi`` nearly white again (the weighting of maximum likelihood). ``zeta_f``
+  (default 0.2, above the rotor's few per cent) shortens the filter's memory (its settling after a
+  start or gap) for a small loss of efficiency;
+- ``s / (s + omega_hp)`` removes a constant lag-angle bias (``omega_hp = 0.3 omega_f``);
+- ``L(s)``: an 8th-order Butterworth low-pass at ``lowpass_hz`` (default 40 Hz, far above the
+  rotor's lag motion and far below the sensors' anti-alias filter), after which the samples are
+  **decimated** by ``decimation`` (default 10: 100 Hz): the equation errors of the decimated
+  samples are then close to uncorrelated, which the identifier's covariance assumes (a 1 kHz
+  stream of low-passed errors would make it report sigmas three times too small).
+
+Discretisation: the bilinear transform of each of ``F, s F, s^2 F`` (a linear map, so the
+prefiltered equation holds with the filters' own discretisation error, ``(omega T)^2 / 12``
+relative, 1e-5 at the lag frequency). After a reset (start, gap, a change of the measured
+channels) the filters start at rest; the first ``settle_s`` (five of the slowest time constants)
+are not identified from (7 time constants: the start-up transient down to 1e-3).
+
+Limits: saturated dampers are nonlinear in ``phi'`` (the prefilter does not commute with them):
+without a measured lag rate they are not identified. Run-ups change ``K_eff`` with Omega^2
+(quasi-steady); the identity then holds to the order of the speed change over the filter memory.
+
+**LCE states.** The Jacobian of the model depends on the state only through the lag rates (the
+saturated dampers' slopes); an absent lag rate is estimated by a band-limited differentiator of
+the measured lag angle (``s w^2 / (s^2 + sqrt2 w s + w^2)``, ``w`` = 2 pi 20 Hz). Absent hub
+displacements and velocities stay NaN: neither the Jacobian, the identification nor the growth
+monitor reads them.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from .model import Rotor
+
+CHANNEL_NAMES = ("hub_displacement", "lag_angle", "hub_velocity", "lag_rate", "hub_acceleration", "lag_acceleration")
+NEEDED_FOR_IDENTIFICATION = ("lag_angle", "hub_acceleration")
+MAY_BE_ABSENT = ("hub_displacement", "hub_velocity", "lag_rate", "lag_acceleration")
+"""Channels a sample may lack; a NaN lag angle or hub acceleration is a bad sample (``not_finite``)."""
+DIFFERENTIATOR_HZ = 20.0  # LCE lag-rate estimate: bandwidth of the differentiator, Hz
+
+
+def channel_presence(q, qd, qdd) -> np.ndarray:
+    """Per sample, which of :data:`CHANNEL_NAMES` are measured: (m, 6) bool, False where every
+    element of the channel is NaN (absent). ``q, qd, qdd`` (m, N+2) as a SampleBatch holds them."""
+    blocks = []
+    for values in (q, qd, qdd):
+        values = np.asarray(values, dtype=float)
+        blocks += [~np.all(np.isnan(values[:, :2]), axis=1), ~np.all(np.isnan(values[:, 2:]), axis=1)]
+    return np.stack(blocks, axis=1)
+
+
+def checkable_values(q, qd, qdd) -> np.ndarray:
+    """``[q, qd, qdd]`` (m, 3 (N+2)) with the absent channels of :data:`MAY_BE_ABSENT` set to 0,
+    for the ingest's range and finiteness checks only (nothing downstream reads these zeros)."""
+    presence = channel_presence(q, qd, qdd)
+    parts = []
+    for block, values in enumerate((q, qd, qdd)):
+        values = np.asarray(values, dtype=float)
+        for column, where in ((2 * block, slice(0, 2)), (2 * block + 1, slice(2, None))):
+            absent = ~presence[:, column, None] if CHANNEL_NAMES[column] in MAY_BE_ABSENT else False
+            parts.append(np.where(absent, 0.0, values[:, where]))
+    return np.concatenate(parts, axis=1)
+
+
+class _StreamingFilter:
+    """A discrete filter (second-order sections) applied column-wise, keeping its state between
+    calls; :meth:`reset` starts it at rest."""
+
+    def __init__(self, sos: np.ndarray, columns: int):
+        self.sos = sos
+        self.columns = columns
+        self.reset()
+
+    def reset(self) -> None:
+        self._zi = np.zeros((self.sos.shape[0], 2, self.columns))
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        y, self._zi = signal.sosfilt(self.sos, x, axis=0, zi=self._zi)
+        return y
+
+
+def _bilinear_sos(zeros, poles, gain, fs) -> np.ndarray:
+    z, p, k = signal.bilinear_zpk(np.asarray(zeros, dtype=complex), np.asarray(poles, dtype=complex), gain, fs)
+    return signal.zpk2sos(z, p, k)
+
+
+@dataclass(frozen=True)
+class PrefilterDesign:
+    """The prefilter's figures: lag frequency ``omega_f`` (rad/s) and damping ``zeta_f`` of its
+    ``1 / A`` part, high-pass corner ``omega_hp`` (rad/s), low-pass ``lowpass_hz`` (8th-order
+    Butterworth), ``decimation`` (samples kept: one in this many), sample rate ``fs`` (Hz)."""
+
+    omega_f: float
+    zeta_f: float
+    omega_hp: float
+    lowpass_hz: float
+    decimation: int
+    fs: float
+
+    @property
+    def settle_s(self) -> float:
+        """Data not identified from after a reset: seven of the slowest time constants, s."""
+        return 7.0 * max(1.0 / (self.zeta_f * self.omega_f), 1.0 / self.omega_hp)
+
+    def sections(self, derivative: int) -> np.ndarray:
+        """Second-order sections of ``s^derivative F(s)``, bilinear at ``fs``."""
+        w, z = self.omega_f, self.zeta_f
+        lp_z, lp_p, lp_k = signal.butter(8, 2 * math.pi * self.lowpass_hz, analog=True, output="zpk")
+        resonance = np.roots([1.0, 2 * z * w, w * w])
+        poles = np.r_[resonance, -self.omega_hp, lp_p]
+        zeros = np.r_[np.zeros(1 + derivative), lp_z]
+        return _bilinear_sos(zeros, poles, w * w * lp_k, self.fs)
+
+
+@dataclass(frozen=True)
+class Reconstructed:
+    """One gap-free chunk as the monitor uses it: ``identification`` the samples the identifier
+    gets (prefiltered and decimated, raw, or None: nothing identifiable), ``states`` the samples
+    for the LCE and the growth monitor (absent lag rates estimated), ``restart`` True when the
+    identification input changed kind (the identifier's instruments must restart)."""
+
+    identification: object
+    states: object
+    restart: bool
+
+
+class ChannelReconstruction:
+    """Turns accepted, gap-free chunks into the identification input and the LCE states (see the
+    module docstring). ``rotor``: the nominal rotor; ``sample_rate_hz``: the stream's rate;
+    ``zeta_f``, ``lowpass_hz``, ``decimation``: the prefilter; ``prefilter_always``: use the
+    lag-angle prefilter even when lag rates and accelerations are measured (they are then ignored
+    for the identification); ``sensor_delay_s``: the group delay of the acquisition's anti-alias
+    filters (s), by which the azimuth is moved back to the time the analog channels show (the
+    azimuth pulse is digital and not delayed; uncompensated, a 1.1 ms delay biases dC by several
+    per cent through the hub term).
+
+    :meth:`process` takes a SampleBatch-like chunk (``stamps, azimuth, omega, q, qd, qdd``) and
+    returns a :class:`Reconstructed` of the same type; :meth:`reset` after a gap or time reset.
+    """
+
+    def __init__(self, rotor: Rotor, sample_rate_hz: float, zeta_f: float = 0.2, lowpass_hz: float = 40.0,
+                 decimation: int = 10, prefilter_always: bool = False, sensor_delay_s: float = 0.0):
+        self.rotor = rotor
+        self.sensor_delay_s = float(sensor_delay_s)
+        self.prefilter_always = bool(prefilter_always)
+        fs = float(sample_rate_hz)
+        omega = rotor.omega_nominal
+        k_eff = float(np.mean(rotor.lag_stiffness + rotor.hinge_offset * rotor.static_moment * omega**2))
+        omega_f = math.sqrt(k_eff / float(np.mean(rotor.inertia)))
+        lowpass = min(lowpass_hz, 0.4 * fs / max(decimation, 1))
+        self.design = PrefilterDesign(omega_f, zeta_f, 0.3 * omega_f, lowpass, int(decimation), fs)
+        n = rotor.n_blades
+        self._lag = [_StreamingFilter(self.design.sections(d), n) for d in range(3)]
+        self._hub = _StreamingFilter(self.design.sections(0), 2)
+        wd = 2 * math.pi * DIFFERENTIATOR_HZ
+        self._rate = _StreamingFilter(_bilinear_sos([0.0], np.roots([1.0, math.sqrt(2) * wd, wd * wd]), wd * wd, fs), n)
+        self.mode = "none"  # identification input of the last chunk: measured, prefiltered, none
+        self.presence = np.ones(len(CHANNEL_NAMES), dtype=bool)
+        self.reset()
+
+    def reset(self) -> None:
+        """The stream breaks (gap, time reset): filters at rest, settling starts again."""
+        for f in (*self._lag, self._hub, self._rate):
+            f.reset()
+        self._since_reset = 0
+        self._phase = 0
+
+    def _prefilter_mode(self, presence) -> str:
+        named = dict(zip(CHANNEL_NAMES, presence))
+        if not all(named[c] for c in NEEDED_FOR_IDENTIFICATION):
+            return "none"
+        if named["lag_rate"] and named["lag_acceleration"] and not self.prefilter_always:
+            return "measured"
+        return "none" if self.rotor.saturated.any() else "prefiltered"
+
+    def process(self, chunk) -> Reconstructed:
+        """The identification input and LCE states of ``chunk`` (see the class docstring); a chunk
+        whose channels change part-way is split there."""
+        presence = channel_presence(chunk.q, chunk.qd, chunk.qdd)
+        change = np.flatnonzero(np.any(presence[1:] != presence[:-1], axis=1)) + 1
+        bounds = np.r_[0, change, len(chunk)]
+        parts = [self._process_run(chunk.take(slice(lo, hi)), presence[lo]) for lo, hi in zip(bounds[:-1], bounds[1:])
+                 if hi > lo]
+        if not parts:
+            return Reconstructed(None, chunk, False)
+        idents = [p.identification for p in parts if p.identification is not None]
+        cls = type(chunk)
+        ident = cls.concat(*idents) if idents else None
+        states = cls.concat(*[p.states for p in parts])
+        return Reconstructed(ident, states, any(p.restart for p in parts))
+
+    def _process_run(self, chunk, presence) -> Reconstructed:
+        if self.sensor_delay_s:  # the azimuth the delayed analog channels belong to
+            psi = np.mod(chunk.azimuth - chunk.omega * self.sensor_delay_s, 2.0 * math.pi)
+            chunk = type(chunk)(chunk.stamps, np.where(psi >= 2.0 * math.pi, 0.0, psi), chunk.omega, chunk.q, chunk.qd,
+                                chunk.qdd)
+        mode = self._prefilter_mode(presence)
+        restart = mode != self.mode or not np.array_equal(presence, self.presence)
+        if restart:
+            self.reset()
+        self.mode, self.presence = mode, presence.copy()
+        states = self._states(chunk, presence)
+        if mode == "measured":
+            return Reconstructed(chunk, states, restart)
+        if mode == "none":
+            return Reconstructed(None, states, restart)
+        return Reconstructed(self._prefiltered(chunk), states, restart)
+
+    def _states(self, chunk, presence):
+        """The chunk with an absent lag rate estimated from the lag angle (LCE states)."""
+        named = dict(zip(CHANNEL_NAMES, presence))
+        if named["lag_rate"] or not named["lag_angle"]:
+            return chunk
+        qd = chunk.qd.copy()
+        qd[:, 2:] = self._rate(chunk.q[:, 2:])
+        return type(chunk)(chunk.stamps, chunk.azimuth, chunk.omega, chunk.q, qd, chunk.qdd)
+
+    def _prefiltered(self, chunk):
+        """Prefiltered, decimated samples for the identifier (settling samples left out)."""
+        m = len(chunk)
+        lag = chunk.q[:, 2:]
+        phi, dphi, ddphi = (f(lag) for f in self._lag)
+        psi = chunk.azimuth
+        s, c = np.sin(psi), np.cos(psi)
+        x, y = chunk.qdd[:, 0], chunk.qdd[:, 1]
+        frame = self._hub(np.column_stack([x * c + y * s, -x * s + y * c]))  # [a_r, a_t] of blade 1, filtered
+        hub = np.column_stack([frame[:, 0] * c - frame[:, 1] * s, frame[:, 0] * s + frame[:, 1] * c])
+        index = self._phase + np.arange(m)
+        settle = int(math.ceil(self.design.settle_s * self.design.fs))
+        keep = (index % self.design.decimation == 0) & (self._since_reset + np.arange(m) >= settle)
+        self._phase = int((self._phase + m) % self.design.decimation)
+        self._since_reset += m
+        if not keep.any():
+            return None
+        # hub displacement and velocity: the blade rows of the model have no terms in them (exact 0 coefficients)
+        inert = np.zeros((int(keep.sum()), 2))
+        return type(chunk)(chunk.stamps[keep], psi[keep], chunk.omega[keep], np.column_stack([inert, phi[keep]]),
+                           np.column_stack([inert, dphi[keep]]), np.column_stack([hub[keep], ddphi[keep]]))
+
+    def channels(self) -> dict[str, str]:
+        """For the diagnostics: which channels are measured, which estimated (and how), which
+        absent and unused, and what the identification runs on."""
+        named = dict(zip(CHANNEL_NAMES, self.presence))
+        measured = [c for c in CHANNEL_NAMES if named[c]]
+        estimated, unused = [], []
+        if self.mode == "prefiltered":
+            estimated.append("lag_rate and lag_acceleration (prefiltered derivatives of lag_angle, identification)")
+        if not named["lag_rate"] and named["lag_angle"]:
+            estimated.append("lag_rate (differentiated lag_angle, LCE)")
+        if self.mode == "prefiltered" and named["lag_rate"]:
+            unused.append("lag_rate, lag_acceleration (prefilter used instead)")
+        unused += [c for c in ("hub_displacement", "hub_velocity") if not named[c]]
+        absent_needed = [c for c in NEEDED_FOR_IDENTIFICATION if not named[c]]
+        why = {"measured": "measured channels", "prefiltered": "lag angles and hub accelerations, prefiltered",
+               "none": (f"paused: {', '.join(absent_needed)} absent" if absent_needed
+                        else "paused: saturated dampers need a measured lag_rate")}[self.mode]
+        return {"channels_measured": ", ".join(measured) or "none",
+                "channels_estimated": "; ".join(estimated) or "none",
+                "channels_absent": ", ".join(c for c in CHANNEL_NAMES if not named[c]) or "none",
+                "channels_unused": ", ".join(unused) or "none",
+                "identification_input": why}

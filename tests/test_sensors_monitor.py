@@ -1,0 +1,128 @@
+"""The monitor on real instrumentation: absent channels are recognised (never zeros), the lag
+rates and accelerations are estimated (grstab.estimate), and on ``minimal`` sensors a failed
+damper and a +10 % stiffness change are identified on the right blade."""
+import math
+
+import numpy as np
+import pytest
+
+from grstab.aging import parse_blade_profiles
+from grstab.estimate import ChannelReconstruction, channel_presence, checkable_values
+from grstab.identify import SlidingWindowIdentifier
+from grstab.pipeline import HealthReport, MonitorConfig, MonitorPipeline, SampleBatch
+from grstab.presets import hammond1974, sanches2013
+from grstab.sensors import PRESETS
+from grstab.simulate import DEFAULT_EXCITATION, RotorSimulator
+
+ROTOR = sanches2013()
+DT = 1e-3
+
+
+def simulate(sensors, stiffness=("0",), damping=("0",), seconds=14.0, seed=4):
+    state0 = np.zeros(ROTOR.n_states)
+    state0[2] = 0.01
+    sim = RotorSimulator(ROTOR, DT, excitation=DEFAULT_EXCITATION, sensors=sensors, seed=seed, initial_state=state0,
+                         stiffness_aging=parse_blade_profiles(list(stiffness), 4),
+                         damping_aging=parse_blade_profiles(list(damping), 4))
+    out = sim.step(int(round(seconds / DT)))
+    return SampleBatch.from_measured(out.time, out.measured_azimuth, out.measured_omega, out.measured)
+
+
+def monitor(batch, sensors="minimal", **config):
+    cfg = MonitorConfig(margin_period_s=0.0, sensor_delay_s=PRESETS[sensors].anti_alias_delay_s(DT), **config)
+    pipeline = MonitorPipeline(ROTOR, cfg)
+    reports = pipeline.ingest(batch)
+    health = [r for r in reports if isinstance(r, HealthReport)]
+    return pipeline, health[-1].result
+
+
+def test_absent_channels_are_told_from_corrupted_ones():
+    q = np.zeros((3, 6))
+    qd = np.full((3, 6), np.nan)
+    qdd = np.zeros((3, 6))
+    qd[1, 3] = 0.1  # one element of a channel: a corrupted sample, not an absent channel
+    qdd[2, :2] = np.nan  # no hub acceleration: the identification needs it, so a bad sample
+    presence = channel_presence(q, qd, qdd)
+    assert presence[:, 3].tolist() == [False, True, False]
+    assert presence[:, 4].tolist() == [True, True, False]
+    checked = checkable_values(q, qd, qdd)
+    assert np.isnan(checked[1]).any() and not np.isnan(checked[0]).any() and np.isnan(checked[2]).any()
+
+
+def test_minimal_input_failed_damper_on_the_right_blade():
+    batch = simulate("minimal", damping=("0", "0", "step:t=5,value=-1", "0"))
+    pipeline, result = monitor(batch)
+    assert pipeline.accepted == len(batch) and sum(pipeline.rejected.values()) == 0, "empty channels are not rejected"
+    assert result.damping_deviation[2] == pytest.approx(-1.0, abs=0.03)
+    others = np.delete(np.arange(4), 2)
+    assert np.all(np.abs(result.damping_deviation[others]) < 4 * result.damping_std[others] + 0.02)
+    statuses = {s.name.rsplit(": ", 1)[-1]: s for s in pipeline.statuses()}
+    assert statuses["blade 3"].level == 2 and "damper lost" in statuses["blade 3"].message
+    assert all(statuses[f"blade {k}"].level == 0 for k in (1, 2, 4))
+    values = dict(statuses["input"].values)
+    assert values["channels_measured"] == "lag_angle, hub_acceleration"
+    assert "lag_rate" in values["channels_estimated"] and "lag_acceleration" in values["channels_estimated"]
+    assert values["channels_absent"] == "hub_displacement, hub_velocity, lag_rate, lag_acceleration"
+    assert values["identification_input"] == "lag angles and hub accelerations, prefiltered"
+
+
+def test_minimal_input_stiffness_change_on_the_right_blade():
+    batch = simulate("minimal", stiffness=("0", "0.1", "0", "0"))
+    _, result = monitor(batch)
+    assert result.stiffness_deviation[1] == pytest.approx(0.1, abs=0.01)
+    z = np.abs(result.stiffness_deviation) / result.stiffness_std
+    assert int(np.argmax(z)) == 1 and np.all(np.abs(result.stiffness_deviation[[0, 2, 3]]) < 0.01)
+
+
+def test_absent_channel_is_never_read_as_zero():
+    """The same motion with its rates and accelerations measured as zeros is a rotor whose
+    equations do not hold (residual outliers, nonsense deviations); published empty, the monitor
+    estimates them and identifies the nominal rotor."""
+    batch = simulate("minimal", seconds=8.0)
+    zeros = SampleBatch(batch.stamps, batch.azimuth, batch.omega, np.nan_to_num(batch.q), np.nan_to_num(batch.qd),
+                        np.nan_to_num(batch.qdd))
+    _, as_zero = monitor(zeros)
+    _, absent = monitor(batch)
+    assert np.all(np.abs(absent.stiffness_deviation) < 0.02) and np.all(np.abs(absent.damping_deviation) < 0.1)
+    assert np.max(np.abs(as_zero.stiffness_deviation)) > 0.5 or np.max(np.abs(as_zero.damping_deviation)) > 0.5
+
+
+def test_append_stages_empty_arrays_as_absent():
+    pipeline = MonitorPipeline(ROTOR, MonitorConfig(margin_period_s=0.0))
+    nan2 = [math.nan, math.nan]
+    pipeline.append(0.0, 0.1, ROTOR.omega_nominal, [0.001] * 4, [], [], nan2, nan2, [0.01, 0.0])
+    pipeline.append(0.001, 0.13, ROTOR.omega_nominal, [0.001] * 4, [], [0.0] * 3, nan2, nan2, [0.01, 0.0])
+    pipeline.process()
+    assert pipeline.accepted == 1 and pipeline.rejected["wrong_length"] == 1
+
+
+def test_prefilter_is_exact_on_noise_free_data():
+    """Ideal sensors without noise: the prefiltered blade equations hold (deviations to 1e-3)."""
+    sensors = PRESETS["ideal"].with_noise_std({c: 0.0 for c in PRESETS["ideal"].channels})
+    state0 = np.zeros(ROTOR.n_states)
+    state0[2] = 0.01
+    sim = RotorSimulator(ROTOR, DT, excitation=DEFAULT_EXCITATION, sensors=sensors, seed=1, initial_state=state0,
+                         stiffness_aging=parse_blade_profiles(["0.05", "0", "-0.05", "0"], 4),
+                         damping_aging=parse_blade_profiles(["0", "-0.3", "0", "0.2"], 4))
+    out = sim.step(8000)
+    batch = SampleBatch.from_measured(out.time, out.measured_azimuth, out.measured_omega, out.measured)
+    reconstruction = ChannelReconstruction(ROTOR, 1000.0, prefilter_always=True)
+    identifier = SlidingWindowIdentifier(ROTOR, 10.0)
+    used = reconstruction.process(batch)
+    ident = used.identification
+    identifier.update(ident.stamps, ident.azimuth, ident.omega, ident.q, ident.qd, ident.qdd)
+    result = identifier.estimate()
+    assert np.allclose(result.stiffness_deviation, [0.05, 0, -0.05, 0], atol=1e-3)
+    assert np.allclose(result.damping_deviation, [0, -0.3, 0, 0.2], atol=1e-2)
+    assert len(ident) < len(batch) / 9, "decimated"
+
+
+def test_saturated_dampers_without_lag_rate_pause_the_identification():
+    rotor = hammond1974().with_damper("saturated", cl_ratio=0.2)
+    reconstruction = ChannelReconstruction(rotor, 1000.0)
+    n = rotor.n_dof
+    chunk = SampleBatch(np.arange(5) * DT, np.zeros(5), np.full(5, rotor.omega_nominal), np.zeros((5, n)),
+                        np.full((5, n), np.nan), np.zeros((5, n)))
+    used = reconstruction.process(chunk)
+    assert used.identification is None
+    assert reconstruction.channels()["identification_input"] == "paused: saturated dampers need a measured lag_rate"
