@@ -58,6 +58,97 @@ def stability_map(rotor: Rotor, omegas, deltas, uncertain: str = "stiffness", bl
                         uncertain=uncertain, blades=models[0].blades if blades is not None else None, n_h=int(n_h))
 
 
+@dataclass(frozen=True)
+class MonteCarloStudy:
+    """Probability of instability against rotor speed under random per-blade aging.
+
+    ``deviations`` (m, p): the drawn relative deviations of ``uncertain`` (one column per blade of
+    ``blades``, 0-based, ``None``: all); ``max_multiplier[i, s]``: largest multiplier modulus at
+    ``omega[i]`` (rad/s) with draw ``s`` (switched Floquet, ``n_h`` sub-intervals per period)."""
+
+    rotor_name: str
+    omega: np.ndarray
+    deviations: np.ndarray
+    max_multiplier: np.ndarray
+    uncertain: str
+    blades: tuple[int, ...] | None
+    n_h: int
+
+    @property
+    def probability(self) -> np.ndarray:
+        """Fraction of the draws that are unstable (max |mu| >= 1) at each speed, shape (n_omega,)."""
+        return np.mean(self.max_multiplier >= 1.0, axis=1)
+
+    @property
+    def probability_std(self) -> np.ndarray:
+        """Binomial standard error of :attr:`probability`, sqrt(p (1 - p) / m), shape (n_omega,)."""
+        p = self.probability
+        return np.sqrt(p * (1.0 - p) / self.deviations.shape[0])
+
+
+def draw_deviations(samples: int, n_blades: int, mean: float = 0.0, std: float = 0.05, seed: int = 0) -> np.ndarray:
+    """``samples`` independent per-blade relative deviations, normal (``mean``, ``std``) and clipped
+    at -1 (a property cannot go negative), shape (samples, n_blades); seeded (numpy's default
+    generator), so a study repeats exactly."""
+    if samples < 1 or n_blades < 1:
+        raise ValueError(f"samples, n_blades: must be positive, got {samples}, {n_blades}")
+    if not (np.isfinite(mean) and np.isfinite(std) and std >= 0.0):
+        raise ValueError(f"mean, std: expected finite values and std >= 0, got {mean}, {std}")
+    draws = np.random.default_rng(seed).normal(mean, std, size=(samples, n_blades))
+    return np.maximum(draws, -1.0)
+
+
+def monte_carlo(rotor: Rotor, omegas, deviations, uncertain: str = "stiffness", blades=None,
+                n_h: int = 100) -> MonteCarloStudy:
+    """Largest multiplier at each speed of ``omegas`` (rad/s, (n_omega,)) for each row of
+    ``deviations`` ((m, p), p = the number of ``blades``, each blade its own deviation), one
+    batched switched-monodromy call per speed."""
+    omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+    deviations = np.atleast_2d(np.asarray(deviations, dtype=float))
+    if omegas.ndim != 1 or omegas.size == 0:
+        raise ValueError("omegas: expected a non-empty 1-D array")
+    models = [UncertainLTP(rotor, w, uncertain, blades) for w in omegas]
+    if deviations.shape[1] != models[0].p:
+        raise ValueError(f"deviations: expected {models[0].p} columns (one per uncertain blade), got {deviations.shape[1]}")
+    result = np.stack([max_multiplier(m.switched_monodromy(deviations, n_h)) for m in models])
+    return MonteCarloStudy(rotor_name=rotor.name, omega=omegas, deviations=deviations, max_multiplier=result,
+                           uncertain=uncertain, blades=models[0].blades if blades is not None else None, n_h=int(n_h))
+
+
+def write_monte_carlo_csv(study: MonteCarloStudy, path) -> pathlib.Path:
+    """One row per speed: ``omega_rad_s, probability_unstable, probability_std, median_max_multiplier``."""
+    path = pathlib.Path(path)
+    table = np.column_stack([study.omega, study.probability, study.probability_std,
+                             np.median(study.max_multiplier, axis=1)])
+    np.savetxt(path, table, delimiter=",", header="omega_rad_s,probability_unstable,probability_std,"
+               "median_max_multiplier", comments="", fmt="%.10g")
+    return path
+
+
+def plot_monte_carlo(study: MonteCarloStudy, path, label: str = "") -> pathlib.Path:
+    """PNG of the probability of instability against rotor speed (with its binomial 1-sigma band)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = pathlib.Path(path)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    p, sd = study.probability, study.probability_std
+    ax.plot(study.omega, p, "o-", ms=3, label="P(unstable)")
+    ax.fill_between(study.omega, np.clip(p - sd, 0, 1), np.clip(p + sd, 0, 1), alpha=0.25, label="1 sigma (binomial)")
+    ax.set_xlabel("rotor speed Omega (rad/s)")
+    ax.set_ylabel("probability of instability")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(f"{study.rotor_name}: random {study.uncertain} aging of {_blades_label(study)}, "
+                 f"{study.deviations.shape[0]} draws{label} (n_h = {study.n_h})", fontsize=9)
+    ax.legend(loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def unstable_intervals(x, max_multiplier_values, tol: float = 0.0) -> list[tuple[float, float]]:
     """Intervals of ``x`` (sorted, shape (m,)) where ``max|mu| > 1 + tol``, ends located by linear
     interpolation between grid points (a grid end if unstable there).
@@ -87,7 +178,7 @@ def unstable_intervals(x, max_multiplier_values, tol: float = 0.0) -> list[tuple
     return intervals
 
 
-def _blades_label(smap: StabilityMap) -> str:
+def _blades_label(smap: StabilityMap | MonteCarloStudy) -> str:
     return "all blades" if smap.blades is None else "blade " + ",".join(str(k + 1) for k in smap.blades)
 
 

@@ -19,7 +19,7 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
 
 SUBCOMMAND_MODULES = [
     "floquet", "lift_check", "map", "lce", "mu",
-    "analyze_bag", "plot", "bag", "fleet",
+    "analyze_bag", "plot", "bag", "fleet", "monte_carlo",
 ]
 
 

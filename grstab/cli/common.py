@@ -86,6 +86,25 @@ def add_json_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
+def add_cluster_arguments(parser: argparse.ArgumentParser, default_help: str = "in this process") -> None:
+    """``--workers N`` (a Dask LocalCluster of N processes) and ``--scheduler ADDRESS`` (an existing
+    Dask scheduler); see :func:`grstab.fleet.cluster.client_for`."""
+    group = parser.add_argument_group("parallel (Dask distributed; see docs/fleet.md)")
+    group.add_argument("--workers", type=int, metavar="N", help=f"a LocalCluster of N worker processes (default: "
+                                                                f"{default_help})")
+    group.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (e.g. tcp://host:8786)")
+
+
+def check_cluster_arguments(args, serial_workers: int | None = None) -> bool:
+    """Whether the options ask for Dask (``--scheduler``, or ``--workers`` other than
+    ``serial_workers``); CliError for a negative ``--workers`` or both options."""
+    if args.workers is not None and args.workers < 0:
+        raise CliError(f"--workers: must be >= 0, got {args.workers}")
+    if args.scheduler is not None and args.workers is not None:
+        raise CliError("--workers: not with --scheduler (the cluster has its own workers)")
+    return args.scheduler is not None or (args.workers is not None and args.workers != serial_workers)
+
+
 def add_blades_argument(parser: argparse.ArgumentParser, help_text: str = "blades, 1-based (e.g. 1,3-4; default: all)") -> None:
     parser.add_argument("--blades", metavar="LIST", help=help_text)
 

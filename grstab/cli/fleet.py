@@ -10,16 +10,16 @@ same file system). Results bags next to each bag or under ``--output DIR``; the 
 """
 from __future__ import annotations
 
-import logging
 import pathlib
 import sys
 import time
 
-from ..fleet.runs import BagRow, cores_of, data_hours, jobs_for, run_fleet, run_serial
+from ..fleet.cluster import client_for, cores_of
+from ..fleet.runs import BagRow, data_hours, jobs_for, run_fleet, run_serial
 from ..fleet.trend import plot_fleet, rotor_summaries, run_rows, trend_rows, write_table
 from . import CliError
 from .analyze_bag import add_monitor_arguments, config_from_args
-from .common import add_json_argument, emit
+from .common import add_cluster_arguments, add_json_argument, check_cluster_arguments, emit
 
 BAR_WIDTH = 30
 
@@ -35,10 +35,7 @@ def register(subparsers) -> None:
     parser.add_argument("-o", "--output", metavar="DIR",
                         help="results bags under DIR (the bags' relative paths), and the tables and figure "
                              "(default: results next to each bag, tables and figure into the first PATH)")
-    parser.add_argument("--workers", type=int, metavar="N",
-                        help="LocalCluster worker processes (default: the machine's cores; 0: this process, no Dask)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="an existing Dask scheduler (tcp://host:8786) instead of a LocalCluster")
+    add_cluster_arguments(parser, "the machine's cores; 0: this process, no Dask")
     add_monitor_arguments(parser)
     add_json_argument(parser)
     parser.set_defaults(func=run)
@@ -68,28 +65,14 @@ class ProgressBar:
 
 def _analyse(jobs, args, parameters) -> tuple[list[BagRow], int]:
     progress = ProgressBar()
-    if args.scheduler is None and args.workers == 0:
+    if args.scheduler is None and args.workers == 0:  # the serial reference: no Dask
         return run_serial(jobs, parameters, progress), 1
-    from distributed import Client
-
-    from ..fleet.runs import local_cluster
-
-    if args.scheduler is not None:
-        try:
-            client = Client(args.scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
-            raise CliError(f"--scheduler: cannot connect to {args.scheduler} ({' '.join(str(exc).split())})") from None
-        with client:
-            return run_fleet(jobs, client, parameters, progress), cores_of(client)
-    with local_cluster(args.workers, silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+    with client_for(args.scheduler, args.workers) as client:
         return run_fleet(jobs, client, parameters, progress), cores_of(client)
 
 
 def run(args) -> int:
-    if args.workers is not None and args.workers < 0:
-        raise CliError(f"--workers: must be >= 0, got {args.workers}")
-    if args.scheduler is not None and args.workers is not None:
-        raise CliError("--workers: not with --scheduler (the cluster has its own workers)")
+    check_cluster_arguments(args)
     config = config_from_args(args)
     parameters = config.parameters()
     report_dir = pathlib.Path(args.output) if args.output else pathlib.Path(args.paths[0])

@@ -8,8 +8,8 @@ import numpy as np
 
 from .. import stability_map
 from . import CliError
-from .common import (add_blades_argument, add_json_argument, add_limit_arguments, add_rotor_arguments,
-                     add_system_arguments, check_cost, emit, load_rotor_arg, parse_blades, parse_float, parse_range_spec,
+from .common import (add_blades_argument, add_cluster_arguments, add_json_argument, add_limit_arguments,
+                     add_rotor_arguments, add_system_arguments, check_cluster_arguments, check_cost, emit, load_rotor_arg, parse_blades, parse_float, parse_range_spec,
                      rotor_rate, switched_cost, system_from_args, system_rate)
 
 
@@ -31,6 +31,8 @@ def register(subparsers) -> None:
     parser.add_argument("--csv", help="CSV file to write (default: the PNG path with .csv)")
     add_json_argument(parser)
     add_limit_arguments(parser)
+    add_cluster_arguments(parser, "in this process; --workers/--scheduler: one task per block of speeds, results "
+                                  "identical")
     add_system_arguments(parser)
     group = parser._action_groups[-1]  # the --system group: the two swept parameters
     group.add_argument("--x", metavar="NAME:START:STOP:COUNT", help="--system: the parameter on the x axis")
@@ -72,7 +74,14 @@ def run(args) -> int:
     check_cost(args, switched_cost(omega_range[2] * delta_range[2], args.nh, rotor.n_states))
     omegas, deltas = np.linspace(*omega_range), np.linspace(*delta_range)
     start = time.perf_counter()
-    smap = stability_map.stability_map(rotor, omegas, deltas, args.uncertain, blades, args.nh)
+    if check_cluster_arguments(args):
+        from ..fleet.cluster import client_for
+        from ..fleet.sweep import stability_map_on
+
+        with client_for(args.scheduler, args.workers) as client:
+            smap = stability_map_on(client, rotor, omegas, deltas, args.uncertain, blades, args.nh)
+    else:
+        smap = stability_map.stability_map(rotor, omegas, deltas, args.uncertain, blades, args.nh)
     seconds = time.perf_counter() - start
     stability_map.write_csv(smap, csv)
     stability_map.plot(smap, png)
@@ -109,6 +118,8 @@ def run_system(args, system) -> int:
 
     if args.uncertain != "stiffness":
         raise CliError("--uncertain: a rotor option; not meaningful with --system")
+    if check_cluster_arguments(args):
+        raise CliError("--workers/--scheduler: not yet with --system (rotor maps only)")
     if args.nh < 1:
         raise ValueError(f"--nh: must be a positive integer, got {args.nh}")
     (x_name, xs), (y_name, ys) = _axis(args.x, "--x"), _axis(args.y, "--y")

@@ -302,20 +302,6 @@ def run_fleet(jobs: list[Job], client, parameters: dict | None = None,
     return rows
 
 
-def local_cluster(workers: int | None = None, **kwargs):
-    """A ``distributed.LocalCluster`` of ``workers`` processes (default: the machine's cores), one
-    thread each (one bag at a time per worker), no dashboard; ``kwargs`` go to LocalCluster."""
-    from distributed import LocalCluster
-
-    workers = workers or os.cpu_count() or 1
-    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, **kwargs)
-
-
-def cores_of(client) -> int:
-    """Threads (bag slots) of the client's cluster."""
-    return sum(client.nthreads().values())
-
-
 def data_hours(rows: Iterable[BagRow]) -> float:
     """Hours of data analysed in the ``ok`` rows."""
     return float(np.sum([r.duration_s or 0.0 for r in rows if r.status == "ok"])) / 3600.0
