@@ -127,11 +127,12 @@ class PrefilterDesign:
     lowpass_hz: float
     decimation: int
     fs: float
+    settle_time_constants: float = 7.0
 
     @property
     def settle_s(self) -> float:
-        """Data not identified from after a reset: seven of the slowest time constants, s."""
-        return 7.0 * max(1.0 / (self.zeta_f * self.omega_f), 1.0 / self.omega_hp)
+        """Data not identified from after a reset: ``settle_time_constants`` of the slowest, s."""
+        return self.settle_time_constants * max(1.0 / (self.zeta_f * self.omega_f), 1.0 / self.omega_hp)
 
     def sections(self, derivative: int) -> np.ndarray:
         """Second-order sections of ``s^derivative F(s)``, bilinear at ``fs``."""
@@ -170,7 +171,8 @@ class ChannelReconstruction:
     """
 
     def __init__(self, rotor: Rotor, sample_rate_hz: float, zeta_f: float = 0.2, lowpass_hz: float = 40.0,
-                 decimation: int = 10, prefilter_always: bool = False, sensor_delay_s: float = 0.0):
+                 decimation: int = 10, prefilter_always: bool = False, sensor_delay_s: float = 0.0,
+                 settle_time_constants: float = 7.0):
         self.rotor = rotor
         self.sensor_delay_s = float(sensor_delay_s)
         self.prefilter_always = bool(prefilter_always)
@@ -179,7 +181,8 @@ class ChannelReconstruction:
         k_eff = float(np.mean(rotor.lag_stiffness + rotor.hinge_offset * rotor.static_moment * omega**2))
         omega_f = math.sqrt(k_eff / float(np.mean(rotor.inertia)))
         lowpass = min(lowpass_hz, 0.4 * fs / max(decimation, 1))
-        self.design = PrefilterDesign(omega_f, zeta_f, 0.3 * omega_f, lowpass, int(decimation), fs)
+        self.design = PrefilterDesign(omega_f, zeta_f, 0.3 * omega_f, lowpass, int(decimation), fs,
+                                      settle_time_constants)
         n = rotor.n_blades
         self._lag = [_StreamingFilter(self.design.sections(d), n) for d in range(3)]
         self._hub = _StreamingFilter(self.design.sections(0), 2)

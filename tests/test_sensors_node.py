@@ -1,0 +1,51 @@
+"""gr_sim_node's sensor presets and live sensor faults over real DDS (domain 31)."""
+import math
+import time
+
+import pytest
+from gr_stability_msgs.msg import RotorState
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from ros_helpers import DdsPeer, start_node, stop_node, wait_until
+
+pytestmark = pytest.mark.dds
+
+
+class Listener(DdsPeer):
+    def __init__(self, domain_id: int):
+        super().__init__(domain_id, "gr_sim_sensors_listener")
+        self.states = []
+        self.node.create_subscription(RotorState, "/gr/rotor_state", self.keeper(self.states),
+                                      QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        self.start()
+
+    def latest(self, count=50):
+        with self.lock:
+            return list(self.states[-count:])
+
+
+def test_minimal_preset_publishes_absent_channels_and_faults_switch_live(tmp_path):
+    listener = Listener(domain_id=31)
+    proc = start_node("gr_sim", "gr_sim_node", listener.env, "-p", "sensors:=minimal", log_path=tmp_path / "node.log")
+    try:
+        assert wait_until(lambda: len(listener.latest()) >= 50, 20.0), "no rotor state received"
+        for msg in listener.latest():
+            assert len(msg.lag_angle) == 4 and len(msg.lag_rate) == 0 and len(msg.lag_acceleration) == 0
+            assert all(math.isnan(v) for v in (*msg.hub_displacement, *msg.hub_velocity))
+            assert all(math.isfinite(v) for v in msg.hub_acceleration)
+            assert 0.0 <= msg.azimuth < 2 * math.pi
+        results = listener.set_parameters("gr_sim", sensors="typical", sensor_dropped=["lag_acceleration"],
+                                          sensor_stuck=["lag_angle/3"])
+        assert all(r.successful for r in results), [r.reason for r in results]
+        time.sleep(0.5)
+        recent = listener.latest(100)
+        assert all(len(m.lag_rate) == 4 and len(m.lag_acceleration) == 0 for m in recent[-20:])
+        assert len({m.lag_angle[2] for m in recent[-50:]}) == 1, "blade 3's lag-angle sensor is stuck"
+        (bad,) = listener.set_parameters("gr_sim", sensors="perfect")
+        assert not bad.successful and "sensors" in bad.reason
+        (bad,) = listener.set_parameters("gr_sim", sensor_bias_drift=["lag_angle:fast"])
+        assert not bad.successful and "bias drift" in bad.reason
+        assert wait_until(lambda: len(listener.latest(1000)) >= 1000, 10.0)
+    finally:
+        stop_node(proc)
+        listener.close()
