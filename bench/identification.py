@@ -18,6 +18,7 @@ estimate at the end of the run. Reported per preset and input, pooled over the f
 
     python bench/identification.py                 # 30 seeds, ideal typical minimal (about 4 min)
     python bench/identification.py --seeds 8 --json out/identification.json
+    python bench/identification.py --presets minimal --seeds 8 --zeta-f 0.0425   # the rotor's own damping
 """
 from __future__ import annotations
 
@@ -41,10 +42,10 @@ DT = 1e-3
 CONFIG = MonitorConfig()  # the monitor's identification defaults
 
 
-def run_seed(rotor, sensors_name: str, seed: int, window_s: float, inputs: tuple[str, ...]):
+def run_seed(rotor, sensors_name: str, seed: int, window_s: float, inputs: tuple[str, ...], zeta_f: float = 0.2):
     """One run: per input, (estimates (2, N), reported sigmas (2, N)); the bounds (2, N) per kind."""
     sensors = PRESETS[sensors_name]
-    reconstructions = {name: ChannelReconstruction(rotor, 1.0 / DT, prefilter_always=name == "lag_angle",
+    reconstructions = {name: ChannelReconstruction(rotor, 1.0 / DT, zeta_f=zeta_f, prefilter_always=name == "lag_angle",
                                                    sensor_delay_s=sensors.anti_alias_delay_s(DT)) for name in inputs}
     settle = reconstructions[inputs[0]].design.settle_s if "lag_angle" in inputs else 0.0
     duration = math.ceil(settle) + window_s + 0.5
@@ -104,6 +105,8 @@ def main(argv=None) -> int:
     parser.add_argument("--seeds", type=int, default=30)
     parser.add_argument("--presets", nargs="+", default=["ideal", "typical", "minimal"], choices=sorted(PRESETS))
     parser.add_argument("--window-s", type=float, default=10.0)
+    parser.add_argument("--zeta-f", type=float, default=0.2, help="damping of the prefilter's resonance "
+                        "(grstab.estimate; the monitor's is 0.2)")
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args(argv)
     rotor = sanches2013()
@@ -112,13 +115,13 @@ def main(argv=None) -> int:
     for preset in args.presets:
         measured_rates = {"lag_rate", "lag_acceleration"} <= set(PRESETS[preset].present)
         inputs = ("lag_angle", "auto") if measured_rates else ("lag_angle",)
-        runs = [run_seed(rotor, preset, seed, args.window_s, inputs) for seed in range(args.seeds)]
+        runs = [run_seed(rotor, preset, seed, args.window_s, inputs, args.zeta_f) for seed in range(args.seeds)]
         for name in inputs:
             kinds = ("model", "equation_error") if name == "auto" else ("model",)
             table[f"{preset}/{name}"] = summarise([r[0][name][0] for r in runs], [r[0][name][1] for r in runs],
                                                   {k: [r[1][k] for r in runs] for k in kinds})
         print(f"{preset}: {args.seeds} seeds done ({time.time() - started:.0f} s)", file=sys.stderr)
-    print(f"sanches2013, default excitation, {args.window_s:g} s window, {args.seeds} seeds; "
+    print(f"sanches2013, default excitation, {args.window_s:g} s window, {args.seeds} seeds, zeta_f {args.zeta_f:g}; "
           f"std over seeds vs the Cramér–Rao bound (CRB from the channels; eq.-error CRB of the measured-channel regression)")
     print("| sensors | identification input | deviation | std | CRB | std / CRB | eq.-error CRB | std / eq.-error CRB "
           "| reported sigma | coverage of 1 sigma | bias |")

@@ -29,11 +29,14 @@ def main(argv=None) -> int:
     parser.add_argument("--name", default=None, help="bag name (default: stiffness_drift_<date-time>)")
     parser.add_argument("--time-scale", type=float, default=None, help="sim seconds per wall second")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--sensors", choices=("ideal", "typical", "minimal"), default=None,
+                        help="sensor preset of the simulator (docs/sensors.md; default ideal); the monitor then "
+                             "identifies from lag angles with the anti-alias delay compensated")
     args = parser.parse_args(argv)
     name = args.name or f"stiffness_drift_{datetime.datetime.now():%Y%m%d-%H%M%S}"
     bag = OUT / name
     try:
-        scenario.run("stiffness_drift", bag, domain_id=88, time_scale=args.time_scale)
+        scenario.run("stiffness_drift", bag, domain_id=88, time_scale=args.time_scale, sensors=args.sensors)
         series = report.read_series(bag)
     except (OSError, RuntimeError, TimeoutError, ValueError) as exc:
         print(f"demo: {exc}", file=sys.stderr)

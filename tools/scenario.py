@@ -189,11 +189,24 @@ def wait_for_monitor(domain_id: int, duration_s: float, timeout_s: float) -> str
     return f"data up to {seen['data_stamp_s']} s, margin busy: {seen['margin_busy']}"
 
 
+def sensor_parameters(sensors: str | None) -> tuple[dict, dict]:
+    """Simulator and monitor parameters for a sensor preset (docs/sensors.md): the simulator's
+    ``sensors``; the monitor identifies from the lag angles (``id_input``) with the anti-alias
+    delay compensated (``sensor_delay_s``). None or ``ideal``: nothing (the defaults)."""
+    if sensors in (None, "ideal"):
+        return {}, {}
+    from grstab.sensors import preset
+
+    return {"sensors": sensors}, {"id_input": "lag_angle", "sensor_delay_s": preset(sensors).anti_alias_delay_s(1e-3)}
+
+
 def run(name: str, bag_dir: pathlib.Path, domain_id: int = 87, time_scale: float | None = None,
-        seed: int = 1, quiet: bool = False) -> pathlib.Path:
+        seed: int = 1, quiet: bool = False, sensors: str | None = None) -> pathlib.Path:
     """Run scenario ``name``; the bag is written to ``bag_dir`` (which must not exist). Node logs go
-    next to it (``<bag_dir>.logs/``). Returns the bag directory."""
+    next to it (``<bag_dir>.logs/``). ``sensors``: a sensor preset (default: the simulator's).
+    Returns the bag directory."""
     scenario = SCENARIOS[name]
+    sim_sensors, monitor_sensors = sensor_parameters(sensors)
     bag_dir = pathlib.Path(bag_dir).resolve()
     if bag_dir.exists():
         raise FileExistsError(f"{bag_dir} exists; refusing to overwrite a bag")
@@ -212,7 +225,7 @@ def run(name: str, bag_dir: pathlib.Path, domain_id: int = 87, time_scale: float
     recorder = _node("gr_monitor", "gr_recorder_node",
                      {"output_dir": str(bag_dir.parent), "bag_name": bag_dir.name},
                      env, logs / "recorder.log")
-    monitor = _node("gr_monitor", "gr_monitor_node", {"use_sim_time": True, **scenario.monitor}, env,
+    monitor = _node("gr_monitor", "gr_monitor_node", {"use_sim_time": True, **scenario.monitor, **monitor_sensors}, env,
                     logs / "monitor.log", scenario.params_files.get("monitor"))
     # the recorder subscribes to a topic when it sees its publisher: wait until it has every
     # monitor output (volatile topics lose what is published before), then start the simulator
@@ -221,7 +234,7 @@ def run(name: str, bag_dir: pathlib.Path, domain_id: int = 87, time_scale: float
         raise RuntimeError(f"the recorder did not subscribe to {[t for t, ok in seen.items() if not ok]} "
                            f"(see {logs / 'recorder.log'})")
     sim_params = {"real_time": False, "time_scale": scale, "duration_s": scenario.duration_s, "seed": seed,
-                  "wait_for_subscribers": 2, **scenario.sim}
+                  "wait_for_subscribers": 2, **scenario.sim, **sim_sensors}
     say(f"{scenario.description}; {scenario.duration_s:g} s of sim time at {scale:g} x real time")
     sim = _node("gr_sim", "gr_sim_node", sim_params, env, logs / "sim.log", scenario.params_files.get("sim"))
     started = time.monotonic()
@@ -257,6 +270,8 @@ def main(argv=None) -> int:
     parser.add_argument("--domain-id", type=int, default=87)
     parser.add_argument("--time-scale", type=float, default=None, help="sim time per wall second")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--sensors", choices=("ideal", "typical", "minimal"), default=None,
+                        help="sensor preset of the simulator (docs/sensors.md); the monitor then identifies from lag angles")
     parser.add_argument("--list", action="store_true", help="list the scenarios")
     args = parser.parse_args(argv)
     if args.list or args.scenario is None:
@@ -265,7 +280,7 @@ def main(argv=None) -> int:
         return 0
     output = args.output or pathlib.Path("out/scenarios") / args.scenario
     try:
-        run(args.scenario, output, args.domain_id, args.time_scale, args.seed)
+        run(args.scenario, output, args.domain_id, args.time_scale, args.seed, sensors=args.sensors)
     except (OSError, RuntimeError, TimeoutError) as exc:
         print(f"scenario: {exc}", file=sys.stderr)
         return 1
