@@ -42,7 +42,9 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def _output_paths(args):
+def output_paths(args):
+    """(PNG, CSV) of ``-o`` and ``--csv`` (default: the PNG's path with .csv); CliError before any
+    computation when a directory does not exist."""
     png = pathlib.Path(args.output)
     csv = pathlib.Path(args.csv) if args.csv else png.with_suffix(".csv")
     for option, path in (("-o", png), ("--csv", csv)):  # before computing, not after
@@ -68,7 +70,7 @@ def run(args) -> int:
         raise ValueError(f"--uncertain: expected stiffness or damping, got {args.uncertain!r}")
     if args.nh < 1:
         raise ValueError(f"--nh: must be a positive integer, got {args.nh}")
-    png, csv = _output_paths(args)
+    png, csv = output_paths(args)
     blades = parse_blades(args.blades, rotor.n_blades)
     rotor_rate(rotor, max(omega_range[:2]), "--omega-range")  # CliError when the model overflows there
     check_cost(args, switched_cost(omega_range[2] * delta_range[2], args.nh, rotor.n_states))
@@ -134,7 +136,7 @@ def run_system(args, system) -> int:
 
     for corner in ((xs[0], ys[0]), (xs[-1], ys[-1])):  # the parameters are valid, the model finite there
         system_rate(factory(**{**fixed, x_name: corner[0], y_name: corner[1]}), f"--x/--y")
-    png, csv = _output_paths(args)
+    png, csv = output_paths(args)
     check_cost(args, switched_cost(xs.size * ys.size, args.nh, system.n_states))
     start = time.perf_counter()
     pmap = parameter_map(factory, x_name, xs, y_name, ys, fixed=fixed, n_h=args.nh, tol=tol)

@@ -8,13 +8,13 @@ run (grstab.fleet.sweep).
 """
 from __future__ import annotations
 
-import pathlib
 import time
 
 import numpy as np
 
 from .. import stability_map
 from . import CliError
+from .map import output_paths
 from .common import (add_blades_argument, add_cluster_arguments, add_json_argument, add_limit_arguments,
                      add_rotor_arguments, check_cluster_arguments, check_cost, emit, load_rotor_arg, parse_blades,
                      parse_float, parse_range_spec, rotor_rate, switched_cost)
@@ -54,11 +54,7 @@ def run(args) -> int:
     mean, std = parse_float(args.mean, "--mean"), parse_float(args.std, "--std")
     if not std >= 0.0:
         raise CliError(f"--std: must be >= 0, got {std}")
-    png = pathlib.Path(args.output)
-    csv = pathlib.Path(args.csv) if args.csv else png.with_suffix(".csv")
-    for option, path in (("-o", png), ("--csv", csv)):
-        if not path.parent.is_dir():
-            raise CliError(f"{option}: the directory of {path} does not exist")
+    png, csv = output_paths(args)
     blades = parse_blades(args.blades, rotor.n_blades)
     distributed = check_cluster_arguments(args)
     rotor_rate(rotor, max(omega_range[:2]), "--omega-range")

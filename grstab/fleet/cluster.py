@@ -11,19 +11,25 @@ import logging
 import os
 from collections.abc import Iterator
 
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+"""Dask settings of the LocalCluster's workers: no statistical profiler (it samples the task's
+thread every 10 ms, which slows a pure-Python analysis down measurably: ``bench/bench_fleet.py``).
+A cluster behind ``--scheduler`` has its own configuration (the same key in its workers' config)."""
 CONNECT_TIMEOUT = "10s"
 """How long to try to reach a ``--scheduler`` before giving up."""
 
 
 def local_cluster(workers: int | None = None, **kwargs):
     """A ``distributed.LocalCluster`` of ``workers`` processes (default: the machine's cores), one
-    thread each (one task at a time per worker), no dashboard, its logs at ERROR; ``kwargs`` go to
-    LocalCluster."""
+    thread each (one task at a time per worker), no dashboard, its logs at ERROR, the workers
+    configured with :data:`WORKER_CONFIG`; ``kwargs`` go to LocalCluster."""
+    import dask
     from distributed import LocalCluster
 
     kwargs.setdefault("silence_logs", logging.ERROR)
     workers = workers or os.cpu_count() or 1
-    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, **kwargs)
+    with dask.config.set(WORKER_CONFIG):  # the nannies hand the configuration of their creation to the workers
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, **kwargs)
 
 
 @contextlib.contextmanager

@@ -1,0 +1,165 @@
+"""Offline throughput: ``grstab analyze-bag`` on the sample bags and ``grstab fleet`` on a generated fleet.
+
+    . ros2_ws/env.sh && python bench/bench_fleet.py [--quick]
+
+1. ``grstab analyze-bag`` at its defaults (μ checks included) on the committed bags: the real-time
+   factor of the analysis (data time / its wall time, as the command reports it) and of the whole
+   command (imports and start-up included), one core; and the same without μ checks.
+2. A generated fleet (:mod:`grstab.fleet.generate`: 8 rotors of different aging, 5 runs each = 40
+   bags of 20 s; ``--quick``: 6 s) through ``grstab fleet`` serially (``--workers 0``, this
+   process, no Dask) and on a LocalCluster of 2 workers: bags per minute, data-hours per
+   CPU-hour (CPU time of the command and its workers, from wait4), the speed-up, and the largest
+   resident set of any process of the run.
+3. The cost against bag length: one bag per length analysed in a fresh process (wall time, best
+   of two, and peak resident set, from wait4), with a straight-line fit of the time.
+
+Every command runs as a subprocess with one BLAS thread; the numbers are of this machine at the
+time (its load average is printed).
+"""
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import json
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT / "bench")]
+
+from machine import machine_info  # noqa: E402  (first: one BLAS thread)
+
+import numpy as np  # noqa: E402
+
+from grstab.fleet.generate import default_fleet, write_run  # noqa: E402
+
+GRSTAB = str(pathlib.Path(sys.executable).with_name("grstab"))
+SAMPLE_BAGS = ("nominal", "stiffness_drift")
+REPEATS = 2  # cost curve: the best of this many runs per length (the machine is shared)
+
+
+def timed(*args) -> dict:
+    """Run ``grstab ARGS`` to the end: wall time (s), CPU time of it and its waited-for children (s),
+    the largest resident set of any of them (MiB), exit code and stdout."""
+    started = time.perf_counter()
+    proc = subprocess.Popen([GRSTAB, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                            env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
+    out = proc.stdout.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return {"wall_s": time.perf_counter() - started, "cpu_s": usage.ru_utime + usage.ru_stime,
+            "max_rss_mib": usage.ru_maxrss / 1024.0, "code": proc.returncode, "stdout": out}
+
+
+def analyze_bag_section(tmp: pathlib.Path, quick: bool) -> list[str]:
+    lines = ["### `grstab analyze-bag` on the sample bags, one core", "",
+             "Real-time factor = data time / wall time; 'analysis' is the command's own `timing` (read, pipeline, "
+             "μ checks, write), 'command' the whole process (imports, start-up, summary). Default monitor "
+             "parameters (a μ check of both sets every 10 s of data), and with `--margin-period-s 0` (no μ checks).", "",
+             "| bag | data s | μ checks | analysis s | analysis x real time | command s | command x real time |",
+             "|---|---|---|---|---|---|---|"]
+    for name in SAMPLE_BAGS[:1] if quick else SAMPLE_BAGS:
+        for extra, label in (((), "default"), (("--margin-period-s", "0"), "off")):
+            out = tmp / f"{name}_{label}"
+            run = timed("analyze-bag", ROOT / "bags" / name, "-o", out, "--json", *extra)
+            summary = json.loads(run["stdout"])
+            data, wall = summary["timing"]["data_s"], summary["timing"]["wall_s"]
+            checks = summary["analysis"]["margin_checks"]
+            lines.append(f"| `bags/{name}` | {data:.1f} | {checks if extra == () else 'off'} | {wall:.2f} | "
+                         f"{data / wall:.1f}x | {run['wall_s']:.2f} | {data / run['wall_s']:.1f}x |")
+            shutil.rmtree(out)
+    return lines
+
+
+def _generate(args) -> str:
+    path, aging, run, duration, seed = args
+    return str(write_run(path, aging, run, duration, seed=seed))
+
+
+def generate(root: pathlib.Path, runs: int, duration_s: float) -> list[str]:
+    fleet = default_fleet(8)
+    work = [(root / a.name / f"run_{r:04d}", a, r, duration_s, 1000 * k + r)
+            for k, a in enumerate(fleet) for r in range(runs)]
+    with concurrent.futures.ProcessPoolExecutor(2) as pool:
+        return list(pool.map(_generate, work))
+
+
+def fleet_section(tmp: pathlib.Path, quick: bool) -> list[str]:
+    runs, duration = 5, 6.0 if quick else 20.0
+    root = tmp / "fleet"
+    started = time.perf_counter()
+    bags = generate(root, runs, duration)
+    made = time.perf_counter() - started
+    results = {}
+    for label, workers in (("serial (`--workers 0`, no Dask)", "0"), ("LocalCluster, 2 workers", "2")):
+        run = timed("fleet", root, "--output", tmp / f"out_{workers}", "--workers", workers, "--json")
+        payload = json.loads(run["stdout"])
+        ok = [b for b in payload["bags"] if b["status"] == "ok"]
+        hours = sum(b["duration_s"] for b in ok) / 3600.0
+        results[label] = {**run, "ok": len(ok), "hours": hours, "bags": len(payload["bags"])}
+    lines = [f"### `grstab fleet` on a generated fleet: 8 rotors x {runs} runs = {len(bags)} bags of {duration:g} s",
+             "", f"(generated by `grstab.fleet.generate` in {made:.0f} s, two processes; not part of the timings)", "",
+             "| run | bags ok | wall s | bags/min | CPU s | data-hours per CPU-hour | data x real time (wall) | "
+             "largest process RSS (MiB) |", "|---|---|---|---|---|---|---|---|"]
+    for label, r in results.items():
+        lines.append(f"| {label} | {r['ok']}/{r['bags']} | {r['wall_s']:.1f} | {60 * r['bags'] / r['wall_s']:.1f} | "
+                     f"{r['cpu_s']:.1f} | {r['hours'] / (r['cpu_s'] / 3600):.1f} | "
+                     f"{r['hours'] * 3600 / r['wall_s']:.1f}x | {r['max_rss_mib']:.0f} |")
+    serial, parallel = results.values()
+    lines += ["", f"speed-up 2 workers / serial (wall): **{serial['wall_s'] / parallel['wall_s']:.2f}x** "
+                  f"(target >= 1.8x on 2 cores)"]
+    return lines
+
+
+def cost_section(tmp: pathlib.Path, quick: bool) -> list[str]:
+    lengths = (5.0, 10.0, 20.0) if quick else (10.0, 20.0, 40.0, 80.0)
+    aging = default_fleet(8)[3]
+    rows = []
+    for length in lengths:
+        bag = write_run(tmp / "lengths" / f"run_{int(length)}s", aging, 2, length, seed=5)
+        runs = []
+        for repeat in range(REPEATS):
+            out = tmp / "lengths" / f"out_{int(length)}s_{repeat}"
+            runs.append(timed("analyze-bag", bag, "-o", out, "--json"))
+            shutil.rmtree(out)
+        rows.append((length, min(r["wall_s"] for r in runs), max(r["max_rss_mib"] for r in runs)))
+    x, y = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+    slope, intercept = np.polyfit(x, y, 1)
+    residual = float(np.max(np.abs(y - (intercept + slope * x)) / y))
+    lines = [f"### Cost against bag length (`grstab analyze-bag`, default parameters, a fresh process each, best of "
+             f"{REPEATS})", "",
+             "| bag length s | wall s | s per data s | peak RSS (MiB) |", "|---|---|---|---|"]
+    lines += [f"| {length:g} | {wall:.2f} | {wall / length:.3f} | {rss:.0f} |" for length, wall, rss in rows]
+    lines += ["", f"straight line: {intercept:.2f} s + {slope:.3f} s per data second (largest deviation from it "
+                  f"{100 * residual:.0f} %); peak RSS from {rows[0][2]:.0f} to {rows[-1][2]:.0f} MiB over "
+                  f"{lengths[-1] / lengths[0]:g}x the length"]
+    return lines
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="shorter bags and fewer of the sample bags (minutes)")
+    args = parser.parse_args()
+    command = "python bench/bench_fleet.py" + (" --quick" if args.quick else "")
+    load = os.getloadavg()
+    out = [f"## Offline throughput: analyze-bag and the fleet (`bench/bench_fleet.py`)", "", f"command: `{command}`", "",
+           f"{machine_info()}; load average at start {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (other sessions share "
+           f"this machine)", ""]
+    with tempfile.TemporaryDirectory(prefix="bench_fleet_") as tmp:
+        tmp = pathlib.Path(tmp)
+        for section in (analyze_bag_section, fleet_section, cost_section):
+            out += section(tmp, args.quick) + [""]
+            print(f"bench_fleet: {section.__name__} done", file=sys.stderr, flush=True)
+    load = os.getloadavg()
+    out.append(f"load average at end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    print("\n".join(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
