@@ -49,3 +49,48 @@ def test_minimal_preset_publishes_absent_channels_and_faults_switch_live(tmp_pat
     finally:
         stop_node(proc)
         listener.close()
+
+
+class DiagnosticsListener(DdsPeer):
+    def __init__(self, domain_id: int):
+        super().__init__(domain_id, "gr_sensors_diagnostics_listener")
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.arrays = []
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.keeper(self.arrays),
+                                      QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self.start()
+
+    def input_values(self) -> dict:
+        """The key/values of the newest monitor input status (empty before one)."""
+        with self.lock:
+            arrays = list(self.arrays)
+        for array in reversed(arrays):
+            for status in array.status:
+                if status.name.endswith(": input"):
+                    return {kv.key: kv.value for kv in status.values} | {"message": status.message}
+        return {}
+
+
+def test_monitor_node_on_minimal_sensors_says_what_it_estimates(tmp_path):
+    """gr_sim with sensors:=minimal into gr_monitor_node over DDS: empty arrays are accepted (no
+    rejections) and the input status names the measured and the estimated channels."""
+    listener = DiagnosticsListener(domain_id=32)
+    monitor = start_node("gr_monitor", "gr_monitor_node", listener.env, "-p", "use_sim_time:=true",
+                         "-p", "margin_period_s:=0.0", log_path=tmp_path / "monitor.log")
+    sim = start_node("gr_sim", "gr_sim_node", listener.env, "-p", "sensors:=minimal", "-p", "real_time:=false",
+                     "-p", "time_scale:=1.0", "-p", "duration_s:=8.0", "-p", "wait_for_subscribers:=1",
+                     log_path=tmp_path / "sim.log")
+    try:
+        def estimated():
+            values = listener.input_values()
+            return values.get("identification_input") == "lag angles and hub accelerations, prefiltered"
+        assert wait_until(estimated, 60.0), listener.input_values()
+        values = listener.input_values()
+        assert values["channels_measured"] == "lag_angle, hub_acceleration"
+        assert "lag_acceleration" in values["channels_estimated"]
+        assert " 0 rejected" in values["message"], values["message"]
+    finally:
+        stop_node(sim)
+        stop_node(monitor)
+        listener.close()
