@@ -112,6 +112,8 @@ def test_prefilter_is_exact_on_noise_free_data():
     ident = used.identification
     identifier.update(ident.stamps, ident.azimuth, ident.omega, ident.q, ident.qd, ident.qdd)
     result = identifier.estimate()
+    print(f"noise-free prefilter error: dK {np.abs(result.stiffness_deviation - [0.05, 0, -0.05, 0]).max():.1e}, "
+          f"dC {np.abs(result.damping_deviation - [0, -0.3, 0, 0.2]).max():.1e}")
     assert np.allclose(result.stiffness_deviation, [0.05, 0, -0.05, 0], atol=1e-3)
     assert np.allclose(result.damping_deviation, [0, -0.3, 0, 0.2], atol=1e-2)
     assert len(ident) < len(batch) / 9, "decimated"
