@@ -3,6 +3,7 @@ import math
 import time
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from gr_stability_msgs.msg import RotorState
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -12,16 +13,29 @@ pytestmark = pytest.mark.dds
 
 
 class Listener(DdsPeer):
+    """Keeps the rotor states and the /diagnostics arrays it receives."""
+
     def __init__(self, domain_id: int):
         super().__init__(domain_id, "gr_sim_sensors_listener")
-        self.states = []
-        self.node.create_subscription(RotorState, "/gr/rotor_state", self.keeper(self.states),
-                                      QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        self.states, self.arrays = [], []
+        reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(RotorState, "/gr/rotor_state", self.keeper(self.states), reliable)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.keeper(self.arrays), reliable)
         self.start()
 
     def latest(self, count=50):
         with self.lock:
             return list(self.states[-count:])
+
+    def input_values(self) -> dict:
+        """The key/values and message of the newest monitor input status (empty before one)."""
+        with self.lock:
+            arrays = list(self.arrays)
+        for array in reversed(arrays):
+            for status in array.status:
+                if status.name.endswith(": input"):
+                    return {kv.key: kv.value for kv in status.values} | {"message": status.message}
+        return {}
 
 
 def test_minimal_preset_publishes_absent_channels_and_faults_switch_live(tmp_path):
@@ -51,31 +65,10 @@ def test_minimal_preset_publishes_absent_channels_and_faults_switch_live(tmp_pat
         listener.close()
 
 
-class DiagnosticsListener(DdsPeer):
-    def __init__(self, domain_id: int):
-        super().__init__(domain_id, "gr_sensors_diagnostics_listener")
-        from diagnostic_msgs.msg import DiagnosticArray
-
-        self.arrays = []
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.keeper(self.arrays),
-                                      QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-        self.start()
-
-    def input_values(self) -> dict:
-        """The key/values of the newest monitor input status (empty before one)."""
-        with self.lock:
-            arrays = list(self.arrays)
-        for array in reversed(arrays):
-            for status in array.status:
-                if status.name.endswith(": input"):
-                    return {kv.key: kv.value for kv in status.values} | {"message": status.message}
-        return {}
-
-
 def test_monitor_node_on_minimal_sensors_says_what_it_estimates(tmp_path):
     """gr_sim with sensors:=minimal into gr_monitor_node over DDS: empty arrays are accepted (no
     rejections) and the input status names the measured and the estimated channels."""
-    listener = DiagnosticsListener(domain_id=32)
+    listener = Listener(domain_id=32)
     monitor = start_node("gr_monitor", "gr_monitor_node", listener.env, "-p", "use_sim_time:=true",
                          "-p", "margin_period_s:=0.0", log_path=tmp_path / "monitor.log")
     sim = start_node("gr_sim", "gr_sim_node", listener.env, "-p", "sensors:=minimal", "-p", "real_time:=false",
