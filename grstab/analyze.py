@@ -287,6 +287,8 @@ class _Run:
         self.samples += 1
         self.last_stamp, self.last_log_ns = stamp, item.log_time_ns
         n = self.n_blades
+        # an empty lag rate or acceleration is an absent channel (docs/sensors.md): NaN, as the pipeline stages it
+        lag_rate, lag_acc = (values if len(values) else [math.nan] * n for values in (lag_rate, lag_acc))
         if row is None and not (len(lag) == len(lag_rate) == len(lag_acc) == n
                                 and len(hub) == len(hub_rate) == len(hub_acc) == 2):
             self._flush()

@@ -128,3 +128,34 @@ def test_saturated_dampers_without_lag_rate_pause_the_identification():
     used = reconstruction.process(chunk)
     assert used.identification is None
     assert reconstruction.channels()["identification_input"] == "paused: saturated dampers need a measured lag_rate"
+
+
+def test_analyze_bag_of_minimal_sensors(tmp_path):
+    """A bag recorded from minimal sensors (empty lag rate and acceleration arrays, NaN hub
+    displacement and velocity) is analysed offline like online: nothing rejected, blade 3's lost
+    damper found."""
+    from grstab.analyze import analyze_bag
+    from grstab.bag import BagWriter
+    from grstab.outputs import ROTOR_STATE, TOPICS, header_fields
+    from grstab.sensors import channel_slices
+
+    state0 = np.zeros(ROTOR.n_states)
+    state0[2] = 0.01
+    sim = RotorSimulator(ROTOR, DT, excitation=DEFAULT_EXCITATION, sensors="minimal", seed=4, initial_state=state0,
+                         damping_aging=parse_blade_profiles(["0", "0", "-1", "0"], 4))
+    out = sim.step(9000)
+    slices = channel_slices(ROTOR.n_blades)
+    bag = tmp_path / "minimal"
+    with BagWriter(bag) as writer:
+        writer.add_topic(ROTOR_STATE, TOPICS[ROTOR_STATE].type_name, offered_qos_profiles=(TOPICS[ROTOR_STATE].qos,))
+        for i, t in enumerate(out.time):
+            msg = {"header": header_fields(t), "azimuth": out.measured_azimuth[i], "omega": out.measured_omega[i]}
+            for name, where in slices.items():
+                values = out.measured[i, where]
+                msg[name] = [] if name.startswith("lag") and np.isnan(values).all() else values
+            writer.write_message(ROTOR_STATE, msg, round(t * 1e9))
+    config = MonitorConfig(margin_period_s=0.0, sensor_delay_s=PRESETS["minimal"].anti_alias_delay_s(DT))
+    result = analyze_bag(bag, tmp_path / "analysis", rotor=ROTOR, config=config)
+    assert result.input.accepted == 9000 and sum(result.input.rejected.values()) == 0, result.input
+    damping = result.series.health_dc[-1]
+    assert damping[2] < -0.9 and np.all(np.abs(damping[[0, 1, 3]]) < 0.1), damping

@@ -56,9 +56,14 @@ class RotorStateArrays:
 
     def measured(self) -> np.ndarray:
         """``[q, q', q'']`` with ``q = [hub x, y, lag 1..N]``, shape (m, 3 (N + 2)): the layout of
-        :meth:`grstab.pipeline.SampleBatch.from_measured`."""
-        return np.hstack([self.hub_displacement, self.lag_angle, self.hub_velocity, self.lag_rate,
-                          self.hub_acceleration, self.lag_acceleration])
+        :meth:`grstab.pipeline.SampleBatch.from_measured`. An empty per-blade sequence is an absent
+        channel (docs/sensors.md): NaN, as the pipeline stages it, never zeros."""
+        n = max(self.lag_angle.shape[1], self.lag_rate.shape[1], self.lag_acceleration.shape[1])
+        lag_angle, lag_rate, lag_acceleration = (
+            values if values.shape[1] else np.full((values.shape[0], n), np.nan)
+            for values in (self.lag_angle, self.lag_rate, self.lag_acceleration))
+        return np.hstack([self.hub_displacement, lag_angle, self.hub_velocity, lag_rate,
+                          self.hub_acceleration, lag_acceleration])
 
 
 @dataclass(frozen=True)
