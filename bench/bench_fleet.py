@@ -1,6 +1,7 @@
 """Offline throughput: ``grstab analyze-bag`` on the sample bags and ``grstab fleet`` on a generated fleet.
 
-    . ros2_ws/env.sh && python bench/bench_fleet.py [--quick]
+    . ros2_ws/env.sh && python bench/bench_fleet.py [--quick] [--only analyze,fleet,cost]
+    python bench/bench_fleet.py --only analyze --before /tmp/before --repeat 3   # against an older tree
 
 1. ``grstab analyze-bag`` at its defaults (μ checks included) on the committed bags: the real-time
    factor of the analysis (data time / its wall time, as the command reports it) and of the whole
@@ -43,12 +44,16 @@ SAMPLE_BAGS = ("nominal", "stiffness_drift")
 REPEATS = 2  # cost curve: the best of this many runs per length (the machine is shared)
 
 
-def timed(*args) -> dict:
-    """Run ``grstab ARGS`` to the end: wall time (s), CPU time of it and its waited-for children (s),
-    the largest resident set of any of them (MiB), exit code and stdout."""
+def timed(*args, tree: pathlib.Path | None = None) -> dict:
+    """Run ``grstab ARGS`` to the end (with ``tree``: the ``grstab`` package of that source tree, first
+    on PYTHONPATH): wall time (s), CPU time of it and its waited-for children (s), the largest
+    resident set of any of them (MiB), exit code and stdout."""
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    if tree is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(tree), env.get("PYTHONPATH", "")])
     started = time.perf_counter()
     proc = subprocess.Popen([GRSTAB, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-                            env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
+                            env=env)
     out = proc.stdout.read()
     _, status, usage = os.wait4(proc.pid, 0)
     proc.returncode = os.waitstatus_to_exitcode(status)
@@ -56,23 +61,31 @@ def timed(*args) -> dict:
             "max_rss_mib": usage.ru_maxrss / 1024.0, "code": proc.returncode, "stdout": out}
 
 
-def analyze_bag_section(tmp: pathlib.Path, quick: bool) -> list[str]:
+def analyze_bag_section(tmp: pathlib.Path, args) -> list[str]:
+    trees = [("this tree", None)] + ([(f"before (`{args.before}`)", args.before)] if args.before else [])
     lines = ["### `grstab analyze-bag` on the sample bags, one core", "",
              "Real-time factor = data time / wall time; 'analysis' is the command's own `timing` (read, pipeline, "
              "μ checks, write), 'command' the whole process (imports, start-up, summary). Default monitor "
-             "parameters (a μ check of both sets every 10 s of data), and with `--margin-period-s 0` (no μ checks).", "",
-             "| bag | data s | μ checks | analysis s | analysis x real time | command s | command x real time |",
-             "|---|---|---|---|---|---|---|"]
-    for name in SAMPLE_BAGS[:1] if quick else SAMPLE_BAGS:
+             f"parameters (a μ check of both sets every 10 s of data), and with `--margin-period-s 0` (no μ checks); "
+             f"best of {args.repeat}" + (", the trees interleaved" if args.before else "") + ".", "",
+             "| code | bag | data s | μ checks | analysis s | analysis x real time | command s | command x real time |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name in SAMPLE_BAGS[:1] if args.quick else SAMPLE_BAGS:
         for extra, label in (((), "default"), (("--margin-period-s", "0"), "off")):
-            out = tmp / f"{name}_{label}"
-            run = timed("analyze-bag", ROOT / "bags" / name, "-o", out, "--json", *extra)
-            summary = json.loads(run["stdout"])
-            data, wall = summary["timing"]["data_s"], summary["timing"]["wall_s"]
-            checks = summary["analysis"]["margin_checks"]
-            lines.append(f"| `bags/{name}` | {data:.1f} | {checks if extra == () else 'off'} | {wall:.2f} | "
-                         f"{data / wall:.1f}x | {run['wall_s']:.2f} | {data / run['wall_s']:.1f}x |")
-            shutil.rmtree(out)
+            best: dict = {}
+            for repeat in range(args.repeat):
+                for k, (tree_label, tree) in enumerate(trees):
+                    out = tmp / f"{name}_{label}_{repeat}_{k}"
+                    run = timed("analyze-bag", ROOT / "bags" / name, "-o", out, "--json", *extra, tree=tree)
+                    summary = json.loads(run["stdout"])
+                    row = (summary["timing"]["wall_s"], run["wall_s"], summary["timing"]["data_s"],
+                           summary["analysis"]["margin_checks"])
+                    if tree_label not in best or row[1] < best[tree_label][1]:
+                        best[tree_label] = row
+                    shutil.rmtree(out)
+            for tree_label, (wall, command, data, checks) in best.items():
+                lines.append(f"| {tree_label} | `bags/{name}` | {data:.1f} | {checks if not extra else 'off'} | "
+                             f"{wall:.2f} | {data / wall:.1f}x | {command:.2f} | {data / command:.1f}x |")
     return lines
 
 
@@ -89,8 +102,8 @@ def generate(root: pathlib.Path, runs: int, duration_s: float) -> list[str]:
         return list(pool.map(_generate, work))
 
 
-def fleet_section(tmp: pathlib.Path, quick: bool) -> list[str]:
-    runs, duration = 5, 6.0 if quick else 20.0
+def fleet_section(tmp: pathlib.Path, args) -> list[str]:
+    runs, duration = 5, 6.0 if args.quick else 20.0
     root = tmp / "fleet"
     started = time.perf_counter()
     bags = generate(root, runs, duration)
@@ -116,8 +129,8 @@ def fleet_section(tmp: pathlib.Path, quick: bool) -> list[str]:
     return lines
 
 
-def cost_section(tmp: pathlib.Path, quick: bool) -> list[str]:
-    lengths = (5.0, 10.0, 20.0) if quick else (10.0, 20.0, 40.0, 80.0)
+def cost_section(tmp: pathlib.Path, args) -> list[str]:
+    lengths = (5.0, 10.0, 20.0) if args.quick else (10.0, 20.0, 40.0, 80.0)
     aging = default_fleet(8)[3]
     rows = []
     for length in lengths:
@@ -144,16 +157,23 @@ def cost_section(tmp: pathlib.Path, quick: bool) -> list[str]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter bags and fewer of the sample bags (minutes)")
+    parser.add_argument("--only", default="analyze,fleet,cost", help="comma-separated sections (default: all)")
+    parser.add_argument("--before", type=pathlib.Path, metavar="TREE",
+                        help="analyze-bag section: also an older source tree (e.g. `git archive REV grstab | tar -x -C "
+                             "TREE`), interleaved with this one")
+    parser.add_argument("--repeat", type=int, default=1, help="analyze-bag section: best of this many runs")
     args = parser.parse_args()
-    command = "python bench/bench_fleet.py" + (" --quick" if args.quick else "")
+    command = " ".join(["python bench/bench_fleet.py", *sys.argv[1:]])
+    sections = {"analyze": analyze_bag_section, "fleet": fleet_section, "cost": cost_section}
     load = os.getloadavg()
     out = [f"## Offline throughput: analyze-bag and the fleet (`bench/bench_fleet.py`)", "", f"command: `{command}`", "",
            f"{machine_info()}; load average at start {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (other sessions share "
            f"this machine)", ""]
     with tempfile.TemporaryDirectory(prefix="bench_fleet_") as tmp:
         tmp = pathlib.Path(tmp)
-        for section in (analyze_bag_section, fleet_section, cost_section):
-            out += section(tmp, args.quick) + [""]
+        for name in args.only.split(","):
+            section = sections[name]
+            out += section(tmp, args) + [""]
             print(f"bench_fleet: {section.__name__} done", file=sys.stderr, flush=True)
     load = os.getloadavg()
     out.append(f"load average at end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
