@@ -11,10 +11,13 @@ import logging
 import os
 from collections.abc import Iterator
 
-WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                 "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 """Dask settings of the LocalCluster's workers: no statistical profiler (it samples the task's
-thread every 10 ms, which slows a pure-Python analysis down measurably: ``bench/bench_fleet.py``).
-A cluster behind ``--scheduler`` has its own configuration (the same key in its workers' config)."""
+thread every 10 ms), and glibc's own heap trimming instead of Dask's ``MALLOC_TRIM_THRESHOLD_=65536``,
+which returns freed memory to the system so eagerly that the analysis's many temporary numpy
+arrays cost page faults and about twice the CPU time (``bench/bench_fleet.py``). A cluster behind
+``--scheduler`` has its own configuration (the same keys in its workers' configuration)."""
 CONNECT_TIMEOUT = "10s"
 """How long to try to reach a ``--scheduler`` before giving up."""
 
