@@ -3,7 +3,9 @@
     make bench                      # = python bench/run_all.py
     python bench/run_all.py --only lifting,mu
 
-Each ``bench/bench_<topic>.py`` prints a markdown section (with the machine line) on stdout;
+Each ``bench/bench_<topic>.py`` prints a markdown section (with the machine line) on stdout
+(``bench_fleet.py``: analyze-bag's real-time factor with the μ checks, the fleet serial against 2
+workers, the cost against bag length; ``python bench/bench_fleet.py --quick`` alone is a few minutes);
 this script runs them one after the other in one process tree on the same machine, so the ratios
 in each section are measured side by side, and collects them under one header that names the
 command, the date and the machine. Then ``bench/detection.py`` measures the detection quality into

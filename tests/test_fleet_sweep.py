@@ -61,7 +61,7 @@ def test_draws_repeat_and_respect_the_bounds():
 
 
 def test_commands_with_a_scheduler_equal_the_serial_commands(client, tmp_path, capsys):
-    address = client.scheduler.address
+    address = client.scheduler_info()["address"]
     common = ["--omega-range", "8pi:12pi:5", "--nh", "20"]
     for command, extra in (("map", ["--delta-range", "-0.1:0.1:3"]),
                            ("monte-carlo", ["--samples", "20", "--std", "0.05", "--seed", "4"])):
