@@ -112,7 +112,7 @@ def test_results_equal_the_serial_analyze_bag(fleet, first_run, tmp_path):
 def test_a_rerun_skips_what_was_analysed(fleet, first_run):
     code, out, _ = grstab("fleet", fleet, "--workers", "0", "--json", *PARAMS)
     payload = json.loads(out)
-    assert code == 1
+    assert code == 1 and pathlib.Path(payload["report"]).parent == fleet
     ok = [b for b in payload["bags"] if b["status"] == "ok"]
     assert len(ok) == 6 and all(b["cached"] for b in ok)
     assert payload["run"]["analysed"] == 0 and payload["run"]["skipped"] == 6
@@ -159,3 +159,13 @@ def test_find_bags_rotor_and_hash(fleet):
     assert rotor_id(fleet / "drifting" / "run_0001", fleet) == "drifting"  # from custom_data
     bag = fleet / "drifting" / "run_0000"
     assert content_hash(bag, {"a": 1}) == content_hash(bag, {"a": 1}) != content_hash(bag, {"a": 2})
+
+
+def test_a_bag_given_with_an_output_directory(fleet, tmp_path):
+    code, out, err = grstab("fleet", fleet / "steady" / "run_0000", "--workers", "0", "--output", tmp_path / "new" / "results",
+                            "--json", *PARAMS)
+    assert code == 0, err
+    payload = json.loads(out)
+    assert [b["status"] for b in payload["bags"]] == ["ok"]
+    assert (tmp_path / "new" / "results" / "run_0000_analysis" / "metadata.yaml").exists()
+    assert pathlib.Path(payload["report"]) == tmp_path / "new" / "results" / "fleet_report.png"

@@ -76,7 +76,7 @@ def run(args) -> int:
     config = config_from_args(args)
     parameters = config.parameters()
     report_dir = pathlib.Path(args.output) if args.output else pathlib.Path(args.paths[0])
-    if not report_dir.is_dir():
+    if not args.output and not report_dir.is_dir():  # a bag file given: the tables go next to it
         report_dir = report_dir.parent
     try:
         jobs = jobs_for(args.paths, args.output)
