@@ -62,7 +62,7 @@ class Thresholds:
     stale_timeout_s: float = 2.0
     input_hold_s: float = 10.0
     forecast_warn_s: float = 30.0
-    forecast_error_s: float = 5.0
+    forecast_error_s: float = 10.0
     margin_max_age_s: float = 30.0
 
     def __post_init__(self):

@@ -50,6 +50,13 @@ Estimation: **instrumental variables** over a sliding window, with a Bayesian pr
   their standard deviations (the forecast judges their significance). The trend is fitted over the newer half of the window (``TREND_FRACTION``): a drift that began
   inside the window bends a line fitted over all of it (the flat part holds the rate down), and
   a margin that falls at 1 %/s leaves no time for that lag.
+- **Rates from a longer window.** A trend over a few seconds reads a slow drift's rate poorly
+  (the rate's variance falls as the baseline^-3). A second identifier over a longer window, fed
+  the same regression rows (:meth:`SlidingWindowIdentifier.add_regression`), gives its trend's
+  rates (:meth:`SlidingWindowIdentifier.rates`); passed as ``rate_hint`` to
+  :meth:`SlidingWindowIdentifier.estimate`, where more precise than the window's own trend and
+  consistent with it, they are the reported rates, and each deviation is this window's fit with
+  the rate known (its value at the newest sample: no lag bias, about the window mean's variance).
 - **Restart** (:meth:`SlidingWindowIdentifier.restart`): after an abrupt change (found by
   :mod:`grstab.changepoint` on these block sums) a blade's window starts at the change, so the new
   state is learnt from post-change data only. Instruments need ``delay`` consecutive samples: after a gap
@@ -165,7 +172,7 @@ class SlidingWindowIdentifier:
     """
 
     def __init__(self, rotor: Rotor, window_s: float, prior_std: float = 1.0, delay: int = 5,
-                 model_sigma: float = 3.0, blocks: int = 40):
+                 model_sigma: float = 3.0, blocks: int = 40, trend_fraction: float = TREND_FRACTION):
         if not window_s > 0.0:
             raise ValueError(f"window_s: must be positive, got {window_s}")
         if not prior_std > 0.0:
@@ -176,6 +183,9 @@ class SlidingWindowIdentifier:
             raise ValueError(f"model_sigma: must be >= 0, got {model_sigma}")
         if blocks < 2:
             raise ValueError(f"blocks: need at least 2, got {blocks}")
+        if not 0.0 < trend_fraction <= 1.0:
+            raise ValueError(f"trend_fraction: must be in (0, 1], got {trend_fraction}")
+        self.trend_fraction = float(trend_fraction)
         self.rotor = rotor
         self.model_sigma = float(model_sigma)
         self.equations = BladeEquations.of(rotor)
@@ -219,7 +229,15 @@ class SlidingWindowIdentifier:
         stamps = np.asarray(stamps, dtype=float)
         if stamps.size == 0:
             return
-        phi, y = self.equations.regression(psi, omega, q, qd, qdd)
+        self.add_regression(stamps, *self.equations.regression(psi, omega, q, qd, qdd))
+
+    def add_regression(self, stamps, phi, y) -> None:
+        """Add m consecutive samples as regression rows: ``stamps`` (m,) s, ``phi`` (m, N, 3) and
+        ``y`` (m, N) from :meth:`BladeEquations.regression` (so that several identifiers of one
+        rotor, e.g. windows of different lengths, share one regression)."""
+        stamps = np.asarray(stamps, dtype=float)
+        if stamps.size == 0:
+            return
         history = np.concatenate([self._recent, phi])
         self._recent = history[-self.delay:]
         primed = history.shape[0] - phi.shape[0]  # instruments available for samples primed.. on
@@ -277,15 +295,13 @@ class SlidingWindowIdentifier:
         live = self._t_first[order][:, None] >= self._start[None, :]
         return BlockSums(self._index[order] * self.block_s, self._t_last[order], self._count[order], live, sums)
 
-    def estimate(self) -> IdentificationResult:
-        """The posterior mean and standard deviation over the current window."""
+    def _windows(self):
+        """The live mask (slots, N), the samples per blade (N,) and ``window(mask) -> (sums, counts)``:
+        the augmented block sums over ``mask``, every block's moments shifted to the newest sample."""
         live = self._live()
-        counts = (self._count[:, None] * live).sum(axis=0)  # (N,)
-        count = int(counts.max(initial=0))
-        any_live = live.any(axis=1)
-        span = float(self._t_last[any_live].max() - self._t_first[any_live].min()) if count else 0.0
+        counts = (self._count[:, None] * live).sum(axis=0)
         p, q = N_PARAMETERS, 2 * N_PARAMETERS
-        # shift every block's moments to the newest sample: u(t - c) = T(delta) u(t - b), delta = b - c
+        # u(t - c) = T(delta) u(t - b), delta = b - c: block start b, newest sample c
         delta = self._index * self.block_s - (self._newest if np.isfinite(self._newest) else 0.0)
         shift = np.broadcast_to(np.eye(q), (delta.size, q, q)).copy()
         shift[:, p:, :p] = delta[:, None, None] * np.eye(p)
@@ -299,21 +315,75 @@ class SlidingWindowIdentifier:
             return ({name: np.einsum("sk,sk...->k...", w, arr) for name, arr in shifted.items()},
                     (self._count[:, None] * mask).sum(axis=0))
 
+        return live, counts, window
+
+    def _trend(self, live, counts, window):
+        """The trend fitted over the newest ``trend_fraction`` of the window (a drift that began
+        inside the window bends a line fitted over all of it: the flat part holds the rate down):
+        value at the newest sample and its std, rate and its std (``inf`` where a parameter has no
+        signal), each (N, 3)."""
+        p = N_PARAMETERS
+        trend_prior = np.r_[np.full(p, self.prior_std), np.full(p, self.rate_prior_std)]
+        recent = live & (self._t_first[:, None] >= self._newest - self.trend_fraction * self.window_s)
+        recent_sums, recent_counts = window(recent)
+        trend, trend_cov, _ = iv_posterior(recent_sums, recent_counts, trend_prior)
+        trend_std = np.sqrt(np.einsum("kii->ki", trend_cov))
+        informative = np.einsum("kii->ki", recent_sums["phiphi"])[:, :p] > 0.0
+        rate_std = np.where(informative & (counts[:, None] > 0), trend_std[:, p:], np.inf)
+        return trend[:, :p], trend_std[:, :p], trend[:, p:], rate_std
+
+    def _value_at_rate(self, sums, counts, rate, rate_std):
+        """The deviations at the newest sample when their rates are known: the window's IV fit of
+        ``theta(t) = theta_now + rate (t - t_newest)`` with ``rate`` (N, 3) given, i.e. the
+        constant model on the targets ``y - phi . rate tau`` (from the augmented sums ``sums``,
+        shifted to the newest sample), so the excitation's weighting of the samples is the fit's
+        own. Returns the value and its std (N, 3): the fit's, and ``rate_std`` (N, 3) propagated
+        through the (linear) dependence on the rate."""
+        p = N_PARAMETERS
+        # the rate and, per parameter, the rate one std higher: the value's sensitivity to each
+        rates = np.concatenate([rate[None], rate[None] + np.eye(p)[:, None, :] * rate_std[None]], axis=0)
+        cross_z, cross_phi = sums["zphi"][..., :p, p:], sums["phiphi"][..., :p, p:]
+        moved = {
+            "zy": sums["zy"][..., :p] - np.einsum("kij,bkj->bki", cross_z, rates),
+            "phiy": sums["phiy"][..., :p] - np.einsum("kij,bkj->bki", cross_phi, rates),
+            "yy": (sums["yy"] - 2.0 * np.einsum("bki,ki->bk", rates, sums["phiy"][..., p:])
+                   + np.einsum("bki,kij,bkj->bk", rates, sums["phiphi"][..., p:, p:], rates)),
+        }
+        for name in ("zphi", "zz", "phiphi"):
+            moved[name] = np.broadcast_to(sums[name][..., :p, :p], (p + 1,) + sums[name][..., :p, :p].shape)
+        theta, cov, _ = iv_posterior(moved, counts, np.full(p, self.prior_std))
+        spread = theta[1:] - theta[0]  # (p, N, p): parameter j's rate error moves every value
+        return theta[0], np.sqrt(np.einsum("kii->ki", cov[0]) + np.sum(spread**2, axis=0))
+
+    def rates(self) -> tuple[np.ndarray, np.ndarray]:
+        """The trend's rates of ``[dK, dC, dchi]`` per blade and their standard deviations, each
+        (N, 3) in 1/s (``inf`` std: not estimated); the ``rate_hint`` a longer window gives
+        :meth:`estimate`."""
+        live, counts, window = self._windows()
+        _, _, rate, rate_std = self._trend(live, counts, window)
+        return rate, rate_std
+
+    def estimate(self, rate_hint=None) -> IdentificationResult:
+        """The posterior mean and standard deviation over the current window.
+
+        ``rate_hint``: ``(rate, rate_std)``, each (N, 3) in 1/s, the deviations' rates from a
+        longer window (:class:`RateTracker`). Where the hint is more precise than this window's own
+        trend and consistent with it (within 3 standard deviations of their difference: a drift
+        that bends, e.g. one that began inside the longer window, keeps the short trend), the
+        deviation is the window mean moved by ``rate * lag`` to the newest sample, with variance
+        ``var_mean + lag^2 rate_std^2``, and the hint is the reported rate.
+        """
+        live, counts, window = self._windows()
+        count = int(counts.max(initial=0))
+        any_live = live.any(axis=1)
+        span = float(self._t_last[any_live].max() - self._t_first[any_live].min()) if count else 0.0
+        p = N_PARAMETERS
         sums, _ = window(live)
         constant = {name: (arr[..., :p, :p] if arr.ndim == 3 else arr[..., :p] if arr.ndim == 2 else arr)
                     for name, arr in sums.items()}
         theta, cov, noise_var = iv_posterior(constant, counts, np.full(p, self.prior_std))
-        trend_prior = np.r_[np.full(p, self.prior_std), np.full(p, self.rate_prior_std)]
-        # the trend over the newer half of the window only: a drift that began inside the window
-        # bends a line fitted over all of it (the flat part holds the rate down)
-        recent = live & (self._t_first[:, None] >= self._newest - TREND_FRACTION * self.window_s)
-        recent_sums, recent_counts = window(recent)
-        trend, trend_cov, _ = iv_posterior(recent_sums, recent_counts, trend_prior)
-        trend_std = np.sqrt(np.einsum("kii->ki", trend_cov))
+        trend, trend_std, rate, rate_std = self._trend(live, counts, window)
         std = np.sqrt(np.einsum("kii->ki", cov))
-        rate, rate_std = trend[:, p:], trend_std[:, p:]
-        informative = np.einsum("kii->ki", constant["phiphi"]) > 0.0
-        rate_std = np.where(informative & (counts[:, None] > 0), rate_std, np.inf)
         # the window mean lags by (newest - centroid of the data): its bias under the trend
         weight = self._count[:, None] * live
         centroid = (weight * (0.5 * (self._t_first + self._t_last))[:, None]).sum(axis=0) / np.maximum(weight.sum(axis=0), 1)
@@ -323,9 +393,17 @@ class SlidingWindowIdentifier:
         # ask for a rate of at least 2 sigma, so that nominal data keep the steadier mean
         finite_std = np.where(np.isfinite(rate_std), rate_std, 0.0)
         bias2 = np.maximum(finite_rate**2 - finite_std**2, 0.0) * lag**2
-        drifting = (bias2 > trend_std[:, :p] ** 2 - std ** 2) & (np.abs(finite_rate) > 2.0 * finite_std)
-        theta = np.where(drifting, trend[:, :p], theta)
-        std = np.where(drifting, trend_std[:, :p], std)
+        drifting = (bias2 > trend_std ** 2 - std ** 2) & (np.abs(finite_rate) > 2.0 * finite_std)
+        theta = np.where(drifting, trend, theta)
+        std = np.where(drifting, trend_std, std)
+        if rate_hint is not None:
+            hint, hint_std = (np.asarray(a, dtype=float) for a in rate_hint)
+            use = (np.isfinite(hint_std) & np.isfinite(rate_std) & (hint_std < finite_std)
+                   & (np.abs(hint - finite_rate) <= 3.0 * np.sqrt(hint_std**2 + finite_std**2)))
+            value, value_std = self._value_at_rate(sums, counts, np.where(use, hint, 0.0),
+                                                   np.where(use, hint_std, 0.0))
+            theta, std = np.where(use, value, theta), np.where(use, value_std, std)
+            finite_rate, rate_std = np.where(use, hint, finite_rate), np.where(use, hint_std, rate_std)
         known = np.isfinite(noise_var)
         return self._result(theta, std, finite_rate, rate_std,
                             np.where(known, np.sqrt(noise_var), np.nan), span, count)

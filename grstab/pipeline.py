@@ -127,6 +127,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   0.1, 100.0),
     ParameterSpec("id_window_s", 10.0, "s", "identification sliding window (data time)", 0.5, 600.0,
                   read_only=True),
+    ParameterSpec("id_rate_window_s", 60.0, "s",
+                  "longer window whose trend gives the deviations' rates where it is more precise than the "
+                  "identification window's own (forecast, lag compensation; 0: off)", 0.0, 3600.0, read_only=True),
     ParameterSpec("id_prior_std", 1.0, "-", "1-sigma width of the zero-mean prior on each relative deviation",
                   0.01, 100.0, read_only=True),
     ParameterSpec("id_instrument_delay", 5, "-", "instrumental variables: the regressors this many samples earlier",
@@ -214,6 +217,7 @@ class MonitorConfig:
     lce_convergence_tol: float = _default("lce_convergence_tol")
     lce_rate_hz: float = _default("lce_rate_hz")
     id_window_s: float = _default("id_window_s")
+    id_rate_window_s: float = _default("id_rate_window_s")
     id_prior_std: float = _default("id_prior_std")
     id_instrument_delay: int = _default("id_instrument_delay")
     id_model_sigma: float = _default("id_model_sigma")
@@ -451,6 +455,11 @@ class MonitorPipeline:
         self._margin_future = None  # a check still running belongs to the old stream (generation check)
         self.identifier = SlidingWindowIdentifier(self.rotor, cfg.id_window_s, cfg.id_prior_std,
                                                   cfg.id_instrument_delay, cfg.id_model_sigma)
+        # the rates of a slow drift need a longer baseline than its current value (rate std ~ T^-1.5)
+        self.rate_identifier = SlidingWindowIdentifier(self.rotor, cfg.id_rate_window_s, cfg.id_prior_std,
+                                                       cfg.id_instrument_delay, cfg.id_model_sigma) \
+            if cfg.id_rate_window_s > cfg.id_window_s else None
+        self._rate_hint, self._rate_hint_block = None, -1
         self.detector = ChangeDetector(threshold=cfg.change_threshold, prior_std=cfg.id_prior_std)
         self.growth = GrowthMonitor(min_rate=cfg.thresholds.lce_error)
         self.outliers = ResidualOutlierTest(self.rotor, accept_after=cfg.reset_after_samples)
@@ -463,7 +472,7 @@ class MonitorPipeline:
                                     pair_tol=cfg.lce_pair_tol, zero_tol=cfg.lce_zero_tol,
                                     convergence_tol=cfg.lce_convergence_tol, gap_factor=1e12,
                                     state_scale=rotor_state_scale(self.rotor) if cfg.lce_coordinates == "energy" else None)
-        self.identified: IdentificationResult = self.identifier.estimate()
+        self.identified: IdentificationResult = self._estimate()
         self.latest_lce: WindowEstimate | None = None
         self.latest_margins = {}
         self.planes = {}  # uncertain set -> BoundaryPlane of its latest check
@@ -481,6 +490,8 @@ class MonitorPipeline:
         self.scheduler.period_s = config.margin_period_s
         self.scheduler.min_spacing_s = config.margin_min_spacing_s
         self.scheduler.event_sigma = config.margin_event_sigma
+        self.growth.min_rate = config.thresholds.lce_error  # as in _clear_stream
+        self.outliers.accept_after = config.reset_after_samples
         self.config = config
 
     # -- ingest -----------------------------------------------------------------------------
@@ -671,7 +682,7 @@ class MonitorPipeline:
         self._last_stamp = stamp
         self._fault(f"gap of {length:.3f} s", stamp)
         self.lce.reset()
-        self.identifier.break_continuity()
+        self._identifiers(lambda identifier: identifier.break_continuity())
         self.reconstruction.reset()
         self.growth.reset()
         self._segment_count = 0
@@ -682,10 +693,11 @@ class MonitorPipeline:
         """Identification and LCE for accepted, gap-free samples."""
         used = self.reconstruction.process(chunk)  # what is measured, and what is estimated from it
         if used.restart:
-            self.identifier.break_continuity()
+            self._identifiers(lambda identifier: identifier.break_continuity())
         ident = used.identification
         if ident is not None and len(ident):
-            self.identifier.update(ident.stamps, ident.azimuth, ident.omega, ident.q, ident.qd, ident.qdd)
+            rows = self.identifier.equations.regression(ident.azimuth, ident.omega, ident.q, ident.qd, ident.qdd)
+            self._identifiers(lambda identifier: identifier.add_regression(ident.stamps, *rows))
         chunk = used.states
         if not np.isnan(chunk.q[:, 2:]).any():
             self.growth.update(chunk.stamps, chunk.q[:, 2:])
@@ -718,7 +730,7 @@ class MonitorPipeline:
         stamp = self._last_stamp
         period = 1.0 / self.config.lce_rate_hz
         self._next_report = (math.floor(stamp / period + TIME_EPS) + 1) * period
-        self.identified = self.identifier.estimate()
+        self.identified = self._estimate()
         self._detect_change(stamp)
         estimate = self.lce.estimate()
         if estimate.sample_count > 0:
@@ -731,6 +743,23 @@ class MonitorPipeline:
         self._update_forecasts()
         self._schedule_margin(stamp)
 
+    def _identifiers(self, action) -> None:
+        """Apply ``action`` to the identification window and the longer rate window (if any)."""
+        action(self.identifier)
+        if self.rate_identifier is not None:
+            action(self.rate_identifier)
+        self._rate_hint = None
+
+    def _estimate(self) -> IdentificationResult:
+        """The identification now, its rates from the longer window where those are more precise
+        (computed once per block of that window: they change slowly, and a report comes 10 times a second)."""
+        if self.rate_identifier is None:
+            return self.identifier.estimate()
+        block = self.rate_identifier.newest_block
+        if self._rate_hint is None or block != self._rate_hint_block:
+            self._rate_hint, self._rate_hint_block = self.rate_identifier.rates(), block
+        return self.identifier.estimate(rate_hint=self._rate_hint)
+
     def _detect_change(self, stamp: float) -> None:
         """An abrupt change restarts the changed blades' identification window there (post-change
         data only) and asks for a margin check at once."""
@@ -742,8 +771,8 @@ class MonitorPipeline:
         if change is None:
             return
         for blade in change.blades:  # each at its own most likely change time
-            self.identifier.restart(change.stamps[blade], [blade])
-        self.identified = self.identifier.estimate()
+            self._identifiers(lambda identifier: identifier.restart(change.stamps[blade], [blade]))
+        self.identified = self._estimate()
         self.changes += 1
         self.scheduler.change_detected()
         blades = ", ".join(str(k + 1) for k in change.blades)

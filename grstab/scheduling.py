@@ -152,8 +152,10 @@ class _DataTimeFuture:
 class DataTimeExecutor:
     """Offline executor with the node's latency: each job runs at once (in this thread), but
     its result is delivered only when the data clock ``clock()`` (s) has advanced by the job's
-    wall-clock duration times ``time_scale`` (the data seconds that pass per wall second while a
-    node in real time computes; ``time_scale = 1``: real time) plus ``extra_s``."""
+    CPU time times ``time_scale`` (the data seconds that pass per second of computing while a
+    node in real time computes; ``time_scale = 1``: real time) plus ``extra_s``. CPU time, not
+    wall time: the node's μ worker has a core of its own, and a benchmark on a machine loaded by
+    other work must not read its own slowness as the monitor's (checks "failing" on age)."""
 
     def __init__(self, clock, time_scale: float = 1.0, extra_s: float = 0.0):
         if not (time_scale >= 0.0 and extra_s >= 0.0):
@@ -162,9 +164,9 @@ class DataTimeExecutor:
 
     def submit(self, fn, *args) -> _DataTimeFuture:
         submitted = self.clock()
-        start = time.perf_counter()
+        start = time.process_time()
         future = SynchronousExecutor().submit(fn, *args)
-        latency = (time.perf_counter() - start) * self.time_scale + self.extra_s
+        latency = (time.process_time() - start) * self.time_scale + self.extra_s
         return _DataTimeFuture(future, submitted + latency, self.clock)
 
 

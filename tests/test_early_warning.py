@@ -244,3 +244,30 @@ def test_stamp_with_nanoseconds_past_a_second_is_invalid():
 
     assert stamp_seconds(12, 500_000_000) == 12.5
     assert stamp_seconds(12, 4_000_000_000) == -1.0 and stamp_seconds(12, -1) == -1.0
+
+
+def test_data_time_executor_delays_by_cpu_time_not_by_a_loaded_machine():
+    """The benchmark's model of the node's μ worker (a core of its own): a job that waits (as one
+    starved by other processes would) costs no data time; one that computes costs its CPU time."""
+    import time
+
+    from grstab.scheduling import DataTimeExecutor
+
+    now = [100.0]
+    executor = DataTimeExecutor(lambda: now[0], time_scale=2.0)
+    waited = executor.submit(time.sleep, 0.3)
+    now[0] += 0.02
+    assert waited.done()  # 0.3 s of wall time, ~0 of CPU
+
+    def compute(seconds):
+        end = time.process_time() + seconds
+        while time.process_time() < end:
+            pass
+        return "done"
+
+    computed = executor.submit(compute, 0.2)
+    assert not computed.done()  # due 0.4 s of data later (0.2 s of CPU at twice real time)
+    now[0] += 0.38
+    assert not computed.done()
+    now[0] += 0.2
+    assert computed.done() and computed.result() == "done"

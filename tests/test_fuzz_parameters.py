@@ -67,12 +67,14 @@ def equal(a, b) -> bool:
 
 
 @pytest.fixture(scope="module")
-def ros():
-    """rclpy's default context on an own domain (the nodes take no context argument)."""
+def ros(tmp_path_factory):
+    """rclpy's default context on an own domain (the nodes take no context argument); the
+    recorder writes its bag into a temporary directory."""
+    bags = tmp_path_factory.mktemp("bags")
     with pytest.MonkeyPatch.context() as mp:
         for key, value in isolated_ros_env(DOMAIN_ID).items():
             mp.setenv(key, value)
-        rclpy.init(args=[], domain_id=DOMAIN_ID)
+        rclpy.init(args=["--ros-args", "-p", f"gr_recorder:output_dir:={bags}"], domain_id=DOMAIN_ID)
         yield
         rclpy.try_shutdown()
 

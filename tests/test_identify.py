@@ -160,3 +160,34 @@ def test_jacobian_broadcasts_one_speed_per_sample():
     stacked = jacobian(rotor, states, psi, omega[:, None])
     for i in range(5):
         np.testing.assert_array_equal(stacked[i], jacobian(rotor, states[i], psi[i], omega[i]))
+
+
+def test_a_longer_window_gives_precise_rates_and_a_lag_free_value():
+    """Blade 1's stiffness drifts -0.25 %/s from the start (truth: the simulator's aging profile).
+    The 5 s trend of a 10 s window reads the rate to about +-0.2 %/s; the trend over the newest
+    half of a 30 s window is several times more precise, and with it as ``rate_hint`` the value at
+    the newest sample is the window mean moved by ``rate * lag`` (no lag bias) and the reported rate
+    is the hint's; both cover the truth within their uncertainty."""
+    rotor = sanches2013()
+    rate = -0.0025
+    samples = simulate(rotor, 30.0, dk=[parse_profile(f"drift:start=0,rate={rate}"), 0.0, 0.0, 0.0])
+    short, long = SlidingWindowIdentifier(rotor, 10.0), SlidingWindowIdentifier(rotor, 30.0)
+    n = rotor.n_dof
+    for lo in range(0, samples.time.size, 500):
+        s = slice(lo, lo + 500)
+        m = samples.measured[s]
+        rows = short.equations.regression(samples.azimuth[s], samples.omega[s], m[:, :n], m[:, n:2 * n], m[:, 2 * n:])
+        short.add_regression(samples.time[s], *rows)
+        long.add_regression(samples.time[s], *rows)
+    alone = short.estimate()
+    hint_rate, hint_std = long.rates()
+    assert hint_std[0, 0] < 0.3 * alone.stiffness_rate_std[0]
+    assert abs(hint_rate[0, 0] - rate) < 4 * hint_std[0, 0]
+    hinted = short.estimate(rate_hint=(hint_rate, hint_std))
+    truth = rate * samples.time[-1]
+    assert hinted.stiffness_rate[0] == hint_rate[0, 0] and hinted.stiffness_rate_std[0] == hint_std[0, 0]
+    assert abs(hinted.stiffness_deviation[0] - truth) < 4 * hinted.stiffness_std[0] + 0.002
+    # no worse than the short window alone (its mean lags by ~5 s, 1.25 % here; or its noisier trend)
+    assert abs(hinted.stiffness_deviation[0] - truth) <= abs(alone.stiffness_deviation[0] - truth) + 0.002
+    # a blade without drift keeps a rate consistent with 0
+    assert np.all(np.abs(hinted.stiffness_rate[1:]) < 4 * hinted.stiffness_rate_std[1:])

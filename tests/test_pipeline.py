@@ -250,8 +250,11 @@ def test_config_round_trip_and_read_only():
     assert MonitorConfig.from_parameters(config.parameters()) == config
     assert {s.name for s in PARAMETERS} == set(config.parameters())
     pipe = MonitorPipeline(ROTOR, config)
-    pipe.reconfigure(dataclasses.replace(config, n_h=20))
+    pipe.reconfigure(dataclasses.replace(config, n_h=20, reset_after_samples=50,
+                                         thresholds=dataclasses.replace(config.thresholds, lce_error=0.2)))
     assert pipe.config.n_h == 20
+    # run-time settings reach every part that uses them, not only the config
+    assert pipe.growth.min_rate == 0.2 and pipe.outliers.accept_after == 50
     with pytest.raises(ValueError, match="window_s: read-only"):
         pipe.reconfigure(dataclasses.replace(config, window_s=5.0))
     with pytest.raises(ValueError, match="lce_exponents"):

@@ -20,6 +20,7 @@
     lce_convergence_tol: 0.01
     lce_rate_hz: 10.0
     id_window_s: 10.0
+    id_rate_window_s: 60.0
     id_prior_std: 1.0
     id_instrument_delay: 5
     id_model_sigma: 3.0
@@ -46,5 +47,5 @@
     stale_timeout_s: 2.0
     input_hold_s: 10.0
     forecast_warn_s: 30.0
-    forecast_error_s: 5.0
+    forecast_error_s: 10.0
     margin_max_age_s: 30.0
