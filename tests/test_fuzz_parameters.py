@@ -122,25 +122,34 @@ def writable(specs):
     return [s for s in specs if not s.read_only]
 
 
+def fuzz_parameters(node, specs, state=lambda: None, check=lambda state, result: None) -> None:
+    """Random batches of ``specs`` set atomically on ``node``; the common invariants, then
+    ``check(state before, result)`` (``state()`` snapshots what the node runs on)."""
+    @FUZZ
+    @given(batches(specs))
+    def fuzz(batch):
+        running = state()
+        result, before = set_atomically(node, batch)
+        check_result(node, batch, result, before)
+        check(running, result)
+
+    fuzz()
+
+
 def test_monitor_parameters(monitor):
     from gr_monitor.monitor_node import PARAMETERS
     from grstab.pipeline import PARAMETERS as PIPELINE_PARAMETERS
 
     pipeline_names = {s.name for s in PIPELINE_PARAMETERS}
 
-    @FUZZ
-    @given(batches(PARAMETERS))
-    def fuzz(batch):
-        config = monitor.pipeline.config
-        result, before = set_atomically(monitor, batch)
-        check_result(monitor, batch, result, before)
+    def config_follows(config, result):
         if result is not None and not result.successful:
             assert monitor.pipeline.config == config, "a rejected batch changed the running configuration"
         running = monitor.pipeline.config.parameters()
         for name in pipeline_names & set(running):
             assert equal(monitor.get_parameter(name).value, running[name]), f"{name}: parameter and config disagree"
 
-    fuzz()
+    fuzz_parameters(monitor, PARAMETERS, lambda: monitor.pipeline.config, config_follows)
     # still a working monitor: samples go in, a report comes out
     from grstab.pipeline import SampleBatch
     from grstab.simulate import RotorSimulator
@@ -153,13 +162,7 @@ def test_monitor_parameters(monitor):
 def test_simulator_parameters(simulator):
     from gr_sim.sim_node import PARAMETERS
 
-    @FUZZ
-    @given(batches(writable(PARAMETERS)))
-    def fuzz(batch):
-        result, before = set_atomically(simulator, batch)
-        check_result(simulator, batch, result, before)
-
-    fuzz()
+    fuzz_parameters(simulator, writable(PARAMETERS))
     time_before = simulator.sim.time
     simulator.sim.step(100)  # still steps, with whatever was accepted
     assert simulator.sim.time > time_before and np.isfinite(simulator.sim.state).all()
@@ -168,10 +171,4 @@ def test_simulator_parameters(simulator):
 def test_recorder_parameters(recorder):
     from gr_monitor.recorder_node import PARAMETERS
 
-    @FUZZ
-    @given(batches(writable(PARAMETERS)))
-    def fuzz(batch):
-        result, before = set_atomically(recorder, batch)
-        check_result(recorder, batch, result, before)
-
-    fuzz()
+    fuzz_parameters(recorder, writable(PARAMETERS))
