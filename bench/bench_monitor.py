@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import pathlib
 import subprocess
@@ -57,13 +58,18 @@ def offline(seconds: float) -> dict:
              m[i, 2 * n:2 * n + 2]) for i, (t, a, w) in enumerate(zip(samples.time, samples.azimuth, samples.omega))]
     config = MonitorConfig(margin_period_s=0.0)
 
-    pipeline = MonitorPipeline(rotor, config, margin_executor=SynchronousExecutor())
-    start = time.process_time()
-    for row in rows:
-        if pipeline.append(*row):
-            pipeline.process()
-    pipeline.process()
-    per_sample = time.process_time() - start
+    def node_path(cfg) -> float:
+        pipeline = MonitorPipeline(rotor, cfg, margin_executor=SynchronousExecutor())
+        start = time.process_time()
+        for row in rows:
+            if pipeline.append(*row):
+                pipeline.process()
+        pipeline.process()
+        return time.process_time() - start
+
+    per_sample = node_path(config)
+    # what the longer rate window (early warning on slow drifts) costs, in the same run
+    without_rate_window = node_path(dataclasses.replace(config, id_rate_window_s=0.0))
 
     pipeline = MonitorPipeline(rotor, config, margin_executor=SynchronousExecutor())
     batch = SampleBatch.from_measured(samples.time, samples.azimuth, samples.omega, m)
@@ -93,8 +99,8 @@ def offline(seconds: float) -> dict:
         lce.push_many(jacobian(rotor, states, batch.azimuth[sel], batch.omega[sel, None]), np.full(sel.size, k / RATE_HZ))
         lce.estimate()
     lce_s = time.process_time() - start
-    return {"seconds": seconds, "per_sample": per_sample, "batched": batched, "identification": identification,
-            "lce": lce_s}
+    return {"seconds": seconds, "per_sample": per_sample, "without_rate_window": without_rate_window,
+            "batched": batched, "identification": identification, "lce": lce_s}
 
 
 def cpu_seconds(pid: int) -> float:
@@ -202,6 +208,7 @@ def main() -> int:
     print("| path | CPU s | real-time factor | target |")
     print("|---|---|---|---|")
     for name, key in (("node path: `append` per sample + `process`", "per_sample"),
+                      ("  the same without the rate window (`id_rate_window_s: 0`)", "without_rate_window"),
                       ("batch path (`analyze-bag`): `ingest`", "batched"),
                       ("  identification alone (100-sample updates, estimate each)", "identification"),
                       ("  LCE alone (Jacobians + economy QR, every 2nd sample)", "lce")):
