@@ -29,6 +29,8 @@ ROTOR_SAMPLES = 10
 SERVED = (*outputs.RESULT_TOPICS, outputs.DIAGNOSTICS_LATCHED)
 """The table keys of the bridge's default topics (the monitor's outputs)."""
 
+STOP_TIMEOUT_S = 30.0  # SIGINT to exit: the server's shutdown took over 10 s twice on a loaded 2-core machine
+
 
 def _bridge_module():
     from gr_monitor import foxglove_bridge
@@ -219,7 +221,7 @@ def test_client_decodes_what_was_published(tmp_path):
         assert got == {peer.resolved[outputs.MARGIN]: as_plain(sent[outputs.MARGIN]),
                        peer.resolved[outputs.BLADE_HEALTH]: as_plain(sent[outputs.BLADE_HEALTH])}
     finally:
-        code = stop_node(proc)
+        code = stop_node(proc, STOP_TIMEOUT_S)
         peer.close()
     assert code == 0, log.read_text()
 
@@ -234,7 +236,7 @@ def test_remapped_topics_are_served_under_their_new_names(tmp_path):
         assert client.finish(30.0) == 0, client.stderr
         channels = {c["topic"]: c["schemaName"] for c in client.of("advertise")[0]["channels"]}
     finally:
-        assert stop_node(proc) == 0, log.read_text()
+        assert stop_node(proc, STOP_TIMEOUT_S) == 0, log.read_text()
     resolved = {key: make_resolved(outputs.TOPICS[key].name) for key in (*SERVED, outputs.ROTOR_STATE)}
     resolved[outputs.LCE] = "/elsewhere/lce"
     resolved[outputs.DIAGNOSTICS] = f"{NAMESPACE}/diag_copy"
@@ -258,7 +260,7 @@ def test_port_in_use_is_a_one_line_error(tmp_path):
         errors = [line for line in log.read_text().splitlines() if "ERROR" in line]
         assert len(errors) == 1 and "Traceback" not in log.read_text(), log.read_text()
     finally:
-        assert stop_node(first) == 0
+        assert stop_node(first, STOP_TIMEOUT_S) == 0
 
 
 @pytest.mark.parametrize("param", ["port:=70000", "address:=''"])

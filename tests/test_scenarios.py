@@ -103,17 +103,17 @@ def test_stiffness_drift_warns_then_errors_before_the_true_onset(tmp_path):
 
 
 def test_damping_drift_warns_early(tmp_path):
-    """All four dampers -0.5 %/s from 5 s, the monitor at its defaults: WARN well before the onset;
-    the ERROR comes near it, up to a few seconds late (a known limit, docs/detection.md: the damper
-    estimates are ten times noisier than the stiffness ones, so the lagging window mean is used
-    most of the time, not the trend)."""
+    """All four dampers -0.5 %/s from 5 s, the monitor at its defaults: WARN at least 10 s and ERROR
+    before the true onset (the damper estimates are ten times noisier than the stiffness ones; the
+    rates of the longer identification window make the forecast and the lag compensation work on
+    them too)."""
     series, summary = run("damping_drift", tmp_path)
     onset = summary["true_onset_s"]
     assert onset is not None and 40.0 < onset < 48.0  # -19.8 % at -0.5 %/s from 5 s
     warn, error = summary["first_warn_data_s"], summary["first_error_data_s"]
-    assert error is not None and error < onset + 6.0, (warn, error, onset)
+    assert error is not None and error < onset, (warn, error, onset)
     warn = error if warn is None else min(warn, error)  # the level may go straight to ERROR
-    assert onset - warn >= 5.0, (warn, onset)
+    assert onset - warn >= 10.0, (warn, onset)
     print(f"[damping_drift] lead time before the true onset (data time): WARN {onset - warn:.1f} s, "
           f"ERROR {onset - error:.1f} s")
 
