@@ -140,7 +140,10 @@ def online(seconds: float, margin_period_s: float | None, domain_id: int) -> dic
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     env = isolated_ros_env(domain_id, OPENBLAS_NUM_THREADS="1")
-    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")})
+    # this process's own rclpy context discovers like the nodes (localhost, the loopback profile)
+    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "FASTRTPS_DEFAULT_PROFILES_FILE",
+                                           "FASTDDS_DEFAULT_PROFILES_FILE")})
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
     if margin_period_s is None:
         monitor = subprocess.Popen([sys.executable, "-c", BARE_SUBSCRIBER], env=env)
     else:
