@@ -172,7 +172,7 @@ class SlidingWindowIdentifier:
     """
 
     def __init__(self, rotor: Rotor, window_s: float, prior_std: float = 1.0, delay: int = 5,
-                 model_sigma: float = 3.0, blocks: int = 40, trend_fraction: float = TREND_FRACTION):
+                 model_sigma: float = 3.0, blocks: int = 40):
         if not window_s > 0.0:
             raise ValueError(f"window_s: must be positive, got {window_s}")
         if not prior_std > 0.0:
@@ -183,9 +183,6 @@ class SlidingWindowIdentifier:
             raise ValueError(f"model_sigma: must be >= 0, got {model_sigma}")
         if blocks < 2:
             raise ValueError(f"blocks: need at least 2, got {blocks}")
-        if not 0.0 < trend_fraction <= 1.0:
-            raise ValueError(f"trend_fraction: must be in (0, 1], got {trend_fraction}")
-        self.trend_fraction = float(trend_fraction)
         self.rotor = rotor
         self.model_sigma = float(model_sigma)
         self.equations = BladeEquations.of(rotor)
@@ -318,13 +315,13 @@ class SlidingWindowIdentifier:
         return live, counts, window
 
     def _trend(self, live, counts, window):
-        """The trend fitted over the newest ``trend_fraction`` of the window (a drift that began
+        """The trend fitted over the newest ``TREND_FRACTION`` of the window (a drift that began
         inside the window bends a line fitted over all of it: the flat part holds the rate down):
         value at the newest sample and its std, rate and its std (``inf`` where a parameter has no
         signal), each (N, 3)."""
         p = N_PARAMETERS
         trend_prior = np.r_[np.full(p, self.prior_std), np.full(p, self.rate_prior_std)]
-        recent = live & (self._t_first[:, None] >= self._newest - self.trend_fraction * self.window_s)
+        recent = live & (self._t_first[:, None] >= self._newest - TREND_FRACTION * self.window_s)
         recent_sums, recent_counts = window(recent)
         trend, trend_cov, _ = iv_posterior(recent_sums, recent_counts, trend_prior)
         trend_std = np.sqrt(np.einsum("kii->ki", trend_cov))
