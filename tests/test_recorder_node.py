@@ -24,11 +24,12 @@ SCHEDULING_ALLOWANCE_S = 0.25  # executor and DDS latency on a loaded 2-core mac
 PUBLISHER = textwrap.dedent("""
     import json, sys, time
     import rclpy
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from gr_stability_msgs.msg import LyapunovSpectrum, RotorState, SimTruth
 
-    status_path, n_states, forever = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "forever"
+    status_path, n_states, mode = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+    forever = mode == "forever"
     def status(**kw):
         with open(status_path + ".tmp", "w") as f:
             json.dump(kw, f)
@@ -39,8 +40,16 @@ PUBLISHER = textwrap.dedent("""
     truth = node.create_publisher(SimTruth, "/gr/sim/truth",
                                   QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     truth.publish(SimTruth(preset="latched before the recorder started"))
-    states = node.create_publisher(RotorState, "/gr/rotor_state", QoSProfile(depth=1000))
-    diags = node.create_publisher(DiagnosticArray, "/diagnostics", QoSProfile(depth=100))
+    # keep_all, as gr_sim_node's /gr/rotor_state: a slow subscriber slows the publisher, nothing is overwritten
+    lossless = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1)
+    def publish(pub, msg):  # a full keep_all reader makes the write time out: retry, as gr_sim_node does
+        while True:
+            try:
+                return pub.publish(msg)
+            except RuntimeError:  # rclpy's RCLError
+                time.sleep(0.001)
+    states = node.create_publisher(RotorState, "/gr/rotor_state", lossless)
+    diags = node.create_publisher(DiagnosticArray, "/diagnostics", lossless)
     status(phase="waiting")
     deadline = time.monotonic() + 30
     while (states.get_subscription_count() < 1 or diags.get_subscription_count() < 1) and time.monotonic() < deadline:
@@ -53,15 +62,16 @@ PUBLISHER = textwrap.dedent("""
         msg.header.stamp = node.get_clock().now().to_msg()
         msg.lag_angle = [float(i), 0.5, -0.5, 1.0]
         msg.omega = 30.0
-        states.publish(msg)
+        publish(states, msg)
         counts["/gr/rotor_state"] += 1
         if i % 10 == 0:
-            diags.publish(DiagnosticArray(status=[DiagnosticStatus(name="test", message=str(i), level=b"\\x01")]))
+            publish(diags, DiagnosticArray(status=[DiagnosticStatus(name="test", message=str(i), level=b"\\x01")]))
             counts["/diagnostics"] += 1
         i += 1
         if forever and i % 50 == 0:
             status(phase="publishing", counts=counts)
-        time.sleep(0.01)
+        if mode != "burst":  # a burst outruns the recorder: it has a backlog when it is stopped
+            time.sleep(0.01)
     lce = node.create_publisher(LyapunovSpectrum, "/gr/stability/lce", QoSProfile(depth=100))  # appears late
     deadline = time.monotonic() + 30
     while lce.get_subscription_count() < 1 and time.monotonic() < deadline:
@@ -70,8 +80,10 @@ PUBLISHER = textwrap.dedent("""
         lce.publish(LyapunovSpectrum(exponents=[-0.1 * k, -1.0], regime="stable", sample_count=k))
         counts["/gr/stability/lce"] += 1
         time.sleep(0.01)
+    deadline = time.monotonic() + 120  # every message acknowledged: in the recorder's hands or its DDS queue
     for pub in (truth, states, diags, lce):
-        pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
+        while not pub.wait_for_all_acked(rclpy.duration.Duration(seconds=1)) and time.monotonic() < deadline:
+            pass
     status(phase="done", counts=counts)
     time.sleep(1.0)
     node.destroy_node()
@@ -79,10 +91,12 @@ PUBLISHER = textwrap.dedent("""
 """)
 
 
-def start_publisher(env, tmp_path, n_states, forever=False):
+def start_publisher(env, tmp_path, n_states, mode="once"):
+    """The publisher process: ``n_states`` RotorState messages 10 ms apart ("once"), as fast as it can
+    ("burst"), or until killed ("forever")."""
     status = tmp_path / "publisher.json"
-    proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(status), str(n_states),
-                             "forever" if forever else "once"], env=env, stdout=subprocess.DEVNULL,
+    proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(status), str(n_states), mode],
+                            env=env, stdout=subprocess.DEVNULL,
                             stderr=open(tmp_path / "publisher.log", "wb"))
     return proc, status
 
@@ -130,11 +144,31 @@ def test_records_every_message_and_finalises_on_signal(tmp_path, sig, domain):
     assert {t: v["count"] for t, v in report["topics"].items()} == published
 
 
+def test_a_stop_while_behind_records_everything_already_delivered(tmp_path):
+    """SIGINT right after a burst that every subscription has acknowledged (the messages are in the
+    recorder's DDS queues, not yet taken): the recorder takes them all before it finalises."""
+    env = isolated_ros_env(35)
+    publisher, status = start_publisher(env, tmp_path, n_states=20000, mode="burst")
+    recorder, log = start_recorder(env, tmp_path, "discovery_period_s:=0.2")
+    try:
+        assert wait_until(lambda: read_status(status).get("phase") == "done", 120.0), log.read_text()
+        published = read_status(status)["counts"]
+        recorder.send_signal(signal.SIGINT)
+        assert recorder.wait(60) == 0
+    finally:
+        stop_node(recorder)
+        stop_node(publisher)
+    assert "Traceback" not in log.read_text(), log.read_text()
+    seen = rosbags_read(tmp_path / "rec")
+    assert {t: v["count"] for t, v in seen.items()} == published
+    assert [m.lag_angle[0] for m in seen["/gr/rotor_state"]["messages"]] == list(range(published["/gr/rotor_state"]))
+
+
 @pytest.mark.parametrize("extra_wait_s, domain", [(0.0, 32), (0.65, 34)])
 def test_sigkill_then_recover_loses_at_most_the_documented_time(tmp_path, extra_wait_s, domain):
     """Killed at two phases of the 1 s flush cycle (the second just before a flush is due: the worst case)."""
     env = isolated_ros_env(domain)
-    publisher, status = start_publisher(env, tmp_path, n_states=0, forever=True)
+    publisher, status = start_publisher(env, tmp_path, n_states=0, mode="forever")
     recorder, log = start_recorder(env, tmp_path, "discovery_period_s:=0.2")  # flushing at its defaults
     try:
         assert wait_until(lambda: read_status(status).get("counts", {}).get("/gr/rotor_state", 0) >= 300, 60.0), \

@@ -24,8 +24,10 @@ profiles themselves are stored in the bag.
 
 Crash safety: a chunk is written out once its oldest message is ``flush_interval_s`` old (checked
 on every message and every 0.1 s), so a SIGKILL loses at most ``flush_interval_s`` + 0.1 s of
-messages; ``python -m grstab.bag recover BAG`` makes the rest readable. SIGINT and SIGTERM finalise
-the bag (summary, metadata.yaml) and exit with code 0. A disk or permission error stops the
+messages; ``python -m grstab.bag recover BAG`` makes the rest readable. SIGINT and SIGTERM first
+take every message the subscriptions still hold (a recorder behind a fast stream has seconds of
+them queued: :func:`grstab.ros.node_main.spin_until_stopped`; a second signal skips this), then
+finalise the bag (summary, metadata.yaml) and exit with code 0. A disk or permission error stops the
 recording with the error logged and exit code 1 (everything flushed before it is recoverable).
 """
 from __future__ import annotations
@@ -101,6 +103,7 @@ class RecorderNode(Node):
     EXECUTABLE = "gr_recorder_node"
     PARAMETERS = PARAMETERS
     SUMMARY = "Records topics into an MCAP bag (rosbag2 layout), like ros2 bag record."
+    DRAIN_ON_STOP = True  # what was delivered before the stop is recorded (node_main.spin_until_stopped)
 
     def __init__(self):
         super().__init__(self.NODE_NAME)
@@ -117,6 +120,7 @@ class RecorderNode(Node):
                                 chunk_size=p("chunk_size_bytes"), flush_interval_s=p("flush_interval_s"),
                                 max_file_size=p("max_file_size_bytes"), max_file_duration_s=p("max_file_duration_s"))
         self._queue_depth = p("queue_depth")
+        self.messages_received = 0
         self._recording: dict[str, object] = {}
         self._skipped: set[str] = set()
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -178,6 +182,7 @@ class RecorderNode(Node):
         self.get_logger().error(f"not recording {topic}: {reason}")
 
     def _on_message(self, topic, data, info):
+        self.messages_received += 1
         self.writer.write(topic, data, self.get_clock().now().nanoseconds, info.get("source_timestamp"))
 
     def _flush_if_due(self):
