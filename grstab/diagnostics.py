@@ -19,7 +19,10 @@ Levels are the ``diagnostic_msgs/DiagnosticStatus`` bytes: ``OK = 0``, ``WARN = 
 ``gr_monitor: blade N`` (1-based)
     A deviation is *significant* when ``|d| > blade_sigma * std``. ERROR: a significant stiffness
     or damping deviation with ``|d| >= blade_deviation_error``; WARN: one with
-    ``|d| >= blade_deviation_warn``; OK otherwise; STALE before any identification data.
+    ``|d| >= blade_deviation_warn`` that has held for ``blade_warn_hold_s`` of data time without a
+    break (:class:`BladeWarnHold`: in nominal noisy data a 3-sigma excursion of one of 8
+    estimates lasts 1-2 s and comes every few minutes; an aging blade stays); OK otherwise; STALE
+    before any identification data.
 ``gr_monitor: input``
     STALE  no message at all for ``stale_timeout_s``;
     ERROR  messages arrive but none was accepted for ``stale_timeout_s``;
@@ -59,6 +62,7 @@ class Thresholds:
     blade_deviation_warn: float = 0.1
     blade_deviation_error: float = 0.5
     blade_sigma: float = 3.0
+    blade_warn_hold_s: float = 5.0
     stale_timeout_s: float = 2.0
     input_hold_s: float = 10.0
     forecast_warn_s: float = 30.0
@@ -228,10 +232,32 @@ def _significance(health, th: Thresholds):
     return np.max(np.where(flagged, z, 0.0), axis=0), flagged.any(axis=0)
 
 
-def blade_statuses(health, n_blades: int, th: Thresholds) -> list[Status]:
-    """One status per blade from the latest identification result (None: no data yet)."""
+class BladeWarnHold:
+    """Since when (data time, s) each blade has had a WARN-level finding without a break: the
+    blade status reads WARN only once that has lasted ``blade_warn_hold_s``. Fed every
+    identification result by the pipeline (10 per second)."""
+
+    def __init__(self, n_blades: int):
+        self._since = np.full(n_blades, np.nan)
+
+    def update(self, stamp: float, health, th: Thresholds) -> None:
+        """``health`` identified at data time ``stamp`` (s)."""
+        _, flagged = _significance(health, th)
+        self._since = np.where(flagged, np.fmin(self._since, stamp), np.nan)
+
+    def held_s(self, stamp: float) -> np.ndarray:
+        """(N,) s: how long each blade's finding has held at data time ``stamp`` (0: none)."""
+        return np.where(np.isnan(self._since), 0.0, np.maximum(stamp - self._since, 0.0))
+
+
+def blade_statuses(health, n_blades: int, th: Thresholds, held_s=None) -> list[Status]:
+    """One status per blade from the latest identification result (None: no data yet).
+
+    ``held_s`` (N,) s: how long each blade's finding has held (:meth:`BladeWarnHold.held_s`);
+    None: as if for ever (a single result judged on its own)."""
     if health is None or health.sample_count == 0:
         return [Status(blade_status_name(k), STALE, "no identification data yet") for k in range(n_blades)]
+    held = np.full(n_blades, np.inf) if held_s is None else np.asarray(held_s, dtype=float)
     statuses = []
     worst = worst_blade(health, th)
     for k in range(n_blades):
@@ -244,10 +270,14 @@ def blade_statuses(health, n_blades: int, th: Thresholds) -> list[Status]:
             if abs(dev) >= th.blade_deviation_error:
                 findings.append((ERROR, text + (": damper lost" if label == "damping" and dev <= -0.9 else "")))
             elif abs(dev) >= th.blade_deviation_warn:
-                findings.append((WARN, text))
+                pending = held[k] < th.blade_warn_hold_s
+                findings.append((OK, f"{text} for {held[k]:.1f} s of {th.blade_warn_hold_s:g}") if pending
+                                else (WARN, text))
         level = combine([lvl for lvl, _ in findings])
         drifting = [text for lvl, text in findings if lvl != OK]
+        pending = [text for lvl, text in findings if lvl == OK]
         message = (f"blade {k + 1} drifting: " + ", ".join(drifting)) if drifting else \
+            (f"blade {k + 1} deviating: " + ", ".join(pending)) if pending else \
             f"blade {k + 1} nominal within {th.blade_sigma:g} sigma or {th.blade_deviation_warn:.0%}"
         if worst == k + 1:
             message += " (worst blade)"
@@ -256,6 +286,7 @@ def blade_statuses(health, n_blades: int, th: Thresholds) -> list[Status]:
                   ("damping_deviation", _fmt(health.damping_deviation[k])),
                   ("damping_std", _fmt(health.damping_std[k])),
                   ("window_s", _fmt(health.window_s, ".3f")),
+                  ("finding_held_s", _fmt(min(held[k], 1e9), ".1f")),
                   ("sample_count", str(health.sample_count)))
         statuses.append(Status(blade_status_name(k), level, message, values))
     return statuses

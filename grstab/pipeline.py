@@ -183,6 +183,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "blade ERROR at a significant relative deviation of at least this", 0.0, 10.0),
     ParameterSpec("blade_sigma", _TH.blade_sigma, "-",
                   "a deviation is significant beyond this many standard deviations", 0.0, 100.0),
+    ParameterSpec("blade_warn_hold_s", _TH.blade_warn_hold_s, "s",
+                  "blade WARN once its finding has held this long without a break (data time)", 0.0, 3600.0),
     ParameterSpec("stale_timeout_s", _TH.stale_timeout_s, "s", "STALE after this long without input",
                   0.01, 3600.0),
     ParameterSpec("input_hold_s", _TH.input_hold_s, "s",
@@ -460,6 +462,7 @@ class MonitorPipeline:
                                                        cfg.id_instrument_delay, cfg.id_model_sigma) \
             if cfg.id_rate_window_s > cfg.id_window_s else None
         self._rate_hint, self._rate_hint_block = None, -1
+        self.blade_hold = diagnostics.BladeWarnHold(self.rotor.n_blades)
         self.detector = ChangeDetector(threshold=cfg.change_threshold, prior_std=cfg.id_prior_std)
         self.growth = GrowthMonitor(min_rate=cfg.thresholds.lce_error)
         self.outliers = ResidualOutlierTest(self.rotor, accept_after=cfg.reset_after_samples)
@@ -732,6 +735,7 @@ class MonitorPipeline:
         self._next_report = (math.floor(stamp / period + TIME_EPS) + 1) * period
         self.identified = self._estimate()
         self._detect_change(stamp)
+        self.blade_hold.update(stamp, self.identified, self.config.thresholds)
         estimate = self.lce.estimate()
         if estimate.sample_count > 0:
             self.latest_lce = estimate
@@ -914,7 +918,7 @@ class MonitorPipeline:
                       (f"margin_{name}_compute_time_s", f"{report.result.seconds:.3f}"))
         stability = dataclasses.replace(stability, values=stability.values + extra)
         blades = diagnostics.blade_statuses(self.identified if self.identified.sample_count else None,
-                                            self.rotor.n_blades, th)
+                                            self.rotor.n_blades, th, self.blade_hold.held_s(self._last_stamp))
         inputs = diagnostics.input_status(self.input_stats(), message_age_s, valid_age_s, th)
         inputs = dataclasses.replace(inputs, values=inputs.values + tuple(self.reconstruction.channels().items()))
         return [stability, *blades, inputs]

@@ -9,8 +9,8 @@ from grstab.pipeline import MarginView
 import numpy as np
 import pytest
 
-from grstab.diagnostics import (ERROR, OK, STALE, WARN, Thresholds, blade_status_name, blade_statuses, combine,
-                                input_status, stability_status, worst_blade)
+from grstab.diagnostics import (ERROR, OK, STALE, WARN, BladeWarnHold, Thresholds, blade_status_name, blade_statuses,
+                                combine, input_status, stability_status, worst_blade)
 
 TH = Thresholds()
 
@@ -200,3 +200,23 @@ def test_unstable_equilibrium_of_saturated_dampers_is_a_limit_cycle(estimate, sa
     status = stability_status(estimate, {"damping": margin(0.0, multiplier=1.18)}, 0.0, TH,
                               saturated_dampers=saturated)
     assert status.level == level and words in status.message, status.message
+
+
+def test_a_blade_warns_only_once_its_finding_has_held():
+    """A 3-sigma excursion of a nominal estimate lasts 1-2 s (docs/detection.md's nominal runs):
+    WARN needs blade_warn_hold_s of it without a break; ERROR does not wait."""
+    hold = BladeWarnHold(4)
+    drifting = health([0.0, 0.15, 0.0, 0.0], [0.0, 0.0, 0.0, -0.7])
+    nominal = health([0.0] * 4, [0.0] * 4)
+    for t in np.arange(0.0, 4.05, 0.1):
+        hold.update(t, drifting, TH)
+    levels = [s.level for s in blade_statuses(drifting, 4, TH, hold.held_s(4.0))]
+    assert levels == [OK, OK, OK, ERROR]
+    assert "for 4.0 s of 5" in blade_statuses(drifting, 4, TH, hold.held_s(4.0))[1].message
+    hold.update(4.1, nominal, TH)  # one break starts the hold again
+    for t in np.arange(4.2, 9.15, 0.1):
+        hold.update(t, drifting, TH)
+    assert blade_statuses(drifting, 4, TH, hold.held_s(9.1))[1].level == OK
+    hold.update(9.3, drifting, TH)
+    assert blade_statuses(drifting, 4, TH, hold.held_s(9.3))[1].level == WARN
+    assert blade_statuses(drifting, 4, TH)[1].level == WARN  # without a hold: judged on its own
