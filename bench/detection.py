@@ -233,8 +233,9 @@ def simulate(scn: Scenario) -> dict:
         values = dict(stability.values)
         blade_levels = [st.level for st in statuses[1:1 + rotor.n_blades]]
         worst = pipeline.named_blade()
+        held = max(float(dict(st.values).get("finding_held_s", 0.0)) for st in statuses[1:1 + rotor.n_blades])
         rows.append((float(s.time[-1]), stability.level, blade_levels, worst,
-                     float(values.get("time_to_instability_s", "inf")), stability.message))
+                     float(values.get("time_to_instability_s", "inf")), stability.message, held))
     return {"scenario": scn, "rows": rows, "seconds": time.perf_counter() - wall,
             "checks": pipeline.margin_checks, "reasons": dict(pipeline.margin_reasons), "changes": pipeline.changes}
 
@@ -275,6 +276,9 @@ def evaluate(run: dict) -> dict:
             alarms += alarm and not previous
             previous = alarm
         out["false_alarms"] = alarms
+        # how long the longest blade finding (WARN-level deviation, held or not yet) lasted: the
+        # margin of blade_warn_hold_s
+        out["longest_blade_finding_s"] = max((r[6] for r in run["rows"][int(30 / LEVEL_PERIOD_S):]), default=0.0)
         out["messages"] = sorted({r[5] for r in run["rows"] if r[1] in (diagnostics.WARN, diagnostics.ERROR)})[:5]
     return out
 
@@ -373,10 +377,13 @@ def summarise(results: list[dict], left_out: list[str], args, wall_s: float) -> 
         delays = [r["detected_s"] for r in rs]
         lines.append(f"| {label} | {'yes' if rs[0]['unstable'] else 'no'} | "
                      f"{fmt(max(delays) if all(math.isfinite(d) for d in delays) else math.nan, '.2f')} |")
-    lines += ["", "## Nominal runs", "", "| preset | seed | hours | false alarms | messages |", "|---|---|---|---|---|"]
+    lines += ["", "## Nominal runs", "", "Longest blade finding: the longest a blade's deviation stayed beyond "
+              "`blade_sigma` and `blade_deviation_warn` without a break (a blade WARN needs `blade_warn_hold_s` of it).",
+              "", "| preset | seed | hours | false alarms | longest blade finding s | messages |",
+              "|---|---|---|---|---|---|"]
     for r in nominal:
         lines.append(f"| {r['preset']} | {r['seed']} | {r['data_s'] / 3600:.2f} | {r['false_alarms']} | "
-                     f"{'; '.join(r['messages']) or '–'} |")
+                     f"{fmt(r.get('longest_blade_finding_s'))} | {'; '.join(r['messages']) or '–'} |")
     if left_out:
         lines += ["", "## Left out", "", f"{len(left_out)} combinations:", ""] + [f"- {x}" for x in left_out]
     return "\n".join(lines) + "\n"

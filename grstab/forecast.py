@@ -1,24 +1,24 @@
 """Between full μ checks: the margin to first order, and the time until it is gone.
 
 A full check (:func:`grstab.margin.mu_margin`) around the rotor identified at its time gives the
-margin ``m`` (the smallest ``||delta||_inf`` that destabilises it, relative deviations of one
-uncertain set) and the destabilising ``delta*``. The stability boundary near ``delta*`` is, to
-first order, the hyperplane ``g . (delta - delta*) = 0`` with ``g`` the gradient of the lifted
-closed loop's spectral radius at ``delta*`` (:func:`grstab.margin.spectral_radius_gradient`;
-``g`` points towards instability). For a rotor identified later, at ``delta_now`` in the check's
-coordinates (``delta_now,k = (1 + d_k) / (1 + d_check,k) - 1`` from the deviations ``d`` against
-the preset nominal), the inf-norm distance to that hyperplane, in relative deviations of the
-*current* rotor, is::
+margin ``m`` (the smallest ``||delta||_inf`` that destabilises it, deviations of one uncertain set
+in fractions of the design values: ``reference`` = the preset nominal) and the destabilising
+``delta*``. The stability boundary near ``delta*`` is, to first order, the hyperplane
+``g . (delta - delta*) = 0`` with ``g`` the gradient of the lifted closed loop's spectral radius at
+``delta*`` (:func:`grstab.margin.spectral_radius_gradient`; ``g`` points towards instability).
+A rotor identified later sits at ``delta_now = d - d_check`` in the check's coordinates (``d``:
+the deviations against the preset nominal, the same units), and its inf-norm distance to that
+hyperplane is (``delta*`` at the vertex ``m sign(g)``, where the worst case of these problems is)::
 
-    margin_now = (m ||g||_1 - g . delta_now) / ||g o (1 + delta_now)||_1
+    margin_now = m - g . delta_now / ||g||_1
 
-(exactly ``m`` at ``delta_now = 0``, negative past the boundary). With the identified rates
-``d'`` (:class:`grstab.identify.IdentificationResult`, only the significant ones are nonzero),
-``margin_now`` changes at ``margin_rate = -g . delta_now' / ||g o (1 + delta_now)||_1`` per s,
-and the forecast is ``time_to_instability = margin_now / -margin_rate`` when the margin falls
-significantly (``-margin_rate > rate_sigma * std``), else ``inf``; its standard deviation is the
-delta-method ``sqrt((s_m / r)^2 + (m s_r / r^2)^2)`` from the deviations' and rates' standard
-deviations (blades independent). ``time_to_error`` is the same down to the ERROR threshold.
+(negative past the boundary). With the identified rates ``d'``
+(:class:`grstab.identify.IdentificationResult`, only the significant ones are nonzero),
+``margin_now`` changes at ``margin_rate = -g . d' / ||g||_1`` per s, and the forecast is
+``time_to_instability = margin_now / -margin_rate`` when the margin falls significantly
+(``-margin_rate > rate_sigma * std``), else ``inf``; its standard deviation is the delta-method
+``sqrt((s_m / r)^2 + (m s_r / r^2)^2)`` from the deviations' and rates' standard deviations
+(blades independent). ``time_to_error`` is the same down to the ERROR threshold.
 The first-order margin is only as good as the hyperplane: the monitor runs a new full check when
 the identified rotor has moved (:mod:`grstab.scheduling`).
 """
@@ -87,16 +87,13 @@ def forecast(plane: BoundaryPlane, identified, margin_error: float, rate_sigma: 
     (:class:`grstab.identify.IdentificationResult`), and its forecast (see the module docstring)."""
     dev, dev_std, rate, rate_std = (np.asarray(a, dtype=float)[list(plane.blades)]
                                     for a in _set_values(identified, plane.uncertain))
-    base = 1.0 + plane.deviation[list(plane.blades)]
     g = plane.normal
-    delta_now = (1.0 + dev) / base - 1.0
-    scale = float(np.sum(np.abs(g * (1.0 + delta_now))))
+    delta_now = dev - plane.deviation[list(plane.blades)]
+    scale = float(np.sum(np.abs(g)))
     if not math.isfinite(plane.margin):
         return MarginForecast(plane.uncertain, plane.margin, math.nan, 0.0, math.nan, math.inf, math.inf, math.inf)
-    if not scale > 0.0:  # every blade of the set at -1 (all dampers lost): nothing left to lose
-        return MarginForecast(plane.uncertain, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    weight = g / (base * scale)  # d margin / d d_k
-    margin = (plane.margin * float(np.sum(np.abs(g))) - float(g @ delta_now)) / scale
+    weight = g / scale  # - d margin / d d_k
+    margin = plane.margin - float(weight @ delta_now)
     loss = g * delta_now  # the margin each blade's change since the check takes
     driving = int(plane.blades[int(np.argmax(loss))]) + 1 if np.max(loss) > 0.0 else 0
     margin_std = float(np.sqrt(np.sum((weight * dev_std) ** 2)))
@@ -117,10 +114,11 @@ def forecast(plane: BoundaryPlane, identified, margin_error: float, rate_sigma: 
 
 
 def boundary_plane(rotor, omega: float, uncertain: str, blades, n_h: int, method: str, result,
-                   deviation) -> BoundaryPlane | None:
+                   deviation, reference=None) -> BoundaryPlane | None:
     """The :class:`BoundaryPlane` of a finished :func:`grstab.margin.mu_margin` ``result`` for
     ``rotor`` (the identified rotor it was made around; ``deviation`` (N,) its identified
-    deviations of ``uncertain``), or None when the check found no destabilising deviation."""
+    deviations of ``uncertain``; ``reference``: the rotor the check's deviations are fractions
+    of, as given to ``mu_margin``), or None when the check found no destabilising deviation."""
     from .lft import UncertainLTP  # heavy; in the worker
     from .lifting import discretize_ltp
     from .margin import spectral_radius_gradient
@@ -128,7 +126,7 @@ def boundary_plane(rotor, omega: float, uncertain: str, blades, n_h: int, method
     worst = np.asarray(result.worst_delta, dtype=float)
     if worst.size == 0 or not np.all(np.isfinite(worst)):
         return None
-    disc = discretize_ltp(UncertainLTP(rotor, omega, uncertain, list(blades)), n_h, method)
+    disc = discretize_ltp(UncertainLTP(rotor, omega, uncertain, list(blades), reference), n_h, method)
     _, gradient = spectral_radius_gradient(disc, worst)
     if not np.all(np.isfinite(gradient)) or not np.any(gradient != 0.0):
         return None

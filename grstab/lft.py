@@ -6,20 +6,22 @@
     z(t)  = C    s + D    w,     D = 0
     closed loop: A_p(t, Delta) = A + B Delta C
 
-Each channel ``j`` is one uncertain parameter of one blade ``k``, a relative deviation of the
-given (possibly already aged) rotor:
+Each channel ``j`` is one uncertain parameter of one blade ``k``, a deviation of the given
+(possibly already aged) rotor in units of that parameter's value on a *reference* rotor (by
+default the rotor itself, i.e. relative deviations; the monitor gives the design rotor, so that a
+margin is a fraction of the design values whatever the aging so far: ``K_k -> K_k + delta_j K_k^ref``):
 
 - ``"stiffness"``: ``K_k -> (1 + delta_j) K_k`` with ``K_k`` the hinge spring only (the centrifugal
   stiffness ``a S_k Omega^2`` is not uncertain); ``z_j = omega_bk^2 phi_k`` with
-  ``omega_bk^2 = K_k / J_k`` (rad/s^2);
+  ``omega_bk^2 = K_k^ref / J_k`` (rad/s^2);
 - ``"damping"``: ``C_k -> (1 + delta_j) C_k`` (for a saturated damper, its zero-rate slope ``C_L``;
-  :meth:`UncertainLTP.perturbed_rotor` also scales ``chi_bar``, which the linearisation at rest
-  does not see); ``z_j = r_ck phi_k'`` with ``r_ck = C_k / J_k`` (1/s).
+  :meth:`UncertainLTP.perturbed_rotor` also moves ``chi_bar`` alike, which the linearisation at
+  rest does not see); ``z_j = r_ck phi_k'`` with ``r_ck = C_k^ref / J_k`` (1/s).
 
 ``w_j`` is the resulting angular acceleration of blade k: the moment ``J_k w_j`` enters the blade
 row of ``M(t) q'' = ...``, hence ``B(t) = [0; -M(t)^-1 E J]`` with ``E`` the blade-row selector.
 
-A relative deviation of a zero nominal value (hammond1974 has no lag spring; a removed damper has
+A relative deviation of a zero reference value (hammond1974 has no lag spring; a removed damper has
 ``C_k = 0``) changes nothing, so it cannot describe any uncertainty: building such a channel raises
 ValueError. Express the uncertainty on a rotor with a non-zero nominal value instead (e.g. an aged
 rotor whose spring is defined), or choose other blades/parameters.
@@ -50,6 +52,7 @@ class UncertainLTP:
     omega: float
     uncertain: str = "stiffness"
     blades: tuple[int, ...] | None = None
+    reference: Rotor | None = None  # whose values scale the channels; None: ``rotor``'s
 
     def __post_init__(self):
         if self.uncertain not in UNCERTAIN_SETS:
@@ -61,6 +64,8 @@ class UncertainLTP:
         if not blades or len(set(blades)) != len(blades) or min(blades) < 0 or max(blades) >= n:
             raise ValueError(f"blades: expected distinct 0-based blade indices in 0..{n - 1}, got {self.blades}")
         object.__setattr__(self, "blades", tuple(sorted(blades)))
+        if self.reference is not None and self.reference.n_blades != n:
+            raise ValueError(f"reference: expected a rotor of {n} blades, got {self.reference.n_blades}")
         for parameter in self._parameters():
             nominal = self._nominal(parameter)
             zero = [k + 1 for k in self.blades if nominal[k] == 0.0]
@@ -74,7 +79,9 @@ class UncertainLTP:
         return ("stiffness", "damping") if self.uncertain == "both" else (self.uncertain,)
 
     def _nominal(self, parameter: str) -> np.ndarray:
-        return self.rotor.lag_stiffness if parameter == "stiffness" else self.rotor.lag_damping
+        """The values (N,) one unit of ``delta`` of ``parameter`` stands for: the reference's."""
+        rotor = self.rotor if self.reference is None else self.reference
+        return rotor.lag_stiffness if parameter == "stiffness" else rotor.lag_damping
 
     @property
     def channels(self) -> tuple[tuple[str, int], ...]:
@@ -132,14 +139,30 @@ class UncertainLTP:
         return _close(a, b, c, delta)
 
     def perturbed_rotor(self, delta) -> Rotor:
-        """The rotor rebuilt with the parameters of ``delta`` (shape ``(p,)``) applied (``Rotor.aged``)."""
+        """The rotor rebuilt with the parameters of ``delta`` (shape ``(p,)``) applied (with the
+        rotor as its own reference: ``Rotor.aged``)."""
         delta = self._check_delta(delta)
         if delta.ndim != 1:
             raise ValueError(f"delta: expected shape ({self.p},), got {delta.shape}")
-        deviation = {"stiffness": np.zeros(self.rotor.n_blades), "damping": np.zeros(self.rotor.n_blades)}
+        values = self._perturbed_values(delta)
+        if any(np.any(v < 0.0) for v in values.values()):
+            raise ValueError("delta: a property would go negative (use monodromy for such a delta)")
+        return self.rotor.replace(**values)
+
+    def _perturbed_values(self, delta) -> dict[str, np.ndarray]:
+        """The perturbed rotor's ``lag_stiffness``, ``lag_damping`` and ``damper_chi_bar`` (N,) each."""
+        step = {"stiffness": np.zeros(self.rotor.n_blades), "damping": np.zeros(self.rotor.n_blades)}
         for value, (parameter, k) in zip(delta, self.channels):
-            deviation[parameter][k] = value
-        return self.rotor.aged(stiffness_deviation=deviation["stiffness"], damping_deviation=deviation["damping"])
+            step[parameter][k] = value
+        rotor, reference = self.rotor, (self.rotor if self.reference is None else self.reference)
+        return {"lag_stiffness": rotor.lag_stiffness + step["stiffness"] * reference.lag_stiffness,
+                "lag_damping": rotor.lag_damping + step["damping"] * reference.lag_damping,
+                "damper_chi_bar": rotor.damper_chi_bar + step["damping"] * reference.damper_chi_bar}
+
+    def is_physical(self, delta) -> bool:
+        """Whether ``delta`` (p,) leaves every perturbed property >= 0 (:meth:`perturbed_rotor` builds it)."""
+        delta = self._check_delta(delta)
+        return all(bool(np.all(v >= 0.0)) for v in self._perturbed_values(delta).values())
 
     def sample_azimuths(self, n_h: int) -> np.ndarray:
         """Blade-1 azimuths ``omega k h`` (rad) at the start of the ``n_h`` sub-intervals, shape ``(n_h,)``."""

@@ -266,26 +266,30 @@ def _upper_bound(lifted: LiftedLFT, critical_angles, mu_lower: float, grid_point
 def _accurate_max_multiplier(ltp: UncertainLTP, delta) -> float:
     """Largest multiplier modulus of the original model perturbed by ``delta``: the rotor rebuilt
     with the perturbed parameters, or (a property pushed below zero) the LFT closed loop."""
-    if np.all(np.asarray(delta) >= -1.0):
+    if ltp.is_physical(delta):
         return float(floquet.max_multiplier(floquet.monodromy(ltp.perturbed_rotor(delta), ltp.omega)))
     return float(floquet.max_multiplier(ltp.monodromy(delta)))
 
 
 def mu_margin(rotor: Rotor, omega: float, uncertain: str = "stiffness", blades=None, n_h: int = 30,
-              method: str = "foh", grid_points: int = 64, search_limit: float = 2.0) -> MarginResult:
+              method: str = "foh", grid_points: int = 64, search_limit: float = 2.0,
+              reference: Rotor | None = None) -> MarginResult:
     """The mu margin of ``rotor`` at speed ``omega`` (rad/s) for relative deviations of the
     ``uncertain`` parameter (``"stiffness"``, ``"damping"`` or ``"both"``) of ``blades``
     (0-based tuple, ``None``: all), each an independent real scalar, around the given (possibly
     aged) rotor; lifted model with ``n_h`` sub-intervals discretised by ``method``.
 
     ``grid_points``: angles of the coarse upper-bound grid on ``[0, pi]``; ``search_limit``:
-    largest ``||delta||_inf`` searched for a destabilising perturbation. Raises ValueError for
+    largest ``||delta||_inf`` searched for a destabilising perturbation. ``reference``: a rotor
+    whose values are the unit of each deviation (``K_k -> K_k + delta K_k^ref``; the monitor
+    passes the design rotor, so the margin of an aged rotor is a fraction of the design values);
+    None: ``rotor``'s own (relative deviations). Raises ValueError for
     bad arguments or an unstable nominal rotor (the margin is defined around a stable one).
     Deterministic; prints nothing. See :class:`MarginResult` and the module docstring.
     """
     start = time.perf_counter()
     _check_search(grid_points, search_limit)
-    ltp = UncertainLTP(rotor, omega, uncertain, blades)
+    ltp = UncertainLTP(rotor, omega, uncertain, blades, reference)
     return _margin(ltp, n_h, method, grid_points, search_limit, start,
                    lambda: float(floquet.max_multiplier(floquet.monodromy(rotor, ltp.omega))),
                    lambda delta: _accurate_max_multiplier(ltp, delta),

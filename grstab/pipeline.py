@@ -815,8 +815,10 @@ class MonitorPipeline:
         rotor = self.identified.rotor
         deviations = (("stiffness", self.identified.stiffness_deviation * (rotor.lag_stiffness != self.rotor.lag_stiffness)),
                       ("damping", self.identified.damping_deviation * (rotor.lag_damping != self.rotor.lag_damping)))
-        request = MarginRequest(rotor, self._last_omega, self.margin_sets(rotor), self.config.n_h,
-                                self.config.discretization, deviations)
+        # around the identified rotor, in fractions of the design values (self.rotor): a blade's
+        # margin does not grow as its own property shrinks, and a lost damper keeps its channel
+        request = MarginRequest(rotor, self._last_omega, self.margin_sets(self.rotor), self.config.n_h,
+                                self.config.discretization, deviations, reference=self.rotor)
         self.scheduler.started(stamp, self.identified)
         if not request.sets:
             return

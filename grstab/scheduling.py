@@ -43,7 +43,9 @@ class MarginRequest:
 
     ``sets``: (uncertain, 0-based blades) pairs, e.g. ``(("stiffness", (0, 1, 2, 3)), ...)``;
     ``deviations``: uncertain set name -> (N,) the identified deviations the rotor was built from
-    (for the boundary planes); empty: the rotor's own nominal.
+    (for the boundary planes); empty: the rotor's own nominal. ``reference``: the rotor whose values
+    are the unit of the margin's deviations (the design rotor: the monitor's margins are fractions
+    of the design values); None: ``rotor``'s own.
     """
 
     rotor: Rotor
@@ -52,6 +54,7 @@ class MarginRequest:
     n_h: int
     method: str
     deviations: tuple[tuple[str, np.ndarray], ...] = ()
+    reference: Rotor | None = None
 
 
 @dataclass(frozen=True)
@@ -98,7 +101,7 @@ def compute_margins(request: MarginRequest) -> list:
         seconds = time.perf_counter() - start
         return [UnstableNominal(largest, np.zeros(len(blades)), seconds) for _, blades in request.sets]
     return [mu_margin(request.rotor, request.omega, uncertain=uncertain, blades=list(blades),
-                      n_h=request.n_h, method=request.method)
+                      n_h=request.n_h, method=request.method, reference=request.reference)
             for uncertain, blades in request.sets]
 
 
@@ -112,7 +115,8 @@ def check_margins(request: MarginRequest) -> list[CheckedMargin]:
         plane = None
         if not isinstance(result, UnstableNominal):
             plane = boundary_plane(request.rotor, request.omega, uncertain, blades, request.n_h, request.method,
-                                   result, deviations.get(uncertain, np.zeros(request.rotor.n_blades)))
+                                   result, deviations.get(uncertain, np.zeros(request.rotor.n_blades)),
+                                   request.reference)
         checked.append(CheckedMargin(result, plane))
     return checked
 

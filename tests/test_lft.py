@@ -102,3 +102,24 @@ def test_bad_delta_names_the_argument():
             ltp.closed_loop(PSI, bad)
     with pytest.raises(ValueError, match=r"^delta:"):
         ltp.perturbed_rotor(np.zeros((2, 2)))
+
+
+def test_a_reference_rotor_is_the_unit_of_delta():
+    # Independent reference: K_k + delta K_k^ref written out by hand around an aged rotor.
+    design = sanches2013()
+    aged = design.aged(stiffness_deviation=[-0.7, 0.0, 0.2, 0.0], damping_deviation=[0.0, -1.0, 0.0, 0.0])
+    ltp = UncertainLTP(aged, 30.0, "both", (0, 1), reference=design)
+    delta = [-0.1, 0.05, 0.0, 0.3]  # stiffness of blades 1, 2; damping of blades 1, 2 (the lost damper)
+    expected = state_matrix(aged.replace(lag_stiffness=aged.lag_stiffness + np.array([-0.1, 0.05, 0, 0]) * design.lag_stiffness,
+                                         lag_damping=aged.lag_damping + np.array([0, 0.3, 0, 0]) * design.lag_damping),
+                            PSI, 30.0)
+    np.testing.assert_allclose(ltp.closed_loop(PSI, delta), expected, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(state_matrix(ltp.perturbed_rotor(delta), PSI, 30.0), expected, rtol=1e-12, atol=1e-9)
+    # blade 1 has 0.3 of its design spring left, blade 2 no damper: what is physical follows
+    assert ltp.is_physical([-0.3, 0.0, 0.0, 0.0]) and not ltp.is_physical([-0.31, 0.0, 0.0, 0.0])
+    assert not ltp.is_physical([0.0, 0.0, 0.0, -0.01])
+    with pytest.raises(ValueError, match="negative"):
+        ltp.perturbed_rotor([-0.31, 0.0, 0.0, 0.0])
+    # without a reference the rotor is its own (relative deviations), and a removed damper has no channel
+    with pytest.raises(ValueError, match="is 0"):
+        UncertainLTP(aged, 30.0, "damping", (1,))

@@ -261,3 +261,20 @@ def test_no_destabilising_delta_within_the_search_limit():
     assert not result.floquet_confirmed
     assert 0.5 <= result.margin <= full.margin * (1.0 + 1e-9)  # a guarantee cannot exceed the true margin
     assert result.seconds < 15.0  # was > 60 s with the bound optimised towards 0 at every angle
+
+
+def test_a_margin_in_design_units_is_the_relative_one_times_what_is_left():
+    """One channel: around a rotor with half its design spring on blade 4, a step of delta in design
+    units is 2 delta relative to what is left, so the margin halves; the worst case, written out by
+    hand on the rebuilt rotor, destabilises it (accurate Floquet)."""
+    design = preset("sanches2013")
+    aged = design.aged(stiffness_deviation=[0.0, 0.0, 0.0, -0.5])
+    relative = mu_margin(aged, OMEGA, "stiffness", (3,))
+    in_design = mu_margin(aged, OMEGA, "stiffness", (3,), reference=design)
+    assert in_design.margin == pytest.approx(0.5 * relative.margin, rel=1e-6)
+    assert in_design.mu_lower == pytest.approx(2.0 * relative.mu_lower, rel=1e-6)
+    stiffness = aged.lag_stiffness.copy()
+    stiffness[3] += 1.02 * in_design.worst_delta[0] * design.lag_stiffness[3]
+    rebuilt = aged.replace(lag_stiffness=stiffness)
+    nominal = in_design.floquet_max_multiplier_nominal
+    assert floquet.max_multiplier(floquet.monodromy(rebuilt, OMEGA)) > 1.0 - DISCRETISATION * (1.0 - nominal)
