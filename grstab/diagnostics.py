@@ -20,9 +20,10 @@ Levels are the ``diagnostic_msgs/DiagnosticStatus`` bytes: ``OK = 0``, ``WARN = 
     A deviation is *significant* when ``|d| > blade_sigma * std``. ERROR: a significant stiffness
     or damping deviation with ``|d| >= blade_deviation_error``; WARN: one with
     ``|d| >= blade_deviation_warn`` that has held for ``blade_warn_hold_s`` of data time without a
-    break (:class:`BladeWarnHold`: in nominal noisy data a 3-sigma excursion of one of 8
-    estimates lasts 1-2 s and comes every few minutes; an aging blade stays); OK otherwise; STALE
-    before any identification data.
+    break (:class:`BladeWarnHold`: in nominal noisy data a 3-sigma excursion of one of a rotor's 8
+    estimates comes every few minutes but is short, docs/detection.md lists the longest of each
+    nominal run; an aging blade's deviation stays); OK otherwise; STALE before any identification
+    data.
 ``gr_monitor: input``
     STALE  no message at all for ``stale_timeout_s``;
     ERROR  messages arrive but none was accepted for ``stale_timeout_s``;

@@ -80,8 +80,12 @@ class UncertainLTP:
 
     def _nominal(self, parameter: str) -> np.ndarray:
         """The values (N,) one unit of ``delta`` of ``parameter`` stands for: the reference's."""
-        rotor = self.rotor if self.reference is None else self.reference
-        return rotor.lag_stiffness if parameter == "stiffness" else rotor.lag_damping
+        return self._unit.lag_stiffness if parameter == "stiffness" else self._unit.lag_damping
+
+    @property
+    def _unit(self) -> Rotor:
+        """The rotor whose values are one unit of ``delta``: the reference, else the rotor itself."""
+        return self.rotor if self.reference is None else self.reference
 
     @property
     def channels(self) -> tuple[tuple[str, int], ...]:
@@ -139,8 +143,8 @@ class UncertainLTP:
         return _close(a, b, c, delta)
 
     def perturbed_rotor(self, delta) -> Rotor:
-        """The rotor rebuilt with the parameters of ``delta`` (shape ``(p,)``) applied (with the
-        rotor as its own reference: ``Rotor.aged``)."""
+        """The rotor rebuilt with the parameters of ``delta`` (shape ``(p,)``) applied, each moved by
+        ``delta`` times its reference value (without a reference: what ``Rotor.aged`` does)."""
         delta = self._check_delta(delta)
         if delta.ndim != 1:
             raise ValueError(f"delta: expected shape ({self.p},), got {delta.shape}")
@@ -154,7 +158,7 @@ class UncertainLTP:
         step = {"stiffness": np.zeros(self.rotor.n_blades), "damping": np.zeros(self.rotor.n_blades)}
         for value, (parameter, k) in zip(delta, self.channels):
             step[parameter][k] = value
-        rotor, reference = self.rotor, (self.rotor if self.reference is None else self.reference)
+        rotor, reference = self.rotor, self._unit
         return {"lag_stiffness": rotor.lag_stiffness + step["stiffness"] * reference.lag_stiffness,
                 "lag_damping": rotor.lag_damping + step["damping"] * reference.lag_damping,
                 "damper_chi_bar": rotor.damper_chi_bar + step["damping"] * reference.damper_chi_bar}
