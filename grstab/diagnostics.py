@@ -22,8 +22,9 @@ Levels are the ``diagnostic_msgs/DiagnosticStatus`` bytes: ``OK = 0``, ``WARN = 
     ``|d| >= blade_deviation_warn`` that has held for ``blade_warn_hold_s`` of data time without a
     break (:class:`BladeWarnHold`: in nominal noisy data a 3-sigma excursion of one of a rotor's 8
     estimates comes every few minutes but is short, docs/detection.md lists the longest of each
-    nominal run; an aging blade's deviation stays); OK otherwise; STALE before any identification
-    data.
+    nominal run; an aging blade's deviation stays). The default hold is one identification window:
+    estimates less than a window apart share most of their data, so a finding that lasts a window
+    rests on data no estimate before it saw. OK otherwise; STALE before any identification data.
 ``gr_monitor: input``
     STALE  no message at all for ``stale_timeout_s``;
     ERROR  messages arrive but none was accepted for ``stale_timeout_s``;
@@ -63,7 +64,7 @@ class Thresholds:
     blade_deviation_warn: float = 0.1
     blade_deviation_error: float = 0.5
     blade_sigma: float = 3.0
-    blade_warn_hold_s: float = 5.0
+    blade_warn_hold_s: float = 10.0  # one identification window (id_window_s): shorter findings rest on shared data
     stale_timeout_s: float = 2.0
     input_hold_s: float = 10.0
     forecast_warn_s: float = 30.0

@@ -203,20 +203,25 @@ def test_unstable_equilibrium_of_saturated_dampers_is_a_limit_cycle(estimate, sa
 
 
 def test_a_blade_warns_only_once_its_finding_has_held():
-    """A 3-sigma excursion of a nominal estimate lasts 1-2 s (docs/detection.md's nominal runs):
-    WARN needs blade_warn_hold_s of it without a break; ERROR does not wait."""
+    """A 3-sigma excursion of a nominal estimate is short (docs/detection.md's nominal runs list the
+    longest): WARN needs blade_warn_hold_s of it without a break; ERROR does not wait."""
+    hold_s = TH.blade_warn_hold_s
     hold = BladeWarnHold(4)
     drifting = health([0.0, 0.15, 0.0, 0.0], [0.0, 0.0, 0.0, -0.7])
     nominal = health([0.0] * 4, [0.0] * 4)
-    for t in np.arange(0.0, 4.05, 0.1):
+    short = hold_s - 1.0
+    for t in np.arange(0.0, short + 0.05, 0.1):
         hold.update(t, drifting, TH)
-    levels = [s.level for s in blade_statuses(drifting, 4, TH, hold.held_s(4.0))]
+    levels = [s.level for s in blade_statuses(drifting, 4, TH, hold.held_s(short))]
     assert levels == [OK, OK, OK, ERROR]
-    assert "for 4.0 s of 5" in blade_statuses(drifting, 4, TH, hold.held_s(4.0))[1].message
-    hold.update(4.1, nominal, TH)  # one break starts the hold again
-    for t in np.arange(4.2, 9.15, 0.1):
+    assert f"for {short:.1f} s of {hold_s:g}" in blade_statuses(drifting, 4, TH, hold.held_s(short))[1].message
+    restart = short + 0.1
+    hold.update(restart, nominal, TH)  # one break starts the hold again
+    for t in np.arange(restart + 0.1, restart + hold_s - 0.05, 0.1):
         hold.update(t, drifting, TH)
-    assert blade_statuses(drifting, 4, TH, hold.held_s(9.1))[1].level == OK
-    hold.update(9.3, drifting, TH)
-    assert blade_statuses(drifting, 4, TH, hold.held_s(9.3))[1].level == WARN
+    almost = restart + hold_s - 0.1
+    assert blade_statuses(drifting, 4, TH, hold.held_s(almost))[1].level == OK
+    held = restart + 0.1 + hold_s
+    hold.update(held, drifting, TH)
+    assert blade_statuses(drifting, 4, TH, hold.held_s(held))[1].level == WARN
     assert blade_statuses(drifting, 4, TH)[1].level == WARN  # without a hold: judged on its own

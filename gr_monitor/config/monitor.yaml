@@ -44,7 +44,7 @@
     blade_deviation_warn: 0.1
     blade_deviation_error: 0.5
     blade_sigma: 3.0
-    blade_warn_hold_s: 5.0
+    blade_warn_hold_s: 10.0
     stale_timeout_s: 2.0
     input_hold_s: 10.0
     forecast_warn_s: 30.0
