@@ -110,7 +110,8 @@ def _fmt(value: float, spec: str = ".4g") -> str:
 
 
 def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th: Thresholds,
-                     saturated_dampers: bool = False, growth=None, worst_blade: int = 0) -> Status:
+                     saturated_dampers: bool = False, growth=None, worst_blade: int = 0,
+                     trajectory=None) -> Status:
     """The overall stability status.
 
     ``lce``: the latest window estimate (``exponents``, ``converged``, ``regime``) or None;
@@ -122,7 +123,10 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
     identification points at (0: none), named in a WARN/ERROR message. ``saturated_dampers``: the rotor has nonlinear
     dampers, whose margin is that of the equilibrium's linearisation (``C = C_L``): when that is
     unstable but the converged LCE says the motion is bounded (largest LCE <= ``lce_error``),
-    the saturated dampers hold a limit cycle, which is a WARN, not an ERROR.
+    the saturated dampers hold a limit cycle, which is a WARN, not an ERROR. ``trajectory``: the
+    latest :class:`grstab.forecast.TrajectoryCheck` (accurate Floquet of the identified rotor and of
+    it moved along its rates) or None: ERROR when it is unstable now or within
+    ``forecast_error_s``, WARN within ``forecast_warn_s``.
     """
     values = [("valid_sample_age_s", _fmt(valid_age_s, ".3f"))]
     if valid_age_s > th.stale_timeout_s:
@@ -156,6 +160,16 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
                                    f"{largest:+.3g} 1/s (stable)"))
         elif growth.diverging:
             findings.append((ERROR, f"diverging: the motion grows at {growth.rate:+.3g} 1/s"))
+    if trajectory is not None:
+        within = trajectory.unstable_within()
+        values += [("trajectory_multiplier", _fmt(trajectory.multiplier_now, ".6f")),
+                   ("trajectory_unstable_within_s", _fmt(within, ".1f"))]
+        if within == 0.0:
+            findings.append((ERROR, f"identified rotor unstable: |multiplier| {trajectory.multiplier_now:.4f} >= 1"))
+        elif within <= th.forecast_error_s:
+            findings.append((ERROR, f"unstable within {within:g} s at the identified rates (Floquet)"))
+        elif within <= th.forecast_warn_s:
+            findings.append((WARN, f"unstable within {within:g} s at the identified rates (Floquet)"))
     soonest = None
     for name, result in sorted(margins.items()):
         values += [(f"margin_{name}", _fmt(result.margin)),

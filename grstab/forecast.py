@@ -132,3 +132,68 @@ def boundary_plane(rotor, omega: float, uncertain: str, blades, n_h: int, method
         return None
     return BoundaryPlane(uncertain, tuple(int(b) for b in blades), float(result.margin), gradient,
                          np.asarray(deviation, dtype=float).copy())
+
+
+@dataclass(frozen=True)
+class TrajectoryCheck:
+    """Between full checks: the identified rotor, and where its significant rates take it, by
+    accurate Floquet (:func:`trajectory_check`). ``multiplier_now``: largest multiplier modulus of
+    the identified rotor; ``multiplier_at`` ((horizon s, modulus), ...) of the rotor moved along its
+    rates by each horizon (empty: no significant rate)."""
+
+    multiplier_now: float
+    multiplier_at: tuple[tuple[float, float], ...] = ()
+
+    def unstable_within(self) -> float:
+        """The shortest horizon (s) at which the moved rotor is unstable: 0 when the identified rotor
+        already is, ``inf`` when none is."""
+        if self.multiplier_now >= 1.0:
+            return 0.0
+        return min((h for h, m in self.multiplier_at if m >= 1.0), default=math.inf)
+
+
+def moved_rotor(nominal, identified, tau_s: float, rate_sigma: float = 3.0):
+    """``identified.rotor`` moved by ``tau_s`` s along the significant identified rates
+    (``|rate| > rate_sigma * rate_std``), each in fractions of the ``nominal`` values per s
+    (a property is kept >= 0)."""
+    rotor = identified.rotor
+
+    def significant(rate, rate_std):
+        rate, rate_std = np.asarray(rate, dtype=float), np.asarray(rate_std, dtype=float)
+        return np.where(np.isfinite(rate_std) & (np.abs(rate) > rate_sigma * rate_std), rate, 0.0)
+
+    stiffness = significant(identified.stiffness_rate, identified.stiffness_rate_std) * tau_s
+    damping = significant(identified.damping_rate, identified.damping_rate_std) * tau_s
+    return rotor.replace(lag_stiffness=np.maximum(rotor.lag_stiffness + stiffness * nominal.lag_stiffness, 0.0),
+                         lag_damping=np.maximum(rotor.lag_damping + damping * nominal.lag_damping, 0.0),
+                         damper_chi_bar=np.maximum(rotor.damper_chi_bar + damping * nominal.damper_chi_bar, 0.0))
+
+
+def has_significant_rate(identified, rate_sigma: float = 3.0) -> bool:
+    pairs = ((identified.stiffness_rate, identified.stiffness_rate_std),
+             (identified.damping_rate, identified.damping_rate_std))
+    return any(bool(np.any(np.isfinite(s) & (np.abs(r) > rate_sigma * s))) for r, s in pairs)
+
+
+def trajectory_check(nominal, identified, omega: float, horizons_s, rate_sigma: float = 3.0) -> TrajectoryCheck:
+    """The :class:`TrajectoryCheck` of ``identified`` (an :class:`grstab.identify.IdentificationResult`)
+    at speed ``omega`` (rad/s): accurate Floquet of its rotor, and, when a rate is significant, of
+    that rotor moved by each of ``horizons_s`` (s). About 25 ms per rotor (12 states): cheap enough
+    to run at every rate update, so the level does not wait for a full check, and independent of
+    the last check's linearised boundary (which a drift can leave behind: the worst case of an
+    inf-norm margin can switch to another vertex)."""
+    from . import floquet
+
+    def largest(rotor) -> float:
+        return float(floquet.max_multiplier(floquet.monodromy(rotor, omega)))
+
+    now = largest(identified.rotor)
+    if now >= 1.0 or not has_significant_rate(identified, rate_sigma):
+        return TrajectoryCheck(now)
+    at = []
+    for horizon in sorted(horizons_s):
+        modulus = largest(moved_rotor(nominal, identified, horizon, rate_sigma))
+        at.append((float(horizon), modulus))
+        if modulus >= 1.0:
+            break  # the longer horizons are no less unstable along a monotone drift
+    return TrajectoryCheck(now, tuple(at))

@@ -43,7 +43,7 @@ from .changepoint import ChangeDetector
 from .diagnostics import Status, Thresholds
 from .divergence import GrowthMonitor
 from .estimate import ChannelReconstruction, checkable_values
-from .forecast import MarginForecast, forecast
+from .forecast import MarginForecast, forecast, trajectory_check
 from .identify import IdentificationResult, SlidingWindowIdentifier
 from .ingest import ResidualOutlierTest
 from .lce import METHODS as LCE_METHODS
@@ -462,6 +462,7 @@ class MonitorPipeline:
                                                        cfg.id_instrument_delay, cfg.id_model_sigma) \
             if cfg.id_rate_window_s > cfg.id_window_s else None
         self._rate_hint, self._rate_hint_block = None, -1
+        self.trajectory, self._trajectory_block = None, -1
         self.blade_hold = diagnostics.BladeWarnHold(self.rotor.n_blades)
         self.detector = ChangeDetector(threshold=cfg.change_threshold, prior_std=cfg.id_prior_std)
         self.growth = GrowthMonitor(min_rate=cfg.thresholds.lce_error)
@@ -745,6 +746,7 @@ class MonitorPipeline:
                                       diagnostics.worst_blade(self.identified, self.config.thresholds)))
         self._collect()
         self._update_forecasts()
+        self._check_trajectory()
         self._schedule_margin(stamp)
 
     def _identifiers(self, action) -> None:
@@ -800,6 +802,23 @@ class MonitorPipeline:
         margin_error = self.config.thresholds.margin_error
         self.forecasts = {name: forecast(plane, self.identified, margin_error, self.config.forecast_sigma)
                           for name, plane in self.planes.items()}
+
+    def _check_trajectory(self) -> None:
+        """Accurate Floquet of the identified rotor and of it moved along its rates, once per block
+        of the rate window (they change no faster); not with saturated dampers, whose linearisation
+        at rest does not decide their stability (the LCE does)."""
+        block = self.rate_identifier.newest_block if self.rate_identifier is not None else self.identifier.newest_block
+        if self.rotor.saturated.any() or self.identified.sample_count == 0 or block == self._trajectory_block \
+                or not math.isfinite(self._last_omega):
+            return
+        self._trajectory_block = block
+        th = self.config.thresholds
+        try:
+            self.trajectory = trajectory_check(self.rotor, self.identified, self._last_omega,
+                                               (th.forecast_error_s, th.forecast_warn_s), self.config.forecast_sigma)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            self.trajectory = None
+            self._out.append(EventReport(self._last_stamp, "trajectory_failure", math.nan, str(exc)))
 
     def _schedule_margin(self, stamp: float) -> None:
         """Start a full check when :class:`grstab.scheduling.MarginScheduler` says one is due."""
@@ -908,7 +927,7 @@ class MonitorPipeline:
         stability = diagnostics.stability_status(self.latest_lce, margins, valid_age_s, th,
                                                  saturated_dampers=bool(self.rotor.saturated.any()),
                                                  growth=self.latest_growth,
-                                                 worst_blade=self.named_blade())
+                                                 worst_blade=self.named_blade(), trajectory=self.trajectory)
         extra = (("data_stamp_s", f"{self._last_stamp:.3f}"),  # the newest data behind these levels
                  ("margin_checks", str(self.margin_checks)), ("margin_skipped", str(self.margin_skipped)),
                  ("margin_failures", str(self.margin_failures)), ("margin_busy", str(self.margin_busy)),
