@@ -169,10 +169,23 @@ def moved_rotor(nominal, identified, tau_s: float, rate_sigma: float = 3.0):
                          damper_chi_bar=np.maximum(rotor.damper_chi_bar + damping * nominal.damper_chi_bar, 0.0))
 
 
+def _any_significant(pairs, sigma: float) -> bool:
+    return any(bool(np.any(np.isfinite(s) & (np.abs(v) > sigma * s))) for v, s in pairs)
+
+
 def has_significant_rate(identified, rate_sigma: float = 3.0) -> bool:
-    pairs = ((identified.stiffness_rate, identified.stiffness_rate_std),
-             (identified.damping_rate, identified.damping_rate_std))
-    return any(bool(np.any(np.isfinite(s) & (np.abs(r) > rate_sigma * s))) for r, s in pairs)
+    """Whether any identified stiffness or damping rate is beyond ``rate_sigma`` of its std."""
+    return _any_significant(((identified.stiffness_rate, identified.stiffness_rate_std),
+                             (identified.damping_rate, identified.damping_rate_std)), rate_sigma)
+
+
+def has_significant_change(identified, sigma: float = 3.0) -> bool:
+    """Whether any identified deviation from the design values, or any rate, is beyond ``sigma`` of
+    its std: otherwise the identified rotor is the design one within its noise, whose stability
+    the full checks already bound, and a trajectory check would add nothing."""
+    return has_significant_rate(identified, sigma) or _any_significant(
+        ((identified.stiffness_deviation, identified.stiffness_std),
+         (identified.damping_deviation, identified.damping_std)), sigma)
 
 
 def trajectory_check(nominal, identified, omega: float, horizons_s, rate_sigma: float = 3.0) -> TrajectoryCheck:

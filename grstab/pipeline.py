@@ -43,7 +43,7 @@ from .changepoint import ChangeDetector
 from .diagnostics import Status, Thresholds
 from .divergence import GrowthMonitor
 from .estimate import ChannelReconstruction, checkable_values
-from .forecast import MarginForecast, forecast, trajectory_check
+from .forecast import MarginForecast, forecast, has_significant_change, trajectory_check
 from .identify import IdentificationResult, SlidingWindowIdentifier
 from .ingest import ResidualOutlierTest
 from .lce import METHODS as LCE_METHODS
@@ -805,13 +805,17 @@ class MonitorPipeline:
 
     def _check_trajectory(self) -> None:
         """Accurate Floquet of the identified rotor and of it moved along its rates, once per block
-        of the rate window (they change no faster); not with saturated dampers, whose linearisation
-        at rest does not decide their stability (the LCE does)."""
+        of the rate window (they change no faster), while a deviation or rate is significant (about
+        30 ms per Floquet: a nominal rotor costs nothing); not with saturated dampers, whose
+        linearisation at rest does not decide their stability (the LCE does)."""
         block = self.rate_identifier.newest_block if self.rate_identifier is not None else self.identifier.newest_block
         if self.rotor.saturated.any() or self.identified.sample_count == 0 or block == self._trajectory_block \
                 or not math.isfinite(self._last_omega):
             return
         self._trajectory_block = block
+        if not has_significant_change(self.identified, self.config.forecast_sigma):
+            self.trajectory = None
+            return
         th = self.config.thresholds
         try:
             self.trajectory = trajectory_check(self.rotor, self.identified, self._last_omega,

@@ -6,14 +6,16 @@ from types import SimpleNamespace
 import numpy as np
 
 from grstab import floquet, presets
-from grstab.forecast import moved_rotor, trajectory_check
+from grstab.forecast import has_significant_change, moved_rotor, trajectory_check
 
 
 def identified(rotor, dk, rate_k, rate_std=1e-4):
     n = rotor.n_blades
     zeros = np.zeros(n)
     return SimpleNamespace(rotor=rotor.aged(stiffness_deviation=dk), stiffness_rate=np.asarray(rate_k, float),
-                           stiffness_rate_std=np.full(n, rate_std), damping_rate=zeros, damping_rate_std=np.full(n, 1e-4))
+                           stiffness_rate_std=np.full(n, rate_std), damping_rate=zeros, damping_rate_std=np.full(n, 1e-4),
+                           stiffness_deviation=np.asarray(dk, float), stiffness_std=np.full(n, 0.02),
+                           damping_deviation=zeros, damping_std=np.full(n, 0.02))
 
 
 def test_the_moved_rotor_is_the_aged_rotor_at_the_extrapolated_deviation():
@@ -42,3 +44,12 @@ def test_unstable_within_the_horizon_where_the_aged_rotor_is():
     assert check.unstable_within() == expected
     # without a significant rate only the rotor now is checked
     assert trajectory_check(nominal, identified(nominal, [-0.85, 0, 0, 0], [0, 0, 0, 0]), omega, (10.0, 30.0)).multiplier_at == ()
+
+
+def test_a_rotor_within_its_noise_of_the_design_is_not_checked():
+    """The pipeline runs the trajectory only on a significant deviation or rate (5 sigma: the
+    forecast's): a nominal rotor costs nothing between full checks."""
+    nominal = presets.sanches2013()
+    assert not has_significant_change(identified(nominal, [0.05, 0, 0, 0], [1e-4, 0, 0, 0]), 5.0)
+    assert has_significant_change(identified(nominal, [0.15, 0, 0, 0], [1e-4, 0, 0, 0]), 5.0)  # 7.5 sigma
+    assert has_significant_change(identified(nominal, [0.05, 0, 0, 0], [-0.01, 0, 0, 0]), 5.0)  # rate: 100 sigma
