@@ -9,10 +9,12 @@ Levels are the ``diagnostic_msgs/DiagnosticStatus`` bytes: ``OK = 0``, ``WARN = 
            rotor is already unstable (``floquet_max_multiplier_nominal >= 1``); or the smallest
            margin (the last check's, carried to the rotor identified now to first order, see
            :mod:`grstab.forecast`) < ``margin_error``; or the forecast puts the margin at 0 within
-           ``forecast_error_s``; or the measured motion grows exponentially (diverging), unless a
-           converged LCE reads clearly stable (then WARN);
+           ``forecast_error_s``; or the trajectory check (accurate Floquet of the identified
+           rotor, and of it moved along its rates) is unstable now or within ``forecast_error_s``;
+           or the measured motion grows exponentially (diverging), unless a converged LCE reads
+           clearly stable (then WARN);
     WARN   the smallest margin < ``margin_warn``; or the forecast puts it at 0 within
-           ``forecast_warn_s``; or the converged largest LCE > ``-lce_warn`` (approaching 0); or
+           ``forecast_warn_s``; or the trajectory within ``forecast_warn_s``; or the converged largest LCE > ``-lce_warn`` (approaching 0); or
            the LCE reads a limit cycle; or the newest margin is older than ``margin_max_age_s``
            of data time (checks failing or timing out);
     OK     otherwise.
