@@ -167,7 +167,8 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
         values += [("trajectory_multiplier", _fmt(trajectory.multiplier_now, ".6f")),
                    ("trajectory_unstable_within_s", _fmt(within, ".1f"))]
         if within == 0.0:
-            findings.append((ERROR, f"identified rotor unstable: |multiplier| {trajectory.multiplier_now:.4f} >= 1"))
+            findings.append((ERROR, f"identified rotor unstable now: |multiplier| {trajectory.multiplier_now:.4f} >= 1 "
+                                    "(Floquet between checks)"))
         elif within <= th.forecast_error_s:
             findings.append((ERROR, f"unstable within {within:g} s at the identified rates (Floquet)"))
         elif within <= th.forecast_warn_s:
@@ -187,7 +188,7 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
                                    f"dampers bound the motion (largest LCE {largest:+.3g} 1/s)"))
             continue
         if result.floquet_max_multiplier_nominal >= 1.0:
-            findings.append((ERROR, f"identified rotor unstable: |multiplier| "
+            findings.append((ERROR, f"identified rotor unstable at the {name} check: |multiplier| "
                                     f"{result.floquet_max_multiplier_nominal:.4f} >= 1"))
         elif result.margin <= 0.0:
             findings.append((ERROR, f"{name} margin gone ({result.margin:.1%} to first order since the last check)"))
