@@ -14,8 +14,8 @@ Levels are the ``diagnostic_msgs/DiagnosticStatus`` bytes: ``OK = 0``, ``WARN = 
            or the measured motion grows exponentially (diverging), unless a converged LCE reads
            clearly stable (then WARN);
     WARN   the smallest margin < ``margin_warn``; or the forecast puts it at 0 within
-           ``forecast_warn_s``; or the trajectory within ``forecast_warn_s``; or the converged largest LCE > ``-lce_warn`` (approaching 0); or
-           the LCE reads a limit cycle; or the newest margin is older than ``margin_max_age_s``
+           ``forecast_warn_s``; or the trajectory within ``forecast_warn_s``; or the converged
+           largest LCE > ``-lce_warn`` (approaching 0); or the LCE reads a limit cycle; or the newest margin is older than ``margin_max_age_s``
            of data time (checks failing or timing out);
     OK     otherwise.
 ``gr_monitor: blade N`` (1-based)

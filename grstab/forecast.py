@@ -159,8 +159,7 @@ def moved_rotor(nominal, identified, tau_s: float, rate_sigma: float = 3.0):
     rotor = identified.rotor
 
     def significant(rate, rate_std):
-        rate, rate_std = np.asarray(rate, dtype=float), np.asarray(rate_std, dtype=float)
-        return np.where(np.isfinite(rate_std) & (np.abs(rate) > rate_sigma * rate_std), rate, 0.0)
+        return np.where(_significant(rate, rate_std, rate_sigma), rate, 0.0)
 
     stiffness = significant(identified.stiffness_rate, identified.stiffness_rate_std) * tau_s
     damping = significant(identified.damping_rate, identified.damping_rate_std) * tau_s
@@ -169,8 +168,14 @@ def moved_rotor(nominal, identified, tau_s: float, rate_sigma: float = 3.0):
                          damper_chi_bar=np.maximum(rotor.damper_chi_bar + damping * nominal.damper_chi_bar, 0.0))
 
 
+def _significant(value, std, sigma: float) -> np.ndarray:
+    """Mask: ``|value| > sigma * std`` where ``std`` is finite."""
+    value, std = np.asarray(value, dtype=float), np.asarray(std, dtype=float)
+    return np.isfinite(std) & (np.abs(value) > sigma * std)
+
+
 def _any_significant(pairs, sigma: float) -> bool:
-    return any(bool(np.any(np.isfinite(s) & (np.abs(v) > sigma * s))) for v, s in pairs)
+    return any(bool(np.any(_significant(v, s, sigma))) for v, s in pairs)
 
 
 def has_significant_rate(identified, rate_sigma: float = 3.0) -> bool:
@@ -191,7 +196,7 @@ def has_significant_change(identified, sigma: float = 3.0) -> bool:
 def trajectory_check(nominal, identified, omega: float, horizons_s, rate_sigma: float = 3.0) -> TrajectoryCheck:
     """The :class:`TrajectoryCheck` of ``identified`` (an :class:`grstab.identify.IdentificationResult`)
     at speed ``omega`` (rad/s): accurate Floquet of its rotor, and, when a rate is significant, of
-    that rotor moved by each of ``horizons_s`` (s). About 25 ms per rotor (12 states): cheap enough
+    that rotor moved by each of ``horizons_s`` (s). About 30 ms per rotor (12 states): cheap enough
     to run at every rate update, so the level does not wait for a full check, and independent of
     the last check's linearised boundary (which a drift can leave behind: the worst case of an
     inf-norm margin can switch to another vertex)."""
