@@ -342,8 +342,9 @@ class MarginView:
 @dataclass(frozen=True)
 class EventReport:
     """A stream event: ``kind`` ``"gap"`` (``value``: its length in s), ``"time_reset"``
-    (``value``: the backwards jump in s), ``"lce_failure"`` (``detail``: the error) or
-    ``"change"`` (an abrupt change: ``value`` its time in s, ``detail`` the blades)."""
+    (``value``: the backwards jump in s), ``"lce_failure"`` or ``"trajectory_failure"``
+    (``detail``: the error) or ``"change"`` (an abrupt change: ``value`` its time in s,
+    ``detail`` the blades)."""
 
     stamp: float
     kind: str
