@@ -7,7 +7,7 @@
    (``MonitorPipeline.append`` per sample, ``process`` when due) and the batch path of
    ``grstab analyze-bag`` (``ingest``), with the share of the identification and the LCE.
 2. Online: ``gr_sim_node`` in real time at 1 kHz and ``gr_monitor_node`` over DDS (isolated
-   domain 79): the monitor's CPU share of one core from /proc (utime + stime over the measured
+   domains 87-90): the monitor's CPU share of one core from /proc (utime + stime over the measured
    interval, after a warm-up), without μ checks and at the default μ period (the μ worker is a
    child process: its share is reported separately), and the latency from a sample's stamp (the
    simulator stamps with the wall clock in real-time mode) to the arrival of the LCE message
@@ -35,11 +35,18 @@ import numpy as np  # noqa: E402
 from grstab.excitation import ExcitationSettings  # noqa: E402
 from grstab.pipeline import MonitorConfig, MonitorPipeline, SampleBatch, SynchronousExecutor, compute_margins, \
     MarginRequest  # noqa: E402
+from grstab.bag.rotor_state_cdr import RotorStateArrays, RotorStateLayout  # noqa: E402
+from grstab.outputs import FRAME_ID  # noqa: E402
 from grstab.presets import sanches2013  # noqa: E402
+from grstab.rotor_state_input import stage_serialized  # noqa: E402
 from grstab.simulate import RotorSimulator  # noqa: E402
 from ros_helpers import isolated_ros_env, start_node, stop_node  # noqa: E402
+from gr_monitor.monitor_node import NODE_PARAMETERS  # noqa: E402
+from gr_stability_msgs.msg import RotorState  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
 
 RATE_HZ = 1000.0
+DEFAULT_INPUT_PERIOD_S = next(spec.default for spec in NODE_PARAMETERS if spec.name == "input_period_s")
 TICKS = os.sysconf("SC_CLK_TCK")
 
 
@@ -49,20 +56,32 @@ def stream(rotor, seconds: float):
     return sim.step(int(seconds * RATE_HZ))
 
 
+def serialized_stream(samples, n_blades: int) -> list[bytes]:
+    """The samples as the node receives them: CDR-encoded RotorState messages."""
+    m, n = samples.measured, n_blades + 2
+    ns = np.round(samples.time * 1e9).astype(np.int64)
+    arrays = RotorStateArrays(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000, azimuth=samples.azimuth,
+                              omega=samples.omega, lag_angle=m[:, 2:n], lag_rate=m[:, n + 2:2 * n],
+                              lag_acceleration=m[:, 2 * n + 2:], hub_displacement=m[:, 0:2],
+                              hub_velocity=m[:, n:n + 2], hub_acceleration=m[:, 2 * n:2 * n + 2], frame_id=FRAME_ID)
+    return RotorStateLayout(len(FRAME_ID) + 1, n_blades).encode(arrays)
+
+
 def offline(seconds: float) -> dict:
     rotor = sanches2013()
     samples = stream(rotor, seconds)
-    n = rotor.n_dof
     m = samples.measured
-    rows = [(float(t), float(a), float(w), m[i, 2:n], m[i, n + 2:2 * n], m[i, 2 * n + 2:], m[i, 0:2], m[i, n:n + 2],
-             m[i, 2 * n:2 * n + 2]) for i, (t, a, w) in enumerate(zip(samples.time, samples.azimuth, samples.omega))]
+    serialized = serialized_stream(samples, rotor.n_blades)
+    per_wakeup = round(DEFAULT_INPUT_PERIOD_S * RATE_HZ)
     config = MonitorConfig(margin_period_s=0.0)
 
     def node_path(cfg) -> float:
+        """The node's work per wake-up: decode and stage what is queued, process when due."""
         pipeline = MonitorPipeline(rotor, cfg, margin_executor=SynchronousExecutor())
         start = time.process_time()
-        for row in rows:
-            if pipeline.append(*row):
+        for lo in range(0, len(serialized), per_wakeup):
+            if stage_serialized(pipeline, serialized[lo:lo + per_wakeup],
+                                lambda data: deserialize_message(data, RotorState)).due:
                 pipeline.process()
         pipeline.process()
         return time.process_time() - start
@@ -133,8 +152,9 @@ except KeyboardInterrupt:
 """
 
 
-def online(seconds: float, margin_period_s: float | None, domain_id: int) -> dict:
-    """``margin_period_s`` None: the bare subscriber instead of the monitor."""
+def online(seconds: float, margin_period_s: float | None, domain_id: int, *monitor_args: str) -> dict:
+    """``margin_period_s`` None: the bare subscriber instead of the monitor; ``monitor_args``: more
+    ``-p name:=value`` arguments of the monitor."""
     import rclpy
     from gr_stability_msgs.msg import LyapunovSpectrum
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -147,7 +167,8 @@ def online(seconds: float, margin_period_s: float | None, domain_id: int) -> dic
     if margin_period_s is None:
         monitor = subprocess.Popen([sys.executable, "-c", BARE_SUBSCRIBER], env=env)
     else:
-        monitor = start_node("gr_monitor", "gr_monitor_node", env, "-p", f"margin_period_s:={margin_period_s}")
+        monitor = start_node("gr_monitor", "gr_monitor_node", env, "-p", f"margin_period_s:={margin_period_s}",
+                             *monitor_args)
     sim = start_node("gr_sim", "gr_sim_node", env, "-p", "real_time:=true", "-p", "wait_for_subscribers:=1")
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id)
@@ -210,7 +231,8 @@ def main() -> int:
     print(f"Offline, {off['seconds']:g} s of a 1 kHz sanches2013 stream, no μ checks, CPU time of one core:\n")
     print("| path | CPU s | real-time factor | target |")
     print("|---|---|---|---|")
-    for name, key in (("node path: `append` per sample + `process`", "per_sample"),
+    for name, key in ((f"node path: serialized messages, {DEFAULT_INPUT_PERIOD_S * 1e3:g} ms per wake-up "
+                       "(`stage_serialized` + `process`)", "per_sample"),
                       ("  the same without the rate window (`id_rate_window_s: 0`)", "without_rate_window"),
                       ("batch path (`analyze-bag`): `ingest`", "batched"),
                       ("  identification alone (100-sample updates, estimate each)", "identification"),
@@ -223,10 +245,12 @@ def main() -> int:
     print(f"Online over DDS, sim in real time at 1 kHz, {args.online_seconds:g} s measured after a 12 s warm-up:\n")
     print("| μ checks | monitor CPU (share of one core) | μ worker process | LCE latency median / p95 / max (ms) | target |")
     print("|---|---|---|---|---|")
-    for label, margin_period, domain in (("off (`margin_period_s:=0`)", 0.0, 120),
-                                         (f"every {period:g} s (default)", period, 121),
-                                         ("reference: a bare rclpy subscriber (no monitor)", None, 122)):
-        on = online(args.online_seconds, margin_period, domain)
+    for label, margin_period, domain, extra in (
+            ("off (`margin_period_s:=0`)", 0.0, 87, ()),
+            (f"every {period:g} s (default)", period, 88, ()),
+            ("off, and a take at every arrival (`input_period_s:=0`)", 0.0, 89, ("-p", "input_period_s:=0.0")),
+            ("reference: a bare rclpy subscriber (no monitor)", None, 90, ())):
+        on = online(args.online_seconds, margin_period, domain, *extra)
         lat = on["latency"] * 1e3
         stats = (f"{np.median(lat):.1f} / {np.percentile(lat, 95):.1f} / {lat.max():.1f} ({lat.size} msgs)"
                  if lat.size else "no LCE messages")

@@ -6,7 +6,7 @@
 
 An MCAP file ends with a summary that indexes every chunk, so a writer keeps one chunk index entry
 (with its per-channel message-index offsets) in memory per chunk until the file is closed; the
-recorder closes a chunk at least every ``flush_interval_s`` (1 s: the crash-loss bound), so this
+recorder closes a chunk at least every ``flush_interval_s`` (2 s: the crash-loss bound), so this
 memory grows with the recording's length. This script feeds :class:`grstab.bag.BagWriter` the
 topic mix of ``bench/soak.py`` (``/gr/rotor_state`` at 1 kHz, ``/gr/stability/lce`` at 10 Hz,
 ``/gr/sim/truth`` at 4 Hz, ``/diagnostics`` and ``/gr/blade_health`` at 1 Hz; 120-byte payloads)

@@ -239,9 +239,7 @@ class _Run:
         arrays, index = decode_rotor_states([item.data for item in items])
         if arrays is not None:
             sec, nanosec = arrays.sec, arrays.nanosec
-            valid = (nanosec >= 0) & (nanosec < 1_000_000_000)
-            stamps = np.where(valid, sec + 1e-9 * nanosec, -1.0)  # as outputs.stamp_seconds, element-wise
-            rows = np.column_stack([stamps, arrays.azimuth, arrays.omega, arrays.measured()])
+            rows = np.column_stack([arrays.stamps_s, arrays.azimuth, arrays.omega, arrays.measured()])
             fits = arrays.lag_angle.shape[1] == self.n_blades
         for item, k in zip(items, index.tolist()):
             if k < 0:

@@ -7,7 +7,8 @@ stamps), so an offline run over recorded data gives the same reports as the node
 Flow per accepted sample (see ``docs/gr_monitor.md``):
 
 1. **Ingest**: each sample is validated in order. Rejected, with a counter per reason
-   (:data:`REJECT_REASONS`): arrays whose lengths do not match the rotor (``wrong_length``), any
+   (:data:`REJECT_REASONS`): a message whose bytes are not a RotorState (``undecodable``, counted
+   by the node, which receives them serialized), arrays whose lengths do not match the rotor (``wrong_length``), any
    non-finite value (``not_finite``), a magnitude above :data:`MAX_ABS_VALUE` (``implausible``),
    ``Omega`` outside ``[omega_min_fraction, omega_max_fraction] * omega_nominal``
    (``omega_out_of_range``), a stamp not later than the last accepted one
@@ -53,7 +54,7 @@ from .scheduling import (SCHEDULE_REASONS, CheckedMargin, DataTimeExecutor, Marg
                          MarginScheduler, SynchronousExecutor, UnstableNominal, check_margins, compute_margins,
                          margin_worker_init)
 
-REJECT_REASONS = ("wrong_length", "not_finite", "implausible", "bad_stamp", "azimuth_out_of_range", "omega_out_of_range",
+REJECT_REASONS = ("undecodable", "wrong_length", "not_finite", "implausible", "bad_stamp", "azimuth_out_of_range", "omega_out_of_range",
                   "outlier", "stamp_jump", "stamp_not_increasing")
 MAX_STAMP_S = 2**31 - 1  # builtin_interfaces/Time seconds are int32: the largest is a sentinel, not a time
 # Largest magnitude of any sample value (rad, m, their rates, SI) that is still a motion: a diverging
@@ -511,8 +512,7 @@ class MonitorPipeline:
                                                  for values in (lag_angle, lag_rate, lag_acceleration))
         if not (len(lag_angle) == len(lag_rate) == len(lag_acceleration) == n
                 and len(hub_displacement) == len(hub_velocity) == len(hub_acceleration) == 2):
-            staged = self._stage["stamps"][:self._staged]
-            self._reject("wrong_length", 1, float(np.fmax(self._last_stamp, np.nanmax(staged, initial=-math.inf))))
+            self._reject("wrong_length", 1, self._newest_stamp())
             return False
         i = self._staged
         st = self._stage
@@ -525,6 +525,27 @@ class MonitorPipeline:
             self._flush()
             return True
         return bool(stamp >= self._next_report - TIME_EPS)
+
+    def extend(self, batch: SampleBatch) -> bool:
+        """Stage a batch of samples (of this rotor's shape), as many calls of :meth:`append`.
+        Returns True when :meth:`process` is due (a report time is reached or the stage filled up
+        and was processed)."""
+        flushed, lo = False, 0
+        while lo < len(batch):
+            take = min(len(batch) - lo, STAGE_CAPACITY - self._staged)
+            for name, staged in self._stage.items():
+                staged[self._staged:self._staged + take] = getattr(batch, name)[lo:lo + take]
+            self._staged += take
+            lo += take
+            if self._staged == STAGE_CAPACITY:
+                self._flush()
+                flushed = True
+        return flushed or bool(len(batch) and batch.stamps[-1] >= self._next_report - TIME_EPS)
+
+    def reject_undecodable(self) -> None:
+        """Count a message whose bytes did not decode as a RotorState (dated with the newest stamp
+        seen, as every rejection outside validation)."""
+        self._reject("undecodable", 1, self._newest_stamp())
 
     def process(self) -> list:
         """Process the staged samples; returns the reports (LCE, health, margin, events) in time order."""
@@ -550,6 +571,11 @@ class MonitorPipeline:
         batch = SampleBatch(**{name: arr[:self._staged].copy() for name, arr in self._stage.items()})
         self._staged = 0
         self._run(batch)
+
+    def _newest_stamp(self) -> float:
+        """The newest stamp accepted or staged (s): what a rejection outside validation is dated with."""
+        staged = self._stage["stamps"][:self._staged]
+        return float(np.fmax(self._last_stamp, np.nanmax(staged, initial=-math.inf)))
 
     def _reject(self, reason: str, count: int, stamp: float) -> None:
         self.rejected[reason] += count

@@ -12,6 +12,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from gr_stability_msgs.msg import BladeHealth, LyapunovSpectrum, RotorState, StabilityMargin
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 
 from grstab.excitation import ExcitationSettings
 from grstab.presets import sanches2013
@@ -100,6 +101,12 @@ class MonitorHarness(DdsPeer):
                 wait_until(lambda: self.health_stamp() >= behind - 0.11, 10.0, interval=0.01)
 
 
+# serialized bytes that rclpy cannot deserialise as a RotorState: a truncated message, a string
+# length far past the end, three bytes (the monitor subscribes raw, so it sees and counts them)
+UNDECODABLE = (serialize_message(RotorState(lag_angle=[0.0] * 4, lag_rate=[0.0] * 4, lag_acceleration=[0.0] * 4))[:100],
+               b"\x00\x01\x00\x00" + b"\xff" * 40, b"abc")
+
+
 @pytest.fixture(scope="module")
 def recorded():
     """14 s of the nominal sanches2013 rotor as the sensors would see it (excited, noisy)."""
@@ -149,8 +156,8 @@ def test_stale_before_input_and_parameters_validated(monitor):
 
 
 def test_input_faults_counted_and_recovered(monitor, recorded):
-    """NaNs, wrong array lengths, a 2 s gap, a stamp jumping backwards, Omega = 0: the right
-    counters and levels, no crash, recovery when good data returns."""
+    """NaNs, wrong array lengths, bytes that are not a RotorState, a 2 s gap, a stamp jumping
+    backwards, Omega = 0: the right counters and levels, no crash, recovery when good data returns."""
     harness, proc, log = monitor
     s = recorded
     t, azimuth, omega, measured = s.time.copy(), s.azimuth.copy(), s.omega.copy(), s.measured.copy()
@@ -167,6 +174,8 @@ def test_input_faults_counted_and_recovered(monitor, recorded):
         harness.publish(t[part], azimuth[part], omega[part], measured[part], 4,
                         lag_length={j: 3 for j, i in enumerate(part) if i in lengths})
         if part[0] == index[0]:
+            for data in UNDECODABLE:
+                harness.state_pub.publish(data)
             assert wait_until(lambda: harness.level("input") == "WARN", 10.0), harness.level("input")
     print(f"published {index.size} samples in {time.monotonic() - start:.1f} s")
 
@@ -175,7 +184,7 @@ def test_input_faults_counted_and_recovered(monitor, recorded):
         return {} if status is None else {kv.key: kv.value for kv in status.values}
 
     expected = {"accepted": str(int(keep.sum()) - 23), "rejected_not_finite": "10", "rejected_omega_out_of_range": "5", "rejected_stamp_not_increasing": "1",
-                "rejected_wrong_length": "7", "gaps": "1"}
+                "rejected_wrong_length": "7", "rejected_undecodable": str(len(UNDECODABLE)), "gaps": "1"}
     assert wait_until(lambda: all(counts().get(k) == v for k, v in expected.items()), 10.0), counts()
     assert float(counts()["last_gap_s"]) == pytest.approx(2.001, abs=1e-6)
     lce = harness.get("lce")
@@ -188,6 +197,7 @@ def test_input_faults_counted_and_recovered(monitor, recorded):
     assert proc.poll() is None
     text = log.read_text()
     assert "input gap at t = 7.000 s" in text and "rejected" in text
+    assert "the last undecodable message: RMWError" in text
 
 
 @pytest.mark.parametrize("args, reason", [

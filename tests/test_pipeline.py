@@ -70,14 +70,31 @@ def test_clean_stream_reports_on_the_data_time_grid(stream):
     assert level(pipe, diagnostics.INPUT) == diagnostics.OK
 
 
-def test_append_path_equals_batch_path(stream):
-    part = stream.take(slice(0, 3000))
+def extend_all(pipe, batch, sizes):
+    """The node's path: staged in pieces of the given sizes (cycled), processed when due."""
+    reports, lo, k = [], 0, 0
+    while lo < len(batch):
+        hi = min(len(batch), lo + sizes[k % len(sizes)])
+        if pipe.extend(batch.take(slice(lo, hi))):
+            reports += pipe.process()
+        lo, k = hi, k + 1
+    return reports + pipe.process()
+
+
+@pytest.mark.parametrize("path", ["append", "extend"])
+def test_staged_paths_equal_batch_path(stream, path):
+    """append per sample (a deserialised message) and extend per piece (a bulk-decoded wake-up of
+    the node, pieces of 1 to 5000 samples: across report times and the stage's capacity) give the
+    reports of one ingest of the whole stream."""
+    part = stream.take(slice(0, 6000))
     batch = MonitorPipeline(ROTOR, SMALL).ingest(part)
-    appended = append_all(MonitorPipeline(ROTOR, SMALL), part)
-    assert [type(r) for r in batch] == [type(r) for r in appended]
-    for a, b in zip(of(batch, LceReport), of(appended, LceReport)):
+    staged = (append_all(MonitorPipeline(ROTOR, SMALL), part) if path == "append"
+              else extend_all(MonitorPipeline(ROTOR, SMALL), part, [1, 37, 250, 5000, 8]))
+    assert [type(r) for r in batch] == [type(r) for r in staged]
+    for a, b in zip(of(batch, LceReport), of(staged, LceReport)):
         assert a.stamp == b.stamp
         np.testing.assert_allclose(a.estimate.exponents, b.estimate.exponents, rtol=1e-12)
+    assert [r.stamp for r in of(batch, HealthReport)] == [r.stamp for r in of(staged, HealthReport)]
 
 
 def test_lce_matches_floquet_exponents():

@@ -164,16 +164,18 @@ def test_a_stop_while_behind_records_everything_already_delivered(tmp_path):
     assert [m.lag_angle[0] for m in seen["/gr/rotor_state"]["messages"]] == list(range(published["/gr/rotor_state"]))
 
 
-@pytest.mark.parametrize("extra_wait_s, domain", [(0.0, 32), (0.65, 34)])
-def test_sigkill_then_recover_loses_at_most_the_documented_time(tmp_path, extra_wait_s, domain):
-    """Killed at two phases of the 1 s flush cycle (the second just before a flush is due: the worst case)."""
+@pytest.mark.parametrize("phase, domain", [(0.0, 32), (0.65, 34)])
+def test_sigkill_then_recover_loses_at_most_the_documented_time(tmp_path, phase, domain):
+    """Killed at two phases of the flush cycle, three cycles in (the second just before a flush is
+    due: the worst case); ``phase`` is the fraction of DEFAULT_FLUSH_INTERVAL_S waited after that."""
     env = isolated_ros_env(domain)
     publisher, status = start_publisher(env, tmp_path, n_states=0, mode="forever")
     recorder, log = start_recorder(env, tmp_path, "discovery_period_s:=0.2")  # flushing at its defaults
+    three_cycles = round(3 * DEFAULT_FLUSH_INTERVAL_S / 0.01)  # messages, 10 ms apart
     try:
-        assert wait_until(lambda: read_status(status).get("counts", {}).get("/gr/rotor_state", 0) >= 300, 60.0), \
-            log.read_text()
-        time.sleep(extra_wait_s)
+        assert wait_until(lambda: read_status(status).get("counts", {}).get("/gr/rotor_state", 0) >= three_cycles,
+                          60.0), log.read_text()
+        time.sleep(phase * DEFAULT_FLUSH_INTERVAL_S)
         recorder.send_signal(signal.SIGKILL)
         killed_ns = time.time_ns()
         assert recorder.wait(10) == -signal.SIGKILL

@@ -60,3 +60,13 @@ def test_other_layouts_are_left_to_the_dynamic_decoder():
     assert index.tolist() == [0, -1, -1, -1, 1, 2]
     assert arrays.lag_angle.shape == (3, 4)
     assert decode_rotor_states([b"", b"\x00\x01\x00\x00"])[0] is None
+
+
+def test_every_truncation_is_left_to_the_dynamic_decoder():
+    """A message cut at any byte (found by tests/test_fuzz_ingest.py: a cut inside the alignment
+    before the first sequence count made the layout probe read past the end) is never decoded in
+    bulk, and nothing raises."""
+    data = encoder(ROTOR_STATE)(rotor_state(0))
+    for cut in range(len(data)):
+        assert RotorStateLayout.of(data[:cut]) is None, cut
+        assert decode_rotor_states([data[:cut], data])[1].tolist() == [-1, 0]

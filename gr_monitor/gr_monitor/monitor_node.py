@@ -43,11 +43,13 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 
 from grstab import outputs, pipeline
 from grstab.model import DAMPER_LAWS, RotorDescriptionError
 from grstab.pipeline import EventReport, MarginReport, MonitorConfig, MonitorPipeline, ParameterSpec, margin_worker_init
 from grstab.presets import load_rotor
+from grstab.rotor_state_input import stage_serialized
 from grstab.ros import node_main, params, topics
 
 DIAGNOSTICS_PERIOD_S = 1.0  # REP-107: about 1 Hz
@@ -123,8 +125,11 @@ NODE_PARAMETERS: tuple[ParameterSpec, ...] = (
                   read_only=True),
     ParameterSpec("margin_timeout_s", 120.0, "s", "Wall time after which a running mu check is abandoned (its "
                   "worker process restarted)", 1.0, 3600.0),
+    ParameterSpec("input_period_s", 0.1, "s", "Shortest wall time between two takes of the rotor-state input: "
+                  "samples that arrive meanwhile wait in the subscription and are processed together (fewer "
+                  "executor wake-ups, at most this much more latency); 0 = take at every arrival", 0.0, 0.25),
 )
-"""The node's own parameters (the rotor, the diagnostics' hardware_id, the worker's timeout)."""
+"""The node's own parameters (the rotor, the diagnostics' hardware_id, the worker's timeout, its input pacing)."""
 PARAMETERS = NODE_PARAMETERS + pipeline.PARAMETERS
 """Everything the node declares: its own parameters and the pipeline's (:data:`grstab.pipeline.PARAMETERS`)."""
 
@@ -172,7 +177,7 @@ class MonitorNode(Node):
         # rclpy's executor re-adds to its wait set for every message, which at 1 kHz costs more
         # CPU than the monitor's own work (bench/bench_monitor.py).
         self.state_sub = topics.subscription(
-            self, outputs.ROTOR_STATE, self._on_state,
+            self, outputs.ROTOR_STATE, self._on_state, raw=True,
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=steady)
@@ -180,6 +185,8 @@ class MonitorNode(Node):
         self._last_message = -math.inf  # time.monotonic() of the last message / accepted sample
         self._last_valid = -math.inf
         self._logged_rejections = 0
+        self._accepted = 0  # pipeline.accepted when last looked at
+        self._undecodable = ""  # why the last undecodable message did not decode
         self.get_logger().info(
             f"monitoring {rotor.name} ({rotor.n_blades} blades, {', '.join(sorted(set(rotor.damper_law)))} dampers): "
             f"LCE window {config.window_s:g} s, margin every {config.margin_period_s:g} s of data "
@@ -202,33 +209,41 @@ class MonitorNode(Node):
 
     # --- input ------------------------------------------------------------------------------
 
-    def _on_state(self, msg: RotorState) -> None:
-        """One executor wake-up: this sample and every other one already queued (the simulator
+    def _on_state(self, data: bytes) -> None:
+        """One executor wake-up: this message and every other one already queued (the simulator
         publishes in batches; taking them here instead of one wait-set round per sample keeps
         rclpy's executor overhead per batch, not per sample). At most MAX_SAMPLES_PER_WAKEUP, so
-        that timers and parameter services still get their turn when the input never pauses."""
-        self._ingest(msg)
-        for _ in range(MAX_SAMPLES_PER_WAKEUP - 1):
+        that timers and parameter services still get their turn when the input never pauses.
+        The subscription is raw: messages arrive serialized and those of one layout are decoded
+        together (:func:`grstab.rotor_state_input.stage_serialized`), at a fraction of the cost of
+        rclpy's deserialisation into a Python object per message; bytes that are not a
+        RotorState are counted (``rejected_undecodable``), not dropped unseen."""
+        woke = time.monotonic()
+        serialized = [data]
+        while len(serialized) < MAX_SAMPLES_PER_WAKEUP:
             with self.state_sub.handle:
-                taken = self.state_sub.handle.take_message(RotorState, False)
+                taken = self.state_sub.handle.take_message(RotorState, True)
             if taken is None:
-                return
-            self._ingest(taken[0])
-
-    def _ingest(self, msg: RotorState) -> None:
+                break
+            serialized.append(taken[0])
         self._last_message = time.monotonic()
-        stamp = outputs.stamp_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
-        if self.pipeline.append(stamp, msg.azimuth, msg.omega, msg.lag_angle, msg.lag_rate, msg.lag_acceleration,
-                                msg.hub_displacement, msg.hub_velocity, msg.hub_acceleration):
+        staged = stage_serialized(self.pipeline, serialized, lambda data: deserialize_message(data, RotorState))
+        self._undecodable = staged.undecodable_error or self._undecodable
+        if staged.due:
             self._process()
+        # Wait out the rest of input_period_s here (the input queues up in the subscription
+        # meanwhile): an rclpy executor wake-up costs about a millisecond of CPU, and a 1 kHz
+        # publisher would otherwise wake the node for every sample (bench/bench_monitor.py).
+        pause = woke + self.get_parameter("input_period_s").value - time.monotonic()
+        if pause > 0 and len(serialized) < MAX_SAMPLES_PER_WAKEUP:
+            time.sleep(pause)
 
     def _process(self) -> None:
         """Process the staged samples (at each report time, and on the steady poll timer so that
         the last samples before a pause are not held back) and publish what comes out."""
-        accepted = self.pipeline.accepted
         reports = self.pipeline.process()
-        if self.pipeline.accepted > accepted:
-            self._last_valid = time.monotonic()
+        if self.pipeline.accepted > self._accepted:
+            self._accepted, self._last_valid = self.pipeline.accepted, time.monotonic()
         self._publish(reports)
 
     # --- output -----------------------------------------------------------------------------
@@ -260,9 +275,10 @@ class MonitorNode(Node):
         rejected = sum(self.pipeline.rejected.values())
         if rejected > self._logged_rejections:
             counts = ", ".join(f"{k} {v}" for k, v in self.pipeline.rejected.items() if v)
+            why = f"; the last undecodable message: {self._undecodable}" if self._undecodable else ""
             self.get_logger().warning(f"rejected {rejected - self._logged_rejections} samples in the last second "
-                                      f"(in total: {counts})")
-            self._logged_rejections = rejected
+                                      f"(in total: {counts}){why}")
+            self._logged_rejections, self._undecodable = rejected, ""
 
     def close(self, code: int) -> int:
         self.worker.close()

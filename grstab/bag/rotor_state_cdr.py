@@ -50,9 +50,11 @@ class RotorStateArrays:
     frame_id: str = ""
 
     @property
-    def stamp_s(self) -> np.ndarray:
-        """Header stamps in s, shape (m,)."""
-        return self.sec + 1e-9 * self.nanosec
+    def stamps_s(self) -> np.ndarray:
+        """Header stamps in s, shape (m,); -1 (an invalid stamp, which the monitor rejects as
+        ``bad_stamp``) where ``nanosec`` is outside [0, 1e9), as :func:`grstab.outputs.stamp_seconds`."""
+        valid = (self.nanosec >= 0) & (self.nanosec < 1_000_000_000)
+        return np.where(valid, self.sec + 1e-9 * self.nanosec, -1.0)
 
     def measured(self) -> np.ndarray:
         """``[q, q', q'']`` with ``q = [hub x, y, lag 1..N]``, shape (m, 3 (N + 2)): the layout of
@@ -108,8 +110,10 @@ class RotorStateLayout:
         (frame_bytes,) = struct.unpack_from("<I", data, HEADER_BYTES + 8)
         if frame_bytes < 1 or HEADER_BYTES + 12 + frame_bytes + 20 > len(data):
             return None
-        probe = cls(frame_bytes, 0)
-        (n,) = struct.unpack_from("<I", data, probe.offsets["lag_angle_count"])
+        count_at = cls(frame_bytes, 0).offsets["lag_angle_count"]
+        if count_at + 4 > len(data):  # a message cut short inside the alignment before the first count
+            return None
+        (n,) = struct.unpack_from("<I", data, count_at)
         layout = cls(frame_bytes, n)
         return layout if layout.matches(data) else None
 

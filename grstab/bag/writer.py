@@ -39,8 +39,12 @@ LIBRARY = f"grstab-bag {importlib.metadata.version('grstab')}; {LIBRARY_IDENTIFI
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 DEFAULT_CHUNK_SIZE = 768 * 1024
 """Bytes of (uncompressed) records per chunk: the MCAP C++ writer's default, which rosbag2 uses."""
-DEFAULT_FLUSH_INTERVAL_S = 1.0
-"""A chunk whose oldest message is this old (log time) is written out even when not full."""
+DEFAULT_FLUSH_INTERVAL_S = 2.0
+"""A chunk whose oldest message is this old (log time) is written out even when not full. It bounds
+what a killed recorder loses, and it sets how many chunks a long recording has: the writer keeps
+an index entry of about 0.7 KiB per chunk in memory until the file is closed (0.021 MiB per minute
+at 2 s; ``bench/recorder_index_memory.py``). At the 1 kHz topic mix a 2 s chunk holds about 0.5 MB,
+near :data:`DEFAULT_CHUNK_SIZE`."""
 MESSAGE_OVERHEAD = 31 + 16
 """Bytes a message adds besides its payload: its Message record's fields (opcode, length, channel,
 sequence, two times) and its entry in the chunk's message index."""
