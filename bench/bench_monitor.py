@@ -3,8 +3,8 @@
     . ros2_ws/env.sh && python bench/bench_monitor.py [--seconds 60] [--online-seconds 20]
 
 1. Offline real-time factor of ingest + identification + sliding-window LCE (no μ checks) on a
-   1 kHz sanches2013 stream, one core: the sample-by-sample path the node takes
-   (``MonitorPipeline.append`` per sample, ``process`` when due) and the batch path of
+   1 kHz sanches2013 stream, one core: the path the node takes (serialized messages, one wake-up
+   per ``input_period_s``: ``stage_serialized``, ``process`` when due) and the batch path of
    ``grstab analyze-bag`` (``ingest``), with the share of the identification and the LCE.
 2. Online: ``gr_sim_node`` in real time at 1 kHz and ``gr_monitor_node`` over DDS (isolated
    domains 87-90): the monitor's CPU share of one core from /proc (utime + stime over the measured
@@ -86,7 +86,7 @@ def offline(seconds: float) -> dict:
         pipeline.process()
         return time.process_time() - start
 
-    per_sample = node_path(config)
+    node_path_s = node_path(config)
     # what the longer rate window (early warning on slow drifts) costs, in the same run
     without_rate_window = node_path(dataclasses.replace(config, id_rate_window_s=0.0))
 
@@ -118,7 +118,7 @@ def offline(seconds: float) -> dict:
         lce.push_many(jacobian(rotor, states, batch.azimuth[sel], batch.omega[sel, None]), np.full(sel.size, k / RATE_HZ))
         lce.estimate()
     lce_s = time.process_time() - start
-    return {"seconds": seconds, "per_sample": per_sample, "without_rate_window": without_rate_window,
+    return {"seconds": seconds, "node_path": node_path_s, "without_rate_window": without_rate_window,
             "batched": batched, "identification": identification, "lce": lce_s}
 
 
@@ -232,12 +232,12 @@ def main() -> int:
     print("| path | CPU s | real-time factor | target |")
     print("|---|---|---|---|")
     for name, key in ((f"node path: serialized messages, {DEFAULT_INPUT_PERIOD_S * 1e3:g} ms per wake-up "
-                       "(`stage_serialized` + `process`)", "per_sample"),
+                       "(`stage_serialized` + `process`)", "node_path"),
                       ("  the same without the rate window (`id_rate_window_s: 0`)", "without_rate_window"),
                       ("batch path (`analyze-bag`): `ingest`", "batched"),
                       ("  identification alone (100-sample updates, estimate each)", "identification"),
                       ("  LCE alone (Jacobians + economy QR, every 2nd sample)", "lce")):
-        target = ">= 50x" if key in ("per_sample", "batched") else ""
+        target = ">= 50x" if key in ("node_path", "batched") else ""
         print(f"| {name} | {off[key]:.2f} | {off['seconds'] / off[key]:.0f}x | {target} |")
     mu_s, period = margin_duration()
     print(f"\nμ check at defaults (n_h 30, foh, stiffness + damping of 4 blades, Floquet checks): "

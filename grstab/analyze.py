@@ -236,14 +236,21 @@ class _Run:
         and take each one in order; a message of another layout goes through the schema's decoder."""
         if not items:
             return
-        arrays, index = decode_rotor_states([item.data for item in items])
+        arrays, index = decode_rotor_states([item.data for item in items], self.n_blades)
         if arrays is not None:
             sec, nanosec = arrays.sec, arrays.nanosec
             rows = np.column_stack([arrays.stamps_s, arrays.azimuth, arrays.omega, arrays.measured()])
             fits = arrays.lag_angle.shape[1] == self.n_blades
         for item, k in zip(items, index.tolist()):
             if k < 0:
-                msg = self._decode(item.data)
+                try:
+                    msg = self._decode(item.data)
+                except BagError:  # bytes that are not a RotorState: counted, as the node counts them
+                    self._flush()
+                    self.pending.append((item, None, None))
+                    self._flush()
+                    self.pipeline.reject_undecodable()
+                    continue
                 fields = self._fields(msg)
                 self._sample(item, fields, (msg.header.stamp.sec, msg.header.stamp.nanosec))
                 continue

@@ -6,9 +6,11 @@ stamps), so an offline run over recorded data gives the same reports as the node
 
 Flow per accepted sample (see ``docs/gr_monitor.md``):
 
-1. **Ingest**: each sample is validated in order. Rejected, with a counter per reason
-   (:data:`REJECT_REASONS`): a message whose bytes are not a RotorState (``undecodable``, counted
-   by the node, which receives them serialized), arrays whose lengths do not match the rotor (``wrong_length``), any
+1. **Ingest** (:mod:`grstab.ingest`: samples wait in a :class:`SampleStage` until a report is
+   due, then a :class:`SampleValidator` judges them): each sample is validated in order. Rejected,
+   with a counter per reason (:data:`REJECT_REASONS`): a message whose bytes are not a RotorState
+   (``undecodable``, counted by the node, which receives them serialized), arrays whose lengths do
+   not match the rotor (``wrong_length``), any
    non-finite value (``not_finite``), a magnitude above :data:`MAX_ABS_VALUE` (``implausible``),
    ``Omega`` outside ``[omega_min_fraction, omega_max_fraction] * omega_nominal``
    (``omega_out_of_range``), a stamp not later than the last accepted one
@@ -43,10 +45,11 @@ from . import diagnostics
 from .changepoint import ChangeDetector
 from .diagnostics import Status, Thresholds
 from .divergence import GrowthMonitor
-from .estimate import ChannelReconstruction, checkable_values
+from .estimate import ChannelReconstruction
 from .forecast import MarginForecast, forecast, has_significant_change, trajectory_check
 from .identify import IdentificationResult, SlidingWindowIdentifier
-from .ingest import ResidualOutlierTest
+from .ingest import (MAX_ABS_VALUE, MAX_STAMP_S, REJECT_REASONS, STAGE_CAPACITY, SampleBatch,  # noqa: F401 (re-exported)
+                     SampleStage, SampleValidator)
 from .lce import METHODS as LCE_METHODS
 from .lce import SlidingWindowLCE, WindowEstimate, rotor_state_scale
 from .model import Rotor, jacobian
@@ -54,16 +57,8 @@ from .scheduling import (SCHEDULE_REASONS, CheckedMargin, DataTimeExecutor, Marg
                          MarginScheduler, SynchronousExecutor, UnstableNominal, check_margins, compute_margins,
                          margin_worker_init)
 
-REJECT_REASONS = ("undecodable", "wrong_length", "not_finite", "implausible", "bad_stamp", "azimuth_out_of_range", "omega_out_of_range",
-                  "outlier", "stamp_jump", "stamp_not_increasing")
-MAX_STAMP_S = 2**31 - 1  # builtin_interfaces/Time seconds are int32: the largest is a sentinel, not a time
-# Largest magnitude of any sample value (rad, m, their rates, SI) that is still a motion: a diverging
-# rotor's samples are evidence, not bad input; beyond this the identification's sums of squares
-# could overflow (1e100^2 * 1e5 samples stays far below 1.8e308).
-MAX_ABS_VALUE = 1e100
 DISCRETIZATIONS = ("foh", "zoh", "tustin")
 TIME_EPS = 1e-9  # s: stamps this close to a report time count as on it (float rounding of k * period)
-STAGE_CAPACITY = 4096  # samples staged between process() calls before they are processed anyway
 
 
 # --- parameters ------------------------------------------------------------------------------
@@ -368,38 +363,6 @@ class InputStats:
     last_fault: str
 
 
-@dataclass(frozen=True)
-class SampleBatch:
-    """``m`` rotor-state samples as arrays: ``stamps`` (m,) s, ``azimuth`` (m,) rad, ``omega``
-    (m,) rad/s, ``q, qd, qdd`` (m, N+2): ``[x, y, phi_1..phi_N]`` in m and rad and their rates."""
-
-    stamps: np.ndarray
-    azimuth: np.ndarray
-    omega: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
-
-    def __len__(self) -> int:
-        return self.stamps.shape[0]
-
-    @classmethod
-    def from_measured(cls, stamps, azimuth, omega, measured) -> "SampleBatch":
-        """From a measurement matrix ``measured`` (m, 3 (N+2)) ``[q, q', q'']`` (the layout of
-        :class:`grstab.simulate.SimulatorSamples`)."""
-        measured = np.asarray(measured, dtype=float)
-        n = measured.shape[1] // 3
-        return cls(np.asarray(stamps, dtype=float), np.asarray(azimuth, dtype=float), np.asarray(omega, dtype=float),
-                   measured[:, :n], measured[:, n:2 * n], measured[:, 2 * n:])
-
-    @classmethod
-    def concat(cls, *batches: "SampleBatch") -> "SampleBatch":
-        return cls(*(np.concatenate([getattr(b, f.name) for b in batches]) for f in dataclasses.fields(cls)))
-
-    def take(self, index) -> "SampleBatch":
-        return SampleBatch(*(getattr(self, f.name)[index] for f in dataclasses.fields(self)))
-
-
 # --- the pipeline ----------------------------------------------------------------------------
 
 class MonitorPipeline:
@@ -418,11 +381,8 @@ class MonitorPipeline:
         self.rotor = rotor
         self.config = config
         self.executor = margin_executor if margin_executor is not None else SynchronousExecutor()
-        n_dof = rotor.n_dof
-        self._stage = {name: np.empty((STAGE_CAPACITY,) + shape) for name, shape in
-                       (("stamps", ()), ("azimuth", ()), ("omega", ()), ("q", (n_dof,)), ("qd", (n_dof,)),
-                        ("qdd", (n_dof,)))}
-        self._staged = 0
+        self.stage = SampleStage(rotor.n_dof)
+        self.validator = SampleValidator(rotor, config)
         self._out: list = []  # reports not yet handed out, in time order
         self.rejected = dict.fromkeys(REJECT_REASONS, 0)
         self.accepted = 0
@@ -441,11 +401,8 @@ class MonitorPipeline:
         self._fault_pending = False
         self._last_fault = "none"
         self._rate_hz = math.nan
-        self._back_run = 0
-        self._back_last = -math.inf
         self._margin_future = None
         self._margin_meta = None
-        self._held = None  # a sample whose stamp jumped ahead, waiting for the next one (_drop_stamp_jumps)
         self._generation = 0  # bumped by a time reset: checks started before it are discarded
         self._last_omega = math.nan
         self._clear_stream()
@@ -468,7 +425,7 @@ class MonitorPipeline:
         self.blade_hold = diagnostics.BladeWarnHold(self.rotor.n_blades)
         self.detector = ChangeDetector(threshold=cfg.change_threshold, prior_std=cfg.id_prior_std)
         self.growth = GrowthMonitor(min_rate=cfg.thresholds.lce_error)
-        self.outliers = ResidualOutlierTest(self.rotor, accept_after=cfg.reset_after_samples)
+        self.validator.reset_stream()
         self.reconstruction = ChannelReconstruction(self.rotor, cfg.sample_rate_hz, prefilter_always=cfg.id_input != "auto",
                                                     sensor_delay_s=cfg.sensor_delay_s)
         self.latest_growth = None
@@ -497,7 +454,7 @@ class MonitorPipeline:
         self.scheduler.min_spacing_s = config.margin_min_spacing_s
         self.scheduler.event_sigma = config.margin_event_sigma
         self.growth.min_rate = config.thresholds.lce_error  # as in _clear_stream
-        self.outliers.accept_after = config.reset_after_samples
+        self.validator.reconfigure(config)
         self.config = config
 
     # -- ingest -----------------------------------------------------------------------------
@@ -514,14 +471,10 @@ class MonitorPipeline:
                 and len(hub_displacement) == len(hub_velocity) == len(hub_acceleration) == 2):
             self._reject("wrong_length", 1, self._newest_stamp())
             return False
-        i = self._staged
-        st = self._stage
-        st["stamps"][i], st["azimuth"][i], st["omega"][i] = stamp, azimuth, omega
-        st["q"][i, :2], st["q"][i, 2:] = hub_displacement, lag_angle
-        st["qd"][i, :2], st["qd"][i, 2:] = hub_velocity, lag_rate
-        st["qdd"][i, :2], st["qdd"][i, 2:] = hub_acceleration, lag_acceleration
-        self._staged += 1
-        if self._staged == STAGE_CAPACITY:
+        self.stage.put(stamp=stamp, azimuth=azimuth, omega=omega, hub_displacement=hub_displacement,
+                       lag_angle=lag_angle, hub_velocity=hub_velocity, lag_rate=lag_rate,
+                       hub_acceleration=hub_acceleration, lag_acceleration=lag_acceleration)
+        if self.stage.full:
             self._flush()
             return True
         return bool(stamp >= self._next_report - TIME_EPS)
@@ -532,15 +485,11 @@ class MonitorPipeline:
         and was processed)."""
         flushed, lo = False, 0
         while lo < len(batch):
-            take = min(len(batch) - lo, STAGE_CAPACITY - self._staged)
-            for name, staged in self._stage.items():
-                staged[self._staged:self._staged + take] = getattr(batch, name)[lo:lo + take]
-            self._staged += take
-            lo += take
-            if self._staged == STAGE_CAPACITY:
+            lo = self.stage.put_batch(batch, lo)
+            if self.stage.full:
                 self._flush()
                 flushed = True
-        return flushed or bool(len(batch) and batch.stamps[-1] >= self._next_report - TIME_EPS)
+        return flushed or bool(np.nanmax(batch.stamps, initial=-math.inf) >= self._next_report - TIME_EPS)
 
     def reject_undecodable(self) -> None:
         """Count a message whose bytes did not decode as a RotorState (dated with the newest stamp
@@ -566,16 +515,13 @@ class MonitorPipeline:
         return reports
 
     def _flush(self) -> None:
-        if self._staged == 0:
-            return
-        batch = SampleBatch(**{name: arr[:self._staged].copy() for name, arr in self._stage.items()})
-        self._staged = 0
-        self._run(batch)
+        batch = self.stage.drain()
+        if batch is not None:
+            self._run(batch)
 
     def _newest_stamp(self) -> float:
         """The newest stamp accepted or staged (s): what a rejection outside validation is dated with."""
-        staged = self._stage["stamps"][:self._staged]
-        return float(np.fmax(self._last_stamp, np.nanmax(staged, initial=-math.inf)))
+        return float(np.fmax(self._last_stamp, self.stage.newest_stamp()))
 
     def _reject(self, reason: str, count: int, stamp: float) -> None:
         self.rejected[reason] += count
@@ -588,77 +534,10 @@ class MonitorPipeline:
         self._last_fault_stamp = stamp
         self._fault_pending = stamp == -math.inf
 
-    def _validate(self, batch: SampleBatch) -> tuple[np.ndarray, list[int]]:
-        """Accepted sample indices (ascending) and the indices at which a time reset happens."""
-        values = np.column_stack([batch.stamps, batch.azimuth, batch.omega, checkable_values(batch.q, batch.qd, batch.qdd)])
-        finite = np.all(np.isfinite(values), axis=1)
-        plausible = np.all(np.abs(np.where(np.isfinite(values), values, 0.0))[:, 1:] <= MAX_ABS_VALUE, axis=1)
-        stamp_ok = (batch.stamps >= 0.0) & (batch.stamps < MAX_STAMP_S)
-        azimuth_ok = (batch.azimuth >= 0.0) & (batch.azimuth < 2.0 * math.pi)
-        w0 = self.rotor.omega_nominal
-        in_range = (batch.omega >= self.config.omega_min_fraction * w0) & (batch.omega <= self.config.omega_max_fraction * w0)
-        valid = finite & plausible & stamp_ok & azimuth_ok & in_range
-        # newest valid stamp up to each sample: the data time a fault there is dated with
-        seen = np.maximum.accumulate(np.r_[self._last_stamp, np.where(valid, batch.stamps, -math.inf)])[1:]
-        faults = sorted((int(np.flatnonzero(bad)[-1]), reason, int(bad.sum())) for reason, bad in
-                        (("not_finite", ~finite), ("implausible", finite & ~plausible),
-                         ("bad_stamp", finite & plausible & ~stamp_ok),
-                         ("azimuth_out_of_range", finite & plausible & stamp_ok & ~azimuth_ok),
-                         ("omega_out_of_range", finite & plausible & stamp_ok & azimuth_ok & ~in_range)) if bad.any())
-        for last, reason, count in faults:
-            self._reject(reason, count, float(seen[last]))
-        candidates = np.flatnonzero(valid)
-        if candidates.size:
-            outlier = self.outliers.outliers(batch.azimuth[candidates], batch.omega[candidates], batch.q[candidates],
-                                             batch.qd[candidates], batch.qdd[candidates])
-            if outlier.any():
-                self._reject("outlier", int(outlier.sum()), float(seen[candidates[np.flatnonzero(outlier)[-1]]]))
-                candidates = candidates[~outlier]
-        candidates = self._drop_stamp_jumps(batch, candidates, seen)
-        stamps = batch.stamps[candidates]
-        if stamps.size == 0 or (stamps[0] > self._last_stamp and np.all(np.diff(stamps) > 0.0)):
-            self._back_run = 0
-            return candidates, []
-        accepted, resets, last = [], [], self._last_stamp
-        for i, t in zip(candidates, stamps):
-            if t > last:
-                accepted.append(i)
-                last, self._back_run = t, 0
-                continue
-            self._back_run = self._back_run + 1 if (self._back_run and t > self._back_last) else 1
-            self._back_last = t
-            if self._back_run >= self.config.reset_after_samples:
-                resets.append(i)
-                accepted.append(i)
-                last, self._back_run = t, 0
-            else:
-                self._reject("stamp_not_increasing", 1, last)
-        return np.asarray(accepted, dtype=int), resets
-
-    def _drop_stamp_jumps(self, batch: SampleBatch, candidates: np.ndarray, seen: np.ndarray) -> np.ndarray:
-        """An isolated stamp far ahead (a forward jump past ``gap_s`` after which the stream comes
-        back between the stamps around it) is one bad sample, not a gap followed by a stream of
-        backwards stamps: it is dropped (``stamp_jump``). A jump at the end of the batch waits for
-        the next sample to tell (it is held and processed with the next batch)."""
-        stamps = batch.stamps[candidates]
-        if stamps.size == 0:
-            return candidates
-        prev = np.r_[self._last_stamp, stamps[:-1]]
-        jumps = np.flatnonzero((stamps - prev > self.config.gap_s) & np.isfinite(prev))
-        if jumps.size == 0:
-            return candidates
-        drop = [j for j in jumps if j + 1 < stamps.size and prev[j] < stamps[j + 1] < stamps[j]]
-        if drop:
-            self._reject("stamp_jump", len(drop), float(seen[candidates[drop[-1]]]))
-        if jumps[-1] == stamps.size - 1:
-            self._held = batch.take(candidates[-1:])
-            drop.append(stamps.size - 1)
-        return np.delete(candidates, drop)
-
     def _run(self, batch: SampleBatch) -> None:
-        if self._held is not None:
-            batch, self._held = SampleBatch.concat(self._held, batch), None
-        accepted, resets = self._validate(batch)
+        batch, accepted, resets, faults = self.validator.validate(batch, self._last_stamp)
+        for reason, count, stamp in faults:
+            self._reject(reason, count, stamp)
         reset_at = set(np.searchsorted(accepted, resets).tolist())
         bounds = sorted(reset_at | {0, len(accepted)})
         for lo, hi in zip(bounds[:-1], bounds[1:]):
@@ -926,7 +805,7 @@ class MonitorPipeline:
     @property
     def held(self) -> int:
         """Samples held back, not yet accepted or rejected (a stamp jump waiting for the next sample)."""
-        return 0 if self._held is None else len(self._held)
+        return self.validator.held
 
     @property
     def data_time(self) -> float:

@@ -16,7 +16,8 @@ from typing import Callable
 
 from .bag.rotor_state_cdr import decode_rotor_states
 from .outputs import stamp_seconds
-from .pipeline import MonitorPipeline, SampleBatch
+from .ingest import SampleBatch
+from .pipeline import MonitorPipeline
 
 
 @dataclass(frozen=True)
@@ -35,16 +36,15 @@ def stage_serialized(pipeline: MonitorPipeline, serialized: list[bytes],
     ``deserialize(data)`` decodes one message into an object with the RotorState fields; any
     exception it raises marks the message undecodable.
     """
-    arrays, rows = decode_rotor_states(serialized)
-    if arrays is None or arrays.lag_angle.shape[1] != pipeline.rotor.n_blades:
-        rows[:] = -1  # nothing decoded in bulk, or not this rotor's blade count: one by one
-    due, error, bulk = False, "", []  # bulk: rows of ``arrays`` not yet staged, in order
+    arrays, rows = decode_rotor_states(serialized, pipeline.rotor.n_blades)
+    if arrays is not None:
+        decoded = SampleBatch.from_measured(arrays.stamps_s, arrays.azimuth, arrays.omega, arrays.measured())
+    due, error, bulk = False, "", []  # bulk: rows of ``decoded`` not yet staged, in order
 
     def stage_bulk() -> bool:
         if not bulk:
             return False
-        batch = SampleBatch.from_measured(arrays.stamps_s[bulk], arrays.azimuth[bulk], arrays.omega[bulk],
-                                          arrays.measured()[bulk])
+        batch = decoded.take(bulk)
         bulk.clear()
         return pipeline.extend(batch)
 

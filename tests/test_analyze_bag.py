@@ -34,10 +34,11 @@ NO_MARGIN = ["--window-s", "1", "--id-window-s", "1", "--margin-period-s", "0"]
 TIMING_KEYS = ("compute_time", "margin_stiffness_compute_time_s", "margin_damping_compute_time_s")
 
 
-def write_sim_bag(path, seconds, *, truth=True, jump=None, short_rows=()):
+def write_sim_bag(path, seconds, *, truth=True, jump=None, short_rows=(), garbage_rows=()):
     """A bag of ``seconds`` of the nominal rotor at 1 kHz (truth at 10 Hz). ``jump=(t, s)``: stamps
     (and log times) from sim time ``t`` on are ``s`` later (a gap); rows ``short_rows`` (0-based
-    sample indices) lack the last blade's lag angle."""
+    sample indices) lack the last blade's lag angle; rows ``garbage_rows`` are bytes that are not a
+    RotorState (what a raw recorder stores from a broken publisher)."""
     sim = RotorSimulator(ROTOR, 1e-3, excitation=ExcitationSettings(force_std=2000.0),
                          noise_std={"lag_acceleration": 1e-2, "lag_rate": 1e-4}, seed=7)
     slices = channel_slices(ROTOR.n_blades)
@@ -59,7 +60,10 @@ def write_sim_bag(path, seconds, *, truth=True, jump=None, short_rows=()):
                        **{name: s.measured[i, where] for name, where in slices.items()}}
                 if index in short_rows:
                     msg["lag_angle"] = msg["lag_angle"][:-1]
-                writer.write_message(ROTOR_STATE, msg, round(t * 1e9))
+                if index in garbage_rows:
+                    writer.write(ROTOR_STATE, b"\x00\x01\x00\x00" + b"\xff" * (1 + index % 50), round(t * 1e9))
+                else:
+                    writer.write_message(ROTOR_STATE, msg, round(t * 1e9))
                 index += 1
     return path
 
@@ -277,6 +281,20 @@ def test_wrong_length_samples_are_rejected_and_counted(tmp_path, capsys):
     assert (summary["analysis"]["accepted"], summary["analysis"]["rejected"]) == (1497, 3)
     final = read_plain(tmp_path / "short_analysis")[DIAGNOSTICS][-1][1]["status"][-1]
     assert final["level"] == diagnostics.WARN and {"key": "rejected_wrong_length", "value": "3"} in final["values"]
+
+
+def test_undecodable_samples_are_counted_as_the_node_counts_them(tmp_path, capsys):
+    """Bytes that are not a RotorState: counted (rejected_undecodable), copied into the output bag
+    as they are, and the rest analysed (the node counts them the same way: tests/test_monitor_node.py)."""
+    bag = write_sim_bag(tmp_path / "garbage", 1.5, truth=False, garbage_rows={10, 500, 501})
+    assert main(["analyze-bag", str(bag), "--preset", "sanches2013", "--json", *NO_MARGIN]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert (summary["analysis"]["accepted"], summary["analysis"]["rejected"]) == (1497, 3)
+    with BagReader(tmp_path / "garbage_analysis") as reader:
+        final = plain(list(reader.messages([DIAGNOSTICS]))[-1].message)["status"][-1]
+        copied = [m.data for m in reader.messages([ROTOR_STATE], decode=False)]
+    assert {"key": "rejected_undecodable", "value": "3"} in final["values"]
+    assert len(copied) == 1500 and sum(data.startswith(b"\x00\x01\x00\x00\xff") for data in copied) == 3
 
 
 def test_gap_goes_stale_then_diagnostics_resume_with_the_data(tmp_path, capsys):

@@ -152,6 +152,12 @@ def test_stale_before_input_and_parameters_validated(monitor):
     assert not out_of_range.successful
     read_only, = harness.set_parameters(window_s=5.0)
     assert not read_only.successful and "read-only" in read_only.reason
+    too_slow, = harness.set_parameters(input_period_s=1.0)  # outside the descriptor's range
+    assert not too_slow.successful
+    longer, = harness.set_parameters(input_period_s=0.25)  # at most half of this fixture's stale_timeout_s (1.5 s)
+    assert longer.successful
+    too_short, = harness.set_parameters(stale_timeout_s=0.4)
+    assert not too_short.successful and "input_period_s: must be at most half of stale_timeout_s" in too_short.reason
     assert proc.poll() is None
 
 
@@ -204,6 +210,7 @@ def test_input_faults_counted_and_recovered(monitor, recorded):
     (["-p", "window_s:=0.1"], "window_s"),
     (["-p", "preset:=no_such_rotor"], "preset: rotor: 'no_such_rotor' is neither a preset"),
     (["-p", "omega_min_fraction:=3.0"], "omega_min_fraction: must be below omega_max_fraction"),
+    (["-p", "stale_timeout_s:=0.15"], "input_period_s: must be at most half of stale_timeout_s (0.15 s), got 0.1"),
 ])
 def test_invalid_start_parameters_exit_with_the_reason(tmp_path, args, reason):
     log = tmp_path / "monitor.log"

@@ -10,6 +10,7 @@ import pytest
 from grstab import diagnostics
 from grstab.excitation import ExcitationSettings
 from grstab.floquet import floquet_exponents, monodromy
+from grstab.ingest import SampleStage
 from grstab.pipeline import (PARAMETERS, CheckedMargin, EventReport, HealthReport, LceReport, MarginReport,
                              MonitorConfig, MonitorPipeline, SampleBatch)
 from grstab.presets import sanches2013
@@ -51,6 +52,26 @@ def append_all(pipe, batch, lag_angle=None):
             reports += pipe.process()
     assert n == 6
     return reports + pipe.process()
+
+
+def test_sample_stage_fills_to_capacity_and_drains_in_order(stream):
+    stage = SampleStage(ROTOR.n_dof, capacity=100)
+    assert stage.drain() is None and stage.newest_stamp() == -math.inf
+    part = stream.take(slice(0, 130))
+    assert stage.put_batch(part, 10) == 110 and stage.full  # 100 of the 120 offered fit
+    drained = stage.drain()
+    assert len(stage) == 0 and not stage.full
+    np.testing.assert_array_equal(drained.stamps, part.stamps[10:110])
+    np.testing.assert_array_equal(drained.qdd, part.qdd[10:110])
+    stage.put(stamp=part.stamps[120], azimuth=part.azimuth[120], omega=part.omega[120],
+              hub_displacement=part.q[120, :2], lag_angle=part.q[120, 2:], hub_velocity=part.qd[120, :2],
+              lag_rate=part.qd[120, 2:], hub_acceleration=part.qdd[120, :2], lag_acceleration=part.qdd[120, 2:])
+    assert stage.newest_stamp() == part.stamps[120]
+    again = stage.drain()
+    np.testing.assert_array_equal(again.q, part.q[120:121])
+    kept = drained.stamps.copy()
+    assert stage.put_batch(stream.take(slice(200, 300))) == 100
+    np.testing.assert_array_equal(drained.stamps, kept)  # a drained batch is a copy: the buffer is reused
 
 
 def level(pipe, name):
@@ -271,7 +292,7 @@ def test_config_round_trip_and_read_only():
                                          thresholds=dataclasses.replace(config.thresholds, lce_error=0.2)))
     assert pipe.config.n_h == 20
     # run-time settings reach every part that uses them, not only the config
-    assert pipe.growth.min_rate == 0.2 and pipe.outliers.accept_after == 50
+    assert pipe.growth.min_rate == 0.2 and pipe.validator.outliers.accept_after == 50
     with pytest.raises(ValueError, match="window_s: read-only"):
         pipe.reconfigure(dataclasses.replace(config, window_s=5.0))
     with pytest.raises(ValueError, match="lce_exponents"):

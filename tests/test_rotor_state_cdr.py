@@ -70,3 +70,13 @@ def test_every_truncation_is_left_to_the_dynamic_decoder():
     for cut in range(len(data)):
         assert RotorStateLayout.of(data[:cut]) is None, cut
         assert decode_rotor_states([data[:cut], data])[1].tolist() == [-1, 0]
+
+
+def test_the_rotors_blade_count_decides_the_layout():
+    """A stray message of another blade count at the head of a batch does not send the rest of the
+    batch to the dynamic decoder when the rotor's blade count is given."""
+    encode = encoder(ROTOR_STATE)
+    datas = [encode(rotor_state(0, blades=3))] + [encode(rotor_state(i)) for i in range(1, 4)]
+    assert decode_rotor_states(datas)[1].tolist() == [0, -1, -1, -1]  # the first layout found
+    arrays, index = decode_rotor_states(datas, n_blades=4)
+    assert index.tolist() == [-1, 0, 1, 2] and arrays.lag_angle.shape == (3, 4)

@@ -127,11 +127,20 @@ NODE_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "worker process restarted)", 1.0, 3600.0),
     ParameterSpec("input_period_s", 0.1, "s", "Shortest wall time between two takes of the rotor-state input: "
                   "samples that arrive meanwhile wait in the subscription and are processed together (fewer "
-                  "executor wake-ups, at most this much more latency); 0 = take at every arrival", 0.0, 0.25),
+                  "executor wake-ups; reports leave up to about this much later); 0 = no wait between takes; "
+                  "at most half of stale_timeout_s", 0.0, 0.25),
 )
 """The node's own parameters (the rotor, the diagnostics' hardware_id, the worker's timeout, its input pacing)."""
 PARAMETERS = NODE_PARAMETERS + pipeline.PARAMETERS
 """Everything the node declares: its own parameters and the pipeline's (:data:`grstab.pipeline.PARAMETERS`)."""
+
+
+def check_input_period(input_period_s: float, config: MonitorConfig) -> None:
+    """ValueError unless ``input_period_s`` is at most half of ``stale_timeout_s``: the input is
+    taken once per period, so the age of the newest message reaches a period between two takes."""
+    if 2.0 * input_period_s > config.thresholds.stale_timeout_s:
+        raise ValueError(f"input_period_s: must be at most half of stale_timeout_s "
+                         f"({config.thresholds.stale_timeout_s:g} s), got {input_period_s:g}")
 
 
 def default_hardware_id(namespace: str, rotor_name: str) -> str:
@@ -160,6 +169,7 @@ class MonitorNode(Node):
         except RotorDescriptionError as exc:
             raise ValueError(f"preset: {exc}") from None
         config = MonitorConfig.from_parameters({s.name: self.get_parameter(s.name).value for s in pipeline.PARAMETERS})
+        check_input_period(self.get_parameter("input_period_s").value, config)
         self.hardware_id = self.get_parameter("hardware_id").value or default_hardware_id(self.get_namespace(),
                                                                                           rotor.name)
         self.node_name = self.get_fully_qualified_name()
@@ -201,6 +211,7 @@ class MonitorNode(Node):
                                                           self.pipeline.config.parameters()}}
         try:
             config = MonitorConfig.from_parameters(values)
+            check_input_period(changes.get("input_period_s", self.get_parameter("input_period_s").value), config)
             self.pipeline.reconfigure(config)
         except ValueError as exc:
             self.get_logger().warning(f"rejected parameter change: {exc}")
@@ -213,12 +224,13 @@ class MonitorNode(Node):
         """One executor wake-up: this message and every other one already queued (the simulator
         publishes in batches; taking them here instead of one wait-set round per sample keeps
         rclpy's executor overhead per batch, not per sample). At most MAX_SAMPLES_PER_WAKEUP, so
-        that timers and parameter services still get their turn when the input never pauses.
+        that a backlog is worked off in pieces. Between two wake-ups the callback waits out
+        ``input_period_s``: timers and parameter services wait up to that long too.
         The subscription is raw: messages arrive serialized and those of one layout are decoded
         together (:func:`grstab.rotor_state_input.stage_serialized`), at a fraction of the cost of
         rclpy's deserialisation into a Python object per message; bytes that are not a
         RotorState are counted (``rejected_undecodable``), not dropped unseen."""
-        woke = time.monotonic()
+        woke_s = time.monotonic()
         serialized = [data]
         while len(serialized) < MAX_SAMPLES_PER_WAKEUP:
             with self.state_sub.handle:
@@ -234,9 +246,9 @@ class MonitorNode(Node):
         # Wait out the rest of input_period_s here (the input queues up in the subscription
         # meanwhile): an rclpy executor wake-up costs about a millisecond of CPU, and a 1 kHz
         # publisher would otherwise wake the node for every sample (bench/bench_monitor.py).
-        pause = woke + self.get_parameter("input_period_s").value - time.monotonic()
-        if pause > 0 and len(serialized) < MAX_SAMPLES_PER_WAKEUP:
-            time.sleep(pause)
+        pause_s = woke_s + self.get_parameter("input_period_s").value - time.monotonic()
+        if pause_s > 0 and len(serialized) < MAX_SAMPLES_PER_WAKEUP:
+            time.sleep(pause_s)
 
     def _process(self) -> None:
         """Process the staged samples (at each report time, and on the steady poll timer so that

@@ -8,7 +8,7 @@ aligned to its size relative to the payload after the 4-byte encapsulation heade
 instead of ``m`` calls of ``mcap_ros2``'s dynamic decoder (about 70 us each).
 
 :func:`decode_rotor_states` takes a list of serialized messages, decodes the runs of messages that
-share the first one's layout in bulk and reports which did not (``None`` rows), for the caller to
+share the first one's layout in bulk and reports which did not (row -1), for the caller to
 decode those with the schema's dynamic decoder. ``tests/test_rotor_state_cdr.py`` checks every
 message of the sample bags against ``mcap_ros2``'s decoder.
 """
@@ -58,7 +58,7 @@ class RotorStateArrays:
 
     def measured(self) -> np.ndarray:
         """``[q, q', q'']`` with ``q = [hub x, y, lag 1..N]``, shape (m, 3 (N + 2)): the layout of
-        :meth:`grstab.pipeline.SampleBatch.from_measured`. An empty per-blade sequence is an absent
+        :meth:`grstab.ingest.SampleBatch.from_measured`. An empty per-blade sequence is an absent
         channel (docs/sensors.md): NaN, as the pipeline stages it, never zeros."""
         n = max(self.lag_angle.shape[1], self.lag_rate.shape[1], self.lag_acceleration.shape[1])
         lag_angle, lag_rate, lag_acceleration = (
@@ -189,15 +189,18 @@ class RotorStateLayout:
         return [row.tobytes() for row in block]
 
 
-def decode_rotor_states(datas: list[bytes]) -> tuple[RotorStateArrays | None, np.ndarray]:
-    """Decode the messages of ``datas`` that have the layout of the first decodable one.
+def decode_rotor_states(datas: list[bytes], n_blades: int | None = None) -> tuple[RotorStateArrays | None, np.ndarray]:
+    """Decode the messages of ``datas`` that have the layout of the first decodable one (with
+    ``n_blades`` per-blade values when given: a stray message of another blade count does not decide
+    the layout for the others).
 
     Returns ``(arrays, index)``: ``arrays`` holds the decoded messages in order (None when no
     message has a fixed layout) and ``index`` (len(datas),) int gives each message's row in
     ``arrays``, or -1 for a message of another layout (to be decoded one by one).
     """
     index = np.full(len(datas), -1, dtype=np.int64)
-    layout = next((lay for lay in map(RotorStateLayout.of, datas) if lay is not None), None)
+    layout = next((lay for lay in map(RotorStateLayout.of, datas)
+                   if lay is not None and (n_blades is None or lay.n_blades == n_blades)), None)
     if layout is None:
         return None, index
     size = layout.size
