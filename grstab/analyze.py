@@ -240,15 +240,12 @@ class _Run:
         if arrays is not None:
             sec, nanosec = arrays.sec, arrays.nanosec
             rows = np.column_stack([arrays.stamps_s, arrays.azimuth, arrays.omega, arrays.measured()])
-            fits = arrays.lag_angle.shape[1] == self.n_blades
         for item, k in zip(items, index.tolist()):
             if k < 0:
                 try:
                     msg = self._decode(item.data)
                 except BagError:  # bytes that are not a RotorState: counted, as the node counts them
-                    self._flush()
-                    self.pending.append((item, None, None))
-                    self._flush()
+                    self._write_alone(item)
                     self.pipeline.reject_undecodable()
                     continue
                 fields = self._fields(msg)
@@ -258,7 +255,7 @@ class _Run:
             fields = (float(row[0]), row[1], row[2], arrays.lag_angle[k], arrays.lag_rate[k],
                       arrays.lag_acceleration[k], arrays.hub_displacement[k], arrays.hub_velocity[k],
                       arrays.hub_acceleration[k])
-            self._sample(item, fields, (int(sec[k]), int(nanosec[k])), row if fits else None)
+            self._sample(item, fields, (int(sec[k]), int(nanosec[k])), row)
 
     def _fields(self, msg) -> tuple:
         """The sample's values in the order of :meth:`MonitorPipeline.append`."""
@@ -296,9 +293,7 @@ class _Run:
         lag_rate, lag_acc = (values if len(values) else [math.nan] * n for values in (lag_rate, lag_acc))
         if row is None and not (len(lag) == len(lag_rate) == len(lag_acc) == n
                                 and len(hub) == len(hub_rate) == len(hub_acc) == 2):
-            self._flush()
-            self.pending.append((item, None, None))
-            self._flush()
+            self._write_alone(item)
             self.pipeline.append(*fields)  # rejected (wrong_length) and counted by the pipeline
             return
         if row is None:  # the measurement layout [q, q', q''] of SampleBatch.from_measured, q = [hub x, y, lag 1..N]
@@ -307,6 +302,13 @@ class _Run:
         self.rows += 1
         if self.rows >= STAGE_CAPACITY:
             self._flush()
+
+    def _write_alone(self, item) -> None:
+        """Write a rotor-state message the pipeline rejects before staging, after the samples
+        before it, so that the output stays in log-time order."""
+        self._flush()
+        self.pending.append((item, None, None))
+        self._flush()
 
     def _ticks_before(self, stamp: float, log_ns: int) -> None:
         """Diagnostics at every tick up to ``stamp`` (the samples before each one processed first)."""
