@@ -1,6 +1,6 @@
 """Detection quality of the monitor at its defaults: alarm lead time, step detection, false alarms.
 
-    . ros2_ws/env.sh && python bench/detection.py [--family quick|full] [--nominal-minutes 20] [--jobs 2]
+    . ros2_ws/env.sh && python bench/detection.py [--family quick|full] [--nominal-minutes 20] [--jobs 2] [--sensors typical]
 
 Every scenario is simulated offline (:class:`grstab.simulate.RotorSimulator` with the simulator's
 default excitation, noise and initial lag) and fed to the same :class:`grstab.pipeline.MonitorPipeline`
@@ -23,7 +23,13 @@ node's diagnostics rate.
 - **Nominal**: long runs of both presets, several seeds: every stability or blade WARN/ERROR is a
   false alarm (counted per hour of data).
 
-Writes ``docs/detection.md`` (tables; the machine is noted) and ``out/bench/detection.json``.
+``--sensors``: the simulator's sensor preset (docs/sensors.md; default ``ideal``, the simulator's
+default noise) and the monitor at its defaults plus the settings that preset's instrumentation
+asks for (:func:`grstab.sensors.monitor_settings`: on ``typical`` and ``minimal`` identification
+from the lag angles, the anti-alias filter's delay compensated).
+
+Writes ``docs/detection.md`` (``docs/detection-<preset>.md`` for another preset; tables, the
+machine noted) and ``out/bench/detection.json`` (``detection-<preset>.json``).
 """
 from __future__ import annotations
 
@@ -36,7 +42,7 @@ import pathlib
 import re
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / "bench")]
@@ -50,6 +56,7 @@ from grstab.aging import Constant, Drift, Step, blade_deviations  # noqa: E402
 from grstab.pipeline import MonitorConfig, MonitorPipeline, SampleBatch  # noqa: E402
 from grstab.presets import preset  # noqa: E402
 from grstab.scheduling import DataTimeExecutor  # noqa: E402
+from grstab.sensors import PRESETS, monitor_settings  # noqa: E402
 from grstab.simulate import DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, RotorSimulator  # noqa: E402
 
 RATES = (0.0005, 0.001, 0.0025, 0.005, 0.01, 0.02)  # relative per s: 0.05 to 2 %/s
@@ -75,6 +82,7 @@ class Scenario:
     onset_s: float  # true onset (s), nan: none
     damper_law: str = "linear"
     cl_ratio: float = 1.0
+    sensors: str = "ideal"  # sensor preset (grstab.sensors)
 
     @property
     def label(self) -> str:
@@ -217,17 +225,18 @@ def simulate(scn: Scenario) -> dict:
     stiffness, damping = aging_of(scn, rotor.n_blades)
     state0 = np.zeros(rotor.n_states)
     state0[2] = DEFAULT_INITIAL_LAG_RAD
+    noise = {"noise_std": DEFAULT_NOISE_STD} if scn.sensors == "ideal" else {"sensors": scn.sensors}
     sim = RotorSimulator(rotor, 1e-3, stiffness_aging=stiffness, damping_aging=damping, excitation=DEFAULT_EXCITATION,
-                         noise_std=DEFAULT_NOISE_STD, seed=scn.seed, initial_state=state0)
+                         seed=scn.seed, initial_state=state0, **noise)
     pipeline = None
     executor = DataTimeExecutor(lambda: pipeline.data_time)
-    pipeline = MonitorPipeline(rotor, MonitorConfig(), margin_executor=executor)
+    pipeline = MonitorPipeline(rotor, MonitorConfig(**monitor_settings(scn.sensors)), margin_executor=executor)
     chunk = int(round(LEVEL_PERIOD_S * 1000))
     rows = []
     wall = time.perf_counter()
     for _ in range(int(round(scn.duration_s / LEVEL_PERIOD_S))):
         s = sim.step(chunk)
-        pipeline.ingest(SampleBatch.from_measured(s.time, s.azimuth, s.omega, s.measured))
+        pipeline.ingest(SampleBatch.from_measured(s.time, s.measured_azimuth, s.measured_omega, s.measured))
         statuses = pipeline.statuses()
         stability = statuses[0]
         values = dict(stability.values)
@@ -302,7 +311,16 @@ def marginal(r: dict) -> bool:
     return abs(drift_rate(r)) * (r["onset_s"] - DRIFT_START_S) >= 0.99
 
 
-def summarise(results: list[dict], left_out: list[str], args, wall_s: float) -> str:
+def setting_text(sensors: str) -> str:
+    """What the monitor and the simulator ran with, for a summary's header."""
+    if sensors == "ideal":
+        return "`MonitorConfig()` defaults (what `ros2 run` gets) on the simulator's default excitation and noise"
+    extra = ", ".join(f"`{k}: {v:g}`" if isinstance(v, float) else f"`{k}: {v}`" for k, v in monitor_settings(sensors).items())
+    return (f"`MonitorConfig()` defaults with what the `{sensors}` sensors ask for ({extra}: "
+            f"[sensors.md](sensors.md)) on the simulator's default excitation, measured by the `{sensors}` sensor preset")
+
+
+def summarise(results: list[dict], left_out: list[str], args, wall_s: float, sensors: str = "ideal") -> str:
     all_drifts = [r for r in results if r["kind"] == "drift"]
     drifts = [r for r in all_drifts if not marginal(r)]
     left_out = left_out + [f"{r['label']} seed {r['seed']}: marginal (onset only with the property gone; "
@@ -319,11 +337,12 @@ def summarise(results: list[dict], left_out: list[str], args, wall_s: float) -> 
     hours = sum(r["data_s"] for r in nominal) / 3600.0
     false = sum(r["false_alarms"] for r in nominal)
     lines = [
-        "# Detection quality at the defaults",
+        "# Detection quality at the defaults" + ("" if sensors == "ideal" else f", `{sensors}` sensors"),
         "",
-        "Generated by `python bench/detection.py " + " ".join(args) + "` (part of `make bench`); "
+        "Generated by `python bench/detection.py " + " ".join(args) + "`"
+        + (" (part of `make bench`)" if sensors == "ideal" else "") + "; "
         f"{machine_info()}; {fmt(wall_s / 60)} min of wall time. Every scenario runs the monitor pipeline at "
-        "`MonitorConfig()` defaults (what `ros2 run` gets) on the simulator's default excitation and noise, with the "
+        + setting_text(sensors) + ", with the "
         "μ checks' latency modelled in data time (a check's CPU time: the node's μ worker on a core of its own); levels are read once per second of data, as the node publishes "
         "them. The onset is the accurate Floquet onset of the true aged rotor. How the level is decided: "
         "[gr_monitor.md](gr_monitor.md#how-the-stability-level-is-decided).",
@@ -447,12 +466,16 @@ def main(argv=None) -> int:
                         help="quick: rates 0.05, 0.25, 1, 2 %%/s, seed 1 for the drifts; full: every rate and seed")
     parser.add_argument("--nominal-minutes", type=float, default=20.0, help="length of each nominal run (6 runs)")
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--output", default=str(ROOT / "docs" / "detection.md"))
+    parser.add_argument("--sensors", default="ideal", choices=sorted(PRESETS), help="sensor preset (docs/sensors.md)")
+    parser.add_argument("--output", default="", help="default docs/detection.md (docs/detection-<preset>.md for "
+                        "another preset than ideal)")
     parser.add_argument("--from-json", default="", help="only summarise the results of an earlier run "
                         "(out/bench/detection.json) again")
     parser.add_argument("--from-log", default="", help="summarise the per-scenario lines of a run's log (a run "
                         "stopped before its end: the scenarios it finished)")
     args = parser.parse_args(argv)
+    suffix = "" if args.sensors == "ideal" else f"-{args.sensors}"
+    args.output = args.output or str(ROOT / "docs" / f"detection{suffix}.md")
     start = time.perf_counter()
     if args.from_log:
         text = summarise_log(pathlib.Path(args.from_log).read_text(), args)
@@ -464,8 +487,10 @@ def main(argv=None) -> int:
         if isinstance(saved, list):  # written before the run's settings were saved with it
             saved = {"family": args.family, "nominal_minutes": args.nominal_minutes, "wall_s": math.nan,
                      "left_out": drift_family(RATES if args.family == "full" else QUICK_RATES)[1], "results": saved}
+        sensors = saved.get("sensors", "ideal")
         flags = ["--family", saved["family"], "--nominal-minutes", f"{saved['nominal_minutes']:g}"]
-        text = summarise(saved["results"], saved["left_out"], flags, saved["wall_s"])
+        flags += ["--sensors", sensors] if sensors != "ideal" else []
+        text = summarise(saved["results"], saved["left_out"], flags, saved["wall_s"], sensors)
         pathlib.Path(args.output).write_text(text)
         print(text)
         return 0
@@ -473,6 +498,7 @@ def main(argv=None) -> int:
     if args.family == "quick":
         drifts = [s for s in drifts if s.seed == SEEDS[0]]
     scenarios = drifts + step_family() + limit_cycle_family() + nominal_family(args.nominal_minutes)
+    scenarios = [replace(s, sensors=args.sensors) for s in scenarios]
     scenarios.sort(key=lambda s: -s.duration_s)  # longest first: the pool finishes together
     print(f"{len(scenarios)} scenarios, {sum(s.duration_s for s in scenarios) / 3600:.2f} h of data", flush=True)
     results = []
@@ -483,13 +509,14 @@ def main(argv=None) -> int:
                   f"error {fmt(result['first_error_s'])} onset {fmt(result['onset_s'])} ({result['seconds']:.0f} s)",
                   flush=True)
     flags = ["--family", args.family, "--nominal-minutes", f"{args.nominal_minutes:g}"]
+    flags += ["--sensors", args.sensors] if args.sensors != "ideal" else []
     wall_s = time.perf_counter() - start
     out = ROOT / "out" / "bench"
     out.mkdir(parents=True, exist_ok=True)
-    (out / "detection.json").write_text(json.dumps(
-        {"family": args.family, "nominal_minutes": args.nominal_minutes, "wall_s": wall_s, "left_out": left_out,
-         "results": results}, indent=1, default=str))
-    text = summarise(results, left_out, flags, wall_s)
+    (out / f"detection{suffix}.json").write_text(json.dumps(
+        {"family": args.family, "nominal_minutes": args.nominal_minutes, "sensors": args.sensors, "wall_s": wall_s,
+         "left_out": left_out, "results": results}, indent=1, default=str))
+    text = summarise(results, left_out, flags, wall_s, args.sensors)
     pathlib.Path(args.output).write_text(text)
     print(text)
     return 0

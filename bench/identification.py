@@ -42,8 +42,9 @@ DT = 1e-3
 CONFIG = MonitorConfig()  # the monitor's identification defaults
 
 
-def run_seed(rotor, sensors_name: str, seed: int, window_s: float, inputs: tuple[str, ...], zeta_f: float = 0.2):
-    """One run: per input, (estimates (2, N), reported sigmas (2, N)); the bounds (2, N) per kind."""
+def simulate_identifiers(rotor, sensors_name: str, seed: int, window_s: float, inputs: tuple[str, ...],
+                         zeta_f: float = 0.2):
+    """One run's identifiers, per input (fed as the monitor feeds them), and its simulator samples."""
     sensors = PRESETS[sensors_name]
     reconstructions = {name: ChannelReconstruction(rotor, 1.0 / DT, zeta_f=zeta_f, prefilter_always=name == "lag_angle",
                                                    sensor_delay_s=sensors.anti_alias_delay_s(DT)) for name in inputs}
@@ -66,6 +67,13 @@ def run_seed(rotor, sensors_name: str, seed: int, window_s: float, inputs: tuple
             ident = used.identification
             if ident is not None and len(ident):
                 identifiers[name].update(ident.stamps, ident.azimuth, ident.omega, ident.q, ident.qd, ident.qdd)
+    return identifiers, truth
+
+
+def run_seed(rotor, sensors_name: str, seed: int, window_s: float, inputs: tuple[str, ...], zeta_f: float = 0.2):
+    """One run: per input, (estimates (2, N), reported sigmas (2, N)); the bounds (2, N) per kind."""
+    sensors = PRESETS[sensors_name]
+    identifiers, truth = simulate_identifiers(rotor, sensors_name, seed, window_s, inputs, zeta_f)
     results = {}
     for name, identifier in identifiers.items():
         est = identifier.estimate()

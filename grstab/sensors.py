@@ -170,6 +170,18 @@ def preset(name: str) -> SensorModel:
         raise SensorError(f"sensors: unknown preset {name!r}; known: {sorted(PRESETS)}") from None
 
 
+def monitor_settings(name: str, sample_interval_s: float = 1e-3) -> dict:
+    """Monitor parameters (names of :class:`grstab.pipeline.MonitorConfig`) that the sensor preset
+    ``name`` asks for, on top of the defaults: on realistic sensors identification from the lag
+    angles (``id_input``: their measured rates and accelerations are biased and noisy) with the
+    anti-alias filter's group delay at ``sample_interval_s`` compensated (``sensor_delay_s``);
+    nothing for ``ideal``."""
+    model = preset(name)
+    if name == "ideal":
+        return {}
+    return {"id_input": "lag_angle", "sensor_delay_s": model.anti_alias_delay_s(sample_interval_s)}
+
+
 # --- faults ----------------------------------------------------------------------------------
 
 @dataclass(frozen=True)

@@ -64,14 +64,18 @@ def _rk4(deriv, state: np.ndarray, dt: float, k1: np.ndarray | None = None) -> n
 
 
 def rk4_step(rotor: Rotor, state: np.ndarray, t: float, dt: float, speed: SpeedProfile,
-             force=(0.0, 0.0)) -> np.ndarray:
-    """One RK4 step of ``s' = f(s, t)`` from ``t`` to ``t + dt`` with the hub force held constant."""
+             force=(0.0, 0.0), force_end=None) -> np.ndarray:
+    """One RK4 step of ``s' = f(s, t)`` from ``t`` to ``t + dt``; the hub force (N) goes linearly
+    from ``force`` at ``t`` to ``force_end`` at ``t + dt`` (``None``: held at ``force``)."""
     n = rotor.n_dof
     taus = (t, t + 0.5 * dt, t + dt)
+    start = np.asarray(force, dtype=float)
+    end = start if force_end is None else np.asarray(force_end, dtype=float)
+    forces = (start, 0.5 * (start + end), end)
 
     def deriv(s, stage):
         tau = taus[stage]
-        return np.concatenate([s[n:], accelerations(rotor, s, speed.azimuth(tau), speed.omega(tau), force)])
+        return np.concatenate([s[n:], accelerations(rotor, s, speed.azimuth(tau), speed.omega(tau), forces[stage])])
 
     return _rk4(deriv, state, dt)
 
@@ -80,21 +84,25 @@ def integrate(rotor: Rotor, state0, speed: SpeedProfile, duration: float, dt: fl
               substeps: int = 1, force=None, t0: float = 0.0):
     """Integrate from ``t0`` for ``duration`` s, sampling every ``dt`` s.
 
-    ``force``: ``None`` (no excitation) or an array ``(n_samples, 2)`` of hub forces in N, held
-    over each sample interval. Returns ``(t, states)``, shapes ``(m+1,)`` and ``(m+1, 2n)``,
-    including the initial state.
+    ``force``: ``None`` (no excitation) or an array ``(m + 1, 2)`` of hub forces in N at the
+    ``m + 1`` sample times, linear in between (as :class:`RotorSimulator` makes it). Returns
+    ``(t, states)``, shapes ``(m+1,)`` and ``(m+1, 2n)``, including the initial state.
     """
     n_samples = int(round(duration / dt))
     states = np.empty((n_samples + 1, rotor.n_states))
     states[0] = np.asarray(state0, dtype=float)
+    if force is None:
+        force = np.zeros((n_samples + 1, 2))
+    force = np.asarray(force, dtype=float)
+    if force.shape != (n_samples + 1, 2):
+        raise ValueError(f"force: expected shape ({n_samples + 1}, 2), got {force.shape}")
     h = dt / substeps
-    t = t0
     s = states[0]
     for i in range(n_samples):
-        f = (0.0, 0.0) if force is None else force[i]
         for j in range(substeps):
-            s = rk4_step(rotor, s, t + j * h, h, speed, f)
-        t = t0 + (i + 1) * dt
+            fraction = np.array([j, j + 1]) / substeps
+            f0, f1 = (force[i] + fr * (force[i + 1] - force[i]) for fr in fraction)
+            s = rk4_step(rotor, s, t0 + i * dt + j * h, h, speed, f0, f1)
         states[i + 1] = s
     return t0 + dt * np.arange(n_samples + 1), states
 
@@ -146,8 +154,9 @@ def noise_std_vector(n_blades: int, channel_std: dict[str, float]) -> np.ndarray
 class SimulatorSamples:
     """``m`` consecutive samples of the simulated rotor (N blades, n = N + 2).
 
-    Sample ``i`` is the state at ``time[i]``; force and aging are held over the interval that
-    starts there, and ``acceleration[i]`` is ``q''`` at ``time[i]`` with that force and aging.
+    Sample ``i`` is the state at ``time[i]``; the hub force is linear between its values at the
+    samples, aging is held over the interval that starts there, and ``acceleration[i]`` is
+    ``q''`` at ``time[i]`` with that force and aging.
     """
 
     time: np.ndarray  # (m,) s
@@ -226,6 +235,7 @@ class RotorSimulator:
             raise ValueError(f"initial_state: expected shape ({rotor.n_states},), got {state.shape}")
         self.state = state
         self._index = 0
+        self._force_ahead = None  # (1, 2) hub force at the next sample, N (drawn one sample ahead)
 
     @property
     def time(self) -> float:
@@ -253,23 +263,32 @@ class RotorSimulator:
         """Advance ``m`` samples; returns them (starting with the current state)."""
         n, dt, h = self.rotor.n_dof, self.dt, self.dt / self.substeps
         t = (self._index + np.arange(m)) * dt
-        force = self.excitation.next(m)
+        # The force is linear between samples (its value at the next sample is drawn one sample
+        # ahead): a held force would make the hub acceleration jump at every sample, which no
+        # real accelerometer shows and which biases identification from filtered signals.
+        ahead = self.excitation.next(m + (self._force_ahead is None))
+        if self._force_ahead is not None:
+            ahead = np.vstack([self._force_ahead, ahead])
+        force, self._force_ahead = ahead[:-1], ahead[-1:]
         dk = blade_deviations(self.stiffness_aging, t)
         dc = blade_deviations(self.damping_aging, t)
         # stage times of every RK4 step: (sample, substep, start/mid/end)
-        taus = t[:, None, None] + h * (np.arange(self.substeps)[:, None] + np.array([0.0, 0.5, 1.0]))
+        stage_fraction = (np.arange(self.substeps)[:, None] + np.array([0.0, 0.5, 1.0])) / self.substeps
+        taus = t[:, None, None] + dt * stage_fraction
+        stage_force = (force[:, None, None, :] + stage_fraction[None, :, :, None]
+                       * (ahead[1:] - force)[:, None, None, :]).tolist()
         psi, omega = self.speed.azimuth(taus).tolist(), self.speed.omega(taus).tolist()
         states = np.empty((m, 2 * n))
         acc = np.empty((m, n))
         s = self.state
         accelerate = self._dynamics.accelerations
         for i in range(m):
-            f, dk_i, dc_i = force[i], dk[i], dc[i]
+            dk_i, dc_i = dk[i], dc[i]
             for j in range(self.substeps):
-                psi_j, omega_j = psi[i][j], omega[i][j]
+                psi_j, omega_j, f_j = psi[i][j], omega[i][j], stage_force[i][j]
 
                 def deriv(x, stage):
-                    return np.concatenate([x[n:], accelerate(x, psi_j[stage], omega_j[stage], f, dk_i, dc_i)])
+                    return np.concatenate([x[n:], accelerate(x, psi_j[stage], omega_j[stage], f_j[stage], dk_i, dc_i)])
 
                 k1 = deriv(s, 0)
                 if j == 0:

@@ -97,11 +97,14 @@ def test_append_stages_empty_arrays_as_absent():
 
 
 def test_prefilter_is_exact_on_noise_free_data():
-    """Ideal sensors without noise: the prefiltered blade equations hold (deviations to 1e-3)."""
+    """Ideal sensors without noise, the rotor set moving from rest by the hub force: the
+    prefiltered blade equations hold to the prefilter's discretisation (deviations to 1e-4 and
+    5e-4). It fails with the hub force held between samples (the simulator up to 60e611f), whose
+    hub acceleration jumped at every sample: dC is then off by more than 5e-4. A large initial
+    lag is left out on purpose: its free response starts the filters with a transient that the
+    settling time damps to 1e-3, not to this tolerance (3e-4 in dK from an initial 0.01 rad)."""
     sensors = PRESETS["ideal"].with_noise_std({c: 0.0 for c in PRESETS["ideal"].channels})
-    state0 = np.zeros(ROTOR.n_states)
-    state0[2] = 0.01
-    sim = RotorSimulator(ROTOR, DT, excitation=DEFAULT_EXCITATION, sensors=sensors, seed=1, initial_state=state0,
+    sim = RotorSimulator(ROTOR, DT, excitation=DEFAULT_EXCITATION, sensors=sensors, seed=1,
                          stiffness_aging=parse_blade_profiles(["0.05", "0", "-0.05", "0"], 4),
                          damping_aging=parse_blade_profiles(["0", "-0.3", "0", "0.2"], 4))
     out = sim.step(8000)
@@ -114,8 +117,8 @@ def test_prefilter_is_exact_on_noise_free_data():
     result = identifier.estimate()
     print(f"noise-free prefilter error: dK {np.abs(result.stiffness_deviation - [0.05, 0, -0.05, 0]).max():.1e}, "
           f"dC {np.abs(result.damping_deviation - [0, -0.3, 0, 0.2]).max():.1e}")
-    assert np.allclose(result.stiffness_deviation, [0.05, 0, -0.05, 0], atol=1e-3)
-    assert np.allclose(result.damping_deviation, [0, -0.3, 0, 0.2], atol=1e-2)
+    assert np.allclose(result.stiffness_deviation, [0.05, 0, -0.05, 0], atol=1e-4)
+    assert np.allclose(result.damping_deviation, [0, -0.3, 0, 0.2], atol=5e-4)
     assert len(ident) < len(batch) / 9, "decimated"
 
 

@@ -195,9 +195,9 @@ def sensor_parameters(sensors: str | None) -> tuple[dict, dict]:
     delay compensated (``sensor_delay_s``). None or ``ideal``: nothing (the defaults)."""
     if sensors in (None, "ideal"):
         return {}, {}
-    from grstab.sensors import preset
+    from grstab.sensors import monitor_settings
 
-    return {"sensors": sensors}, {"id_input": "lag_angle", "sensor_delay_s": preset(sensors).anti_alias_delay_s(1e-3)}
+    return {"sensors": sensors}, monitor_settings(sensors)
 
 
 def run(name: str, bag_dir: pathlib.Path, domain_id: int = 87, time_scale: float | None = None,
