@@ -145,9 +145,11 @@ def rclpy_wake_callbacks() -> int:
                and "spin_once_until_future_complete" in getattr(o, "__qualname__", ""))
 
 
-def settled_heap_blocks(reads: int = 5, interval_s: float = 0.05) -> int:
-    """Python heap blocks while another thread runs: the least of a few reads, so that samples a
-    catching-up simulator holds in flight at one instant are not counted as kept (a leak stays)."""
+def settled_heap_blocks(reads: int = 20, interval_s: float = 0.05) -> int:
+    """Python heap blocks while another thread runs: the least of reads over a second, so that
+    samples a catching-up simulator holds in flight at one instant are not counted as kept (a
+    leak stays). On a loaded machine five reads over 0.25 s all saw a batch in flight: 0.56
+    blocks per sample more, against the 0.1 allowed."""
     counts = []
     for _ in range(reads):
         gc.collect()
@@ -177,9 +179,10 @@ def test_spinning_until_finished_keeps_nothing_per_wake_up():
         spinner.start()
         assert wait_until(lambda: node.sim.time >= 2.0, 60.0, 0.1), "the simulator did not start"
         callbacks0, blocks0, samples0 = rclpy_wake_callbacks(), settled_heap_blocks(), published(node)
-        assert wait_until(lambda: node.sim.time >= 8.0, 60.0, 0.1)
-        callbacks, blocks, samples = rclpy_wake_callbacks(), settled_heap_blocks(), published(node)
-        assert not node.finished.done()
+        assert wait_until(lambda: node.sim.time >= 7.0, 60.0, 0.1)
+        callbacks = rclpy_wake_callbacks()
+        assert not node.finished.done()  # measured while the spinner still waits (settling reads take 1 s)
+        blocks, samples = settled_heap_blocks(), published(node)
         samples -= samples0
         assert callbacks - callbacks0 <= 1, f"{callbacks - callbacks0} wake-up callbacks more after {samples} samples"
         assert blocks - blocks0 < 0.1 * samples, f"{blocks - blocks0} Python heap blocks more after {samples} samples"
