@@ -37,6 +37,21 @@ give exactly the filtered term in :meth:`grstab.identify.BladeEquations.regressi
   samples are then close to uncorrelated, which the identifier's covariance assumes (a 1 kHz
   stream of low-passed errors would make it report sigmas three times too small).
 
+**Measured lag rates and accelerations are fused with the angle** before the prefilter, where
+they are there (:class:`LagAngleFusion`): near the lag frequency, where the identification's
+information is, ``phi' / (j omega_f)`` and ``phi'' / (j omega_f)^2`` are further measurements of
+the angle. With the band-pass ``B(s) = 2 zeta_f omega_f s / (s^2 + 2 zeta_f omega_f s +
+omega_f^2)`` (1 at ``omega_f``) the differences ``d_j = B^j (x_j / s^j) - B^j phi`` of the
+derivative channels ``x_1 = phi'``, ``x_2 = phi''`` hold only noise (the true parts cancel), so
+``phi + sum_j k_j d_j`` is the true angle plus noise for any weights (``B^j / s^j`` has no
+integrator: a channel's bias is a constant, removed by the prefilter's high-pass). Near
+``omega_f`` its noise is ``(1 - sum k_j) n_phi + sum k_j n_j / (j omega_f)^j``, least for weights
+in proportion to the inverse noise densities ``N_phi``, ``N_j / omega_f^(2 j)``. The densities are
+estimated from the channels themselves: their variance above ``NOISE_BAND_HZ`` (far above the
+rotor's motion; every channel passes the same anti-alias filter, so the ratios hold), averaged
+since the last reset. A channel that disagrees with the angle (``d_j`` with more than
+``FUSION_GATE`` times the variance the densities predict: a stuck or wrong sensor) is not fused.
+
 Discretisation: the bilinear transform of each of ``F, s F, s^2 F`` (a linear map, so the
 prefiltered equation holds with the filters' own discretisation error, ``(omega T)^2 / 12``
 relative, 1e-5 at the lag frequency). After a reset (start, gap, a change of the measured
@@ -68,6 +83,8 @@ NEEDED_FOR_IDENTIFICATION = ("lag_angle", "hub_acceleration")
 MAY_BE_ABSENT = ("hub_displacement", "hub_velocity", "lag_rate", "lag_acceleration")
 """Channels a sample may lack; a NaN lag angle or hub acceleration is a bad sample (``not_finite``)."""
 DIFFERENTIATOR_HZ = 20.0  # LCE lag-rate estimate: bandwidth of the differentiator, Hz
+NOISE_BAND_HZ = 80.0  # channel noise densities from the variance above this (far above the rotor's motion)
+FUSION_GATE = 10.0  # a derivative channel whose disagreement with the angle exceeds its predicted variance this much is not fused
 
 
 def channel_presence(q, qd, qdd) -> np.ndarray:
@@ -144,6 +161,100 @@ class PrefilterDesign:
         return _bilinear_sos(zeros, poles, w * w * lp_k, self.fs)
 
 
+def _white_gain(sos: np.ndarray, length: int) -> float:
+    """Output variance of the filter ``sos`` for a unit-variance white input (its impulse
+    response's energy over ``length`` samples)."""
+    impulse = np.zeros(length)
+    impulse[0] = 1.0
+    return float(np.sum(signal.sosfilt(sos, impulse) ** 2))
+
+
+class LagAngleFusion:
+    """The measured lag rates and accelerations fused into the lag angles near the lag
+    frequency (module docstring). ``omega_f`` (rad/s), ``zeta_f``: the band-pass ``B`` (the
+    prefilter's resonance); ``fs`` (Hz); ``settle_samples``: samples after a reset that the
+    noise and agreement statistics leave out (the filters' start transients).
+
+    ``fuse(lag, derivatives, since_reset)`` takes the lag angles (m, N) and a dict of the measured
+    derivative channels (``lag_rate``, ``lag_acceleration``: (m, N) each; absent ones left out)
+    and returns the fused angles (m, N); :attr:`weights` holds each channel's weight per blade (0:
+    not fused). :meth:`reset` after a gap or change of channels.
+    """
+
+    ORDERS = {"lag_rate": 1, "lag_acceleration": 2}
+
+    def __init__(self, omega_f: float, zeta_f: float, fs: float, n_blades: int, settle_samples: int):
+        self.omega_f = float(omega_f)
+        self.settle_samples = int(settle_samples)
+        self.n_blades = int(n_blades)
+        poles = np.roots([1.0, 2 * zeta_f * omega_f, omega_f * omega_f])
+        gain = 2 * zeta_f * omega_f
+        memory = int(20 * fs / (zeta_f * omega_f))
+        highpass = signal.butter(4, NOISE_BAND_HZ, "highpass", fs=fs, output="sos")
+        self._noise_gain = _white_gain(highpass, memory)
+        self._filters, self._gains = {}, {}
+        for name, order in self.ORDERS.items():
+            angle = _bilinear_sos(np.zeros(order), np.tile(poles, order), gain**order, fs)  # B^j
+            channel = _bilinear_sos([], np.tile(poles, order), gain**order, fs)  # B^j / s^j
+            self._filters[name] = (_StreamingFilter(angle, n_blades), _StreamingFilter(channel, n_blades),
+                                   _StreamingFilter(highpass, n_blades))
+            self._gains[name] = (_white_gain(angle, memory), _white_gain(channel, memory))
+        self._angle_noise = _StreamingFilter(highpass, n_blades)
+        self.reset()
+
+    def reset(self) -> None:
+        """Filters at rest, statistics forgotten."""
+        self._angle_noise.reset()
+        for filters in self._filters.values():
+            for f in filters:
+                f.reset()
+        zeros = {"noise": np.zeros(self.n_blades), "difference": np.zeros(self.n_blades),
+                 "difference_sum": np.zeros(self.n_blades)}
+        self._sums = {name: {k: v.copy() for k, v in zeros.items()} for name in self.ORDERS}
+        self._angle_sum = np.zeros(self.n_blades)
+        self._count = 0
+        self.weights = {name: np.zeros(self.n_blades) for name in self.ORDERS}
+
+    @property
+    def ready(self) -> bool:
+        """True once settled samples have given the noise statistics (weights before that are 0)."""
+        return self._count > 0
+
+    def fuse(self, lag: np.ndarray, derivatives: dict, since_reset: int) -> np.ndarray:
+        """The fused lag angles (m, N); see the class docstring."""
+        m = lag.shape[0]
+        settled = since_reset + np.arange(m) >= self.settle_samples
+        differences = {}
+        for name, values in derivatives.items():
+            band_angle, band_channel, noise = self._filters[name]
+            differences[name] = band_channel(values) - band_angle(lag)  # noise only, after settling
+            sums = self._sums[name]
+            sums["noise"] += np.sum(noise(values)[settled] ** 2, axis=0)
+            sums["difference"] += np.sum(differences[name][settled] ** 2, axis=0)
+            sums["difference_sum"] += np.sum(differences[name][settled], axis=0)  # a bias: a constant there
+        self._angle_sum += np.sum(self._angle_noise(lag)[settled] ** 2, axis=0)
+        self._count += int(settled.sum())
+        self.weights = {name: np.zeros(self.n_blades) for name in self.ORDERS}
+        if not differences or self._count == 0:
+            return lag
+        angle_var = self._angle_sum / self._count / self._noise_gain  # white variance per sample
+        precision = {"angle": 1.0 / np.maximum(angle_var, 1e-300)}
+        for name in differences:
+            sums, (gain_angle, gain_channel) = self._sums[name], self._gains[name]
+            var = sums["noise"] / self._count / self._noise_gain
+            predicted = angle_var * gain_angle + var * gain_channel
+            mean = sums["difference_sum"] / self._count
+            agrees = sums["difference"] / self._count - mean**2 <= FUSION_GATE * predicted
+            equivalent = var / self.omega_f ** (2 * self.ORDERS[name])  # as angle noise near omega_f
+            precision[name] = np.where(agrees, 1.0 / np.maximum(equivalent, 1e-300), 0.0)
+        total = sum(precision.values())
+        fused = lag.copy()
+        for name, difference in differences.items():
+            self.weights[name] = precision[name] / total
+            fused += self.weights[name] * difference
+        return fused
+
+
 @dataclass(frozen=True)
 class Reconstructed:
     """One gap-free chunk as the monitor uses it: ``identification`` the samples the identifier
@@ -188,6 +299,7 @@ class ChannelReconstruction:
         self._hub = _StreamingFilter(self.design.sections(0), 2)
         wd = 2 * math.pi * DIFFERENTIATOR_HZ
         self._rate = _StreamingFilter(_bilinear_sos([0.0], np.roots([1.0, math.sqrt(2) * wd, wd * wd]), wd * wd, fs), n)
+        self.fusion = LagAngleFusion(omega_f, zeta_f, fs, n, int(math.ceil(self.design.settle_s * fs)))
         self.mode = "none"  # identification input of the last chunk: measured, prefiltered, none
         self.presence = np.ones(len(CHANNEL_NAMES), dtype=bool)
         self.reset()
@@ -196,6 +308,7 @@ class ChannelReconstruction:
         """The stream breaks (gap, time reset): filters at rest, settling starts again."""
         for f in (*self._lag, self._hub, self._rate):
             f.reset()
+        self.fusion.reset()
         self._since_reset = 0
         self._phase = 0
 
@@ -252,7 +365,10 @@ class ChannelReconstruction:
     def _prefiltered(self, chunk):
         """Prefiltered, decimated samples for the identifier (settling samples left out)."""
         m = len(chunk)
-        lag = chunk.q[:, 2:]
+        named = dict(zip(CHANNEL_NAMES, self.presence))
+        measured = {name: values[:, 2:] for name, values in (("lag_rate", chunk.qd), ("lag_acceleration", chunk.qdd))
+                    if named[name]}
+        lag = self.fusion.fuse(chunk.q[:, 2:], measured, self._since_reset)
         phi, dphi, ddphi = (f(lag) for f in self._lag)
         psi = chunk.azimuth
         s, c = np.sin(psi), np.cos(psi)
@@ -281,8 +397,20 @@ class ChannelReconstruction:
             estimated.append("lag_rate and lag_acceleration (prefiltered derivatives of lag_angle, identification)")
         if not named["lag_rate"] and named["lag_angle"]:
             estimated.append("lag_rate (differentiated lag_angle, LCE)")
-        if self.mode == "prefiltered" and named["lag_rate"]:
-            unused.append("lag_rate, lag_acceleration (prefilter used instead)")
+        if self.mode == "prefiltered":
+            for name in LagAngleFusion.ORDERS:
+                if not named[name]:
+                    continue
+                weights = self.fusion.weights[name]
+                if not self.fusion.ready:
+                    unused.append(f"{name} (fused once its noise is estimated, after the settling)")
+                    continue
+                if weights.any():
+                    estimated.append(f"lag_angle fused with {name} near the lag frequency (weights per blade "
+                                     f"{', '.join(f'{w:.2f}' for w in weights)})")
+                if not weights.all():
+                    unused.append(f"{name} (disagrees with lag_angle{' on some blades' if weights.any() else ''}: "
+                                  "not fused)")
         unused += [c for c in ("hub_displacement", "hub_velocity") if not named[c]]
         absent_needed = [c for c in NEEDED_FOR_IDENTIFICATION if not named[c]]
         why = {"measured": "measured channels", "prefiltered": "lag angles and hub accelerations, prefiltered",
