@@ -136,7 +136,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("id_input", "auto", "-",
                   "what the identification runs on (docs/sensors.md): auto = the measured lag rates and accelerations, "
                   "or the lag angles through the model prefilter where either is absent; lag_angle = the prefilter "
-                  "always (better with real sensors)", choices=("auto", "lag_angle"), read_only=True),
+                  "always, on the angles fused with any measured lag rates and accelerations (better with real sensors)", choices=("auto", "lag_angle"), read_only=True),
     ParameterSpec("sensor_delay_s", 0.0, "s",
                   "group delay of the acquisition's anti-alias filters, compensated in the azimuth", 0.0, 0.1,
                   read_only=True),

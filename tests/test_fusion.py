@@ -115,6 +115,8 @@ def test_typical_sensors_fuse_the_rate_in_the_monitor():
                            omega_f**2 / channels["lag_rate"].noise_std**2,
                            omega_f**4 / channels["lag_acceleration"].noise_std**2])
     expected = precisions[1:] / precisions.sum()
+    print(f"typical fusion weights: lag_rate {np.round(rate, 3)}, lag_acceleration {np.round(acc, 3)}; "
+          f"from the preset's noise figures {np.round(expected, 3)}")
     assert np.allclose(rate, expected[0], rtol=0.2) and np.allclose(acc, expected[1], rtol=0.3), (rate, acc, expected)
     estimated = reconstruction.channels()["channels_estimated"]
     assert "fused with lag_rate" in estimated and "fused with lag_acceleration" in estimated, estimated
