@@ -49,7 +49,8 @@ integrator: a channel's bias is a constant, removed by the prefilter's high-pass
 in proportion to the inverse noise densities ``N_phi``, ``N_j / omega_f^(2 j)``. The densities are
 estimated from the channels themselves: their variance above ``NOISE_BAND_HZ`` (far above the
 rotor's motion; every channel passes the same anti-alias filter, so the ratios hold), averaged
-since the last reset. A channel that disagrees with the angle (``d_j`` with more than
+over the last ``FUSION_MEMORY_S`` (exponential forgetting, so that a sensor that fails during a
+run is judged on its recent data). A channel that disagrees with the angle (``d_j`` with more than
 ``FUSION_GATE`` times the variance the densities predict: a stuck or wrong sensor) is not fused.
 
 Discretisation: the bilinear transform of each of ``F, s F, s^2 F`` (a linear map, so the
@@ -85,6 +86,7 @@ MAY_BE_ABSENT = ("hub_displacement", "hub_velocity", "lag_rate", "lag_accelerati
 DIFFERENTIATOR_HZ = 20.0  # LCE lag-rate estimate: bandwidth of the differentiator, Hz
 NOISE_BAND_HZ = 80.0  # channel noise densities from the variance above this (far above the rotor's motion)
 FUSION_GATE = 10.0  # a derivative channel whose disagreement with the angle exceeds its predicted variance this much is not fused
+FUSION_MEMORY_S = 10.0  # time constant of the fusion's noise and agreement statistics, s (one identification window)
 
 
 def channel_presence(q, qd, qdd) -> np.ndarray:
@@ -185,6 +187,7 @@ class LagAngleFusion:
 
     def __init__(self, omega_f: float, zeta_f: float, fs: float, n_blades: int, settle_samples: int):
         self.omega_f = float(omega_f)
+        self.fs = float(fs)
         self.settle_samples = int(settle_samples)
         self.n_blades = int(n_blades)
         poles = np.roots([1.0, 2 * zeta_f * omega_f, omega_f * omega_f])
@@ -212,7 +215,7 @@ class LagAngleFusion:
                  "difference_sum": np.zeros(self.n_blades)}
         self._sums = {name: {k: v.copy() for k, v in zeros.items()} for name in self.ORDERS}
         self._angle_sum = np.zeros(self.n_blades)
-        self._count = 0
+        self._count = 0.0  # samples in the statistics, exponentially weighted
         self.weights = {name: np.zeros(self.n_blades) for name in self.ORDERS}
 
     @property
@@ -224,16 +227,21 @@ class LagAngleFusion:
         """The fused lag angles (m, N); see the class docstring."""
         m = lag.shape[0]
         settled = since_reset + np.arange(m) >= self.settle_samples
+        decay = math.exp(-float(settled.sum()) / (FUSION_MEMORY_S * self.fs))  # forget, per chunk
+        self._angle_sum *= decay
+        self._count *= decay
         differences = {}
         for name, values in derivatives.items():
             band_angle, band_channel, noise = self._filters[name]
             differences[name] = band_channel(values) - band_angle(lag)  # noise only, after settling
             sums = self._sums[name]
+            for value in sums.values():
+                value *= decay
             sums["noise"] += np.sum(noise(values)[settled] ** 2, axis=0)
             sums["difference"] += np.sum(differences[name][settled] ** 2, axis=0)
             sums["difference_sum"] += np.sum(differences[name][settled], axis=0)  # a bias: a constant there
         self._angle_sum += np.sum(self._angle_noise(lag)[settled] ** 2, axis=0)
-        self._count += int(settled.sum())
+        self._count += float(settled.sum())
         self.weights = {name: np.zeros(self.n_blades) for name in self.ORDERS}
         if not differences or self._count == 0:
             return lag

@@ -120,3 +120,23 @@ def test_typical_sensors_fuse_the_rate_in_the_monitor():
     assert np.allclose(rate, expected[0], rtol=0.2) and np.allclose(acc, expected[1], rtol=0.3), (rate, acc, expected)
     estimated = reconstruction.channels()["channels_estimated"]
     assert "fused with lag_rate" in estimated and "fused with lag_acceleration" in estimated, estimated
+
+
+def test_the_weights_follow_a_sensor_whose_noise_grows_during_the_run():
+    """The statistics forget (FUSION_MEMORY_S): after 200 s of a good rate sensor, blade 1's gets
+    10x noisier; 30 s later its weight is near its new optimum (statistics kept since the start
+    would still give it about 0.16). Blade 2's is unchanged."""
+    angle, rate, _ = motion(seconds=230.0, seed=6)
+    rng = np.random.default_rng(7)
+    sigma_angle, sigma_rate = 3e-4, 2e-3
+    measured_angle = angle + sigma_angle * rng.standard_normal(angle.shape)
+    noise = sigma_rate * rng.standard_normal(angle.shape)
+    noise[int(200 * FS):, 0] *= 10.0
+    fusion = LagAngleFusion(OMEGA_F, ZETA_F, FS, N, SETTLE)
+    for start in range(0, len(angle), 100):  # the monitor's 0.1 s input period
+        chunk = slice(start, start + 100)
+        fusion.fuse(measured_angle[chunk], {"lag_rate": rate[chunk] + noise[chunk]}, start)
+    optimum = [sigma_angle**2 / (sigma_angle**2 + (s / OMEGA_F) ** 2) for s in (10 * sigma_rate, sigma_rate)]
+    weights = fusion.weights["lag_rate"]
+    assert 0.0 < weights[0] < 2.0 * optimum[0], (weights, optimum)
+    assert np.isclose(weights[1], optimum[1], rtol=0.1), (weights, optimum)
