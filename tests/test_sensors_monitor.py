@@ -74,6 +74,24 @@ def test_minimal_input_stiffness_change_on_the_right_blade():
     assert int(np.argmax(z)) == 1 and np.all(np.abs(result.stiffness_deviation[[0, 2, 3]]) < 0.01)
 
 
+@pytest.mark.parametrize("sensors, change", [("minimal", -0.1), ("typical", -0.1), ("typical", 0.1)])
+def test_stiffness_change_on_the_right_blade_at_the_presets_settings(sensors, change):
+    """The monitor as grstab.sensors.monitor_settings configures it for the preset (on typical the
+    measured lag rate and acceleration fused with the angle) finds a -10 % or +10 % stiffness on
+    blade 3 and nothing on the others."""
+    from grstab.sensors import monitor_settings
+
+    batch = simulate(sensors, stiffness=("0", "0", str(change), "0"), seed=5)
+    pipeline = MonitorPipeline(ROTOR, MonitorConfig(margin_period_s=0.0, **monitor_settings(sensors)))
+    result = [r for r in pipeline.ingest(batch) if isinstance(r, HealthReport)][-1].result
+    assert result.stiffness_deviation[2] == pytest.approx(change, abs=0.01)
+    z = np.abs(result.stiffness_deviation) / result.stiffness_std
+    assert int(np.argmax(z)) == 2 and np.all(np.abs(result.stiffness_deviation[[0, 1, 3]]) < 0.01)
+    if sensors == "typical":
+        statuses = {st.name.rsplit(": ", 1)[-1]: st for st in pipeline.statuses()}
+        assert "fused with lag_rate" in dict(statuses["input"].values)["channels_estimated"]
+
+
 def test_absent_channel_is_never_read_as_zero():
     """The same motion with its rates and accelerations measured as zeros is a rotor whose
     equations do not hold (residual outliers, nonsense deviations); published empty, the monitor
