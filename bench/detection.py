@@ -420,12 +420,13 @@ def summarise_log(log: str, args) -> str:
     nominal = [r for r in rows if "nominal" in r[2]]
     steps = [r for r in rows if " step " in r[2]]
     drifts = [r for r in rows if r not in nominal and r not in steps]
-    lines = ["# Detection quality at the defaults (partial run)", "",
+    sensors = "" if args.sensors == "ideal" else f" --sensors {args.sensors}"
+    lines = ["# Detection quality at the defaults (partial run)" + ("" if not sensors else f", `{args.sensors}` sensors"), "",
              f"From the progress lines of `python bench/detection.py --family {args.family} --nominal-minutes "
-             f"{args.nominal_minutes:g}` (summarised with `--from-log`): the run was stopped after {len(rows)} of its "
-             f"{total} scenarios (the longest come first), so only these are in the tables; {machine_info()}. "
-             "Everything else as in the full benchmark: the monitor pipeline at `MonitorConfig()` defaults on the "
-             "simulator's default excitation and noise, μ checks' latency modelled in data time, levels read once "
+             f"{args.nominal_minutes:g}{sensors}` (summarised with `--from-log`): the run was stopped after {len(rows)} of "
+             f"its {total} scenarios (the longest come first), so only these are in the tables; {machine_info()}. "
+             "Everything else as in the full benchmark: the monitor pipeline at "
+             + setting_text(args.sensors) + ", μ checks' latency modelled in data time, levels read once "
              "per second of data, the onset from the accurate Floquet multiplier of the true aged rotor. How the "
              "level is decided: [gr_monitor.md](gr_monitor.md#how-the-stability-level-is-decided).", "",
              "## Nominal runs", "", "| run | data | first WARN s | first ERROR s |", "|---|---|---|---|"]
@@ -451,8 +452,10 @@ def summarise_log(log: str, args) -> str:
             counted.append((onset, warn, error))
     before = sum(1 for onset, _, error in counted if math.isfinite(error) and error < onset)
     warned = sum(1 for onset, warn, _ in counted if math.isfinite(warn) and onset - warn >= 10.0)
+    leads = [onset - error for onset, _, error in counted if math.isfinite(error)]
+    lead_text = (f"; ERROR lead median {fmt(float(np.median(leads)))} s, worst {fmt(min(leads))} s" if leads else "")
     lines += ["", f"Drifts up to 1 %/s in this part: ERROR before the onset in {before} of {len(counted)}; WARN at "
-              f"least 10 s before it in {warned} of {len(counted)}.", "", "## Steps", "",
+              f"least 10 s before it in {warned} of {len(counted)}{lead_text}.", "", "## Steps", "",
               "Delay from the step (t = 15 s) to the first stability ERROR.", "",
               "| scenario | seed | delay s |", "|---|---|---|"]
     for r in steps:
@@ -466,6 +469,8 @@ def main(argv=None) -> int:
                         help="quick: rates 0.05, 0.25, 1, 2 %%/s, seed 1 for the drifts; full: every rate and seed")
     parser.add_argument("--nominal-minutes", type=float, default=20.0, help="length of each nominal run (6 runs)")
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--only", nargs="+", choices=("drift", "step", "limit_cycle", "nominal"), default=None,
+                        help="run only these kinds of scenario (the summary then has only their rows)")
     parser.add_argument("--sensors", default="ideal", choices=sorted(PRESETS), help="sensor preset (docs/sensors.md)")
     parser.add_argument("--output", default="", help="default docs/detection.md (docs/detection-<preset>.md for "
                         "another preset than ideal)")
@@ -498,7 +503,7 @@ def main(argv=None) -> int:
     if args.family == "quick":
         drifts = [s for s in drifts if s.seed == SEEDS[0]]
     scenarios = drifts + step_family() + limit_cycle_family() + nominal_family(args.nominal_minutes)
-    scenarios = [replace(s, sensors=args.sensors) for s in scenarios]
+    scenarios = [replace(s, sensors=args.sensors) for s in scenarios if args.only is None or s.kind in args.only]
     scenarios.sort(key=lambda s: -s.duration_s)  # longest first: the pool finishes together
     print(f"{len(scenarios)} scenarios, {sum(s.duration_s for s in scenarios) / 3600:.2f} h of data", flush=True)
     results = []
@@ -510,6 +515,7 @@ def main(argv=None) -> int:
                   flush=True)
     flags = ["--family", args.family, "--nominal-minutes", f"{args.nominal_minutes:g}"]
     flags += ["--sensors", args.sensors] if args.sensors != "ideal" else []
+    flags += ["--only", *args.only] if args.only else []
     wall_s = time.perf_counter() - start
     out = ROOT / "out" / "bench"
     out.mkdir(parents=True, exist_ok=True)
