@@ -27,7 +27,7 @@ import scenario  # noqa: E402  (tools/scenario.py)
 
 pytestmark = [pytest.mark.dds, pytest.mark.slow]
 
-# Domain ids of this file: 94-100 (see ros_helpers.py for the other areas; Linux allows 0-101).
+# Domain ids of this file: 89, 94-100 (see ros_helpers.py for the other areas; Linux allows 0-101).
 DOMAINS = {"nominal": 94, "stiffness_drift": 95, "damper_failure": 96, "limit_cycle": 97,
            "saturated_stable": 98, "damping_drift": 99}
 
@@ -172,3 +172,48 @@ def test_saturated_cl_equal_cd_is_ok(tmp_path):
     reference = largest_floquet_exponent(presets.hammond1974(), presets.hammond1974().omega_nominal)  # -1.06
     assert lce.size >= 10 and np.median(lce) == pytest.approx(reference, abs=0.08)
     assert np.median(lce) < reference
+
+
+def test_the_runner_watches_progress_not_wall_time():
+    """The runner declares a run hung only when neither the sim time (/clock) nor the monitor's data
+    stamp advances: a run slowed down by back-pressure on a loaded machine is not a failure."""
+    import time
+
+    from builtin_interfaces.msg import Time
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    from grstab import outputs
+    from grstab.ros import topics
+    from ros_helpers import DdsPeer, wait_until
+
+    watch = scenario.ProgressWatch(89)
+    peer = DdsPeer(89, "progress_source")
+    try:
+        clock = topics.publisher(peer.node, outputs.CLOCK)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        diagnostics_pub = peer.node.create_publisher(DiagnosticArray, "/gr/monitor/diagnostics", latched)
+        peer.start()
+        time.sleep(1.0)
+        watch.spin(0.1)
+        assert watch.stalled_s() >= 1.0 and watch.sim_time_s < 0  # nothing published: no progress
+
+        def advanced_to(sim_time_s):
+            clock.publish(Clock(clock=Time(sec=int(sim_time_s), nanosec=int(sim_time_s % 1 * 1e9))))
+            watch.spin(0.1)
+            return watch.sim_time_s == sim_time_s
+        assert wait_until(lambda: advanced_to(2.5), 20.0)
+        assert watch.stalled_s() < 0.5
+        status = DiagnosticStatus(name="/gr_monitor: stability", values=[
+            KeyValue(key="data_stamp_s", value="70.0"), KeyValue(key="margin_busy", value="True")])
+        diagnostics_pub.publish(DiagnosticArray(status=[status]))
+        assert wait_until(lambda: watch.spin(0.1) or watch.monitor["data_stamp_s"] == "70.0", 20.0)
+        assert not watch.monitor_done(70.0)  # a μ check still running
+        status.values[1].value = "False"
+        diagnostics_pub.publish(DiagnosticArray(status=[status]))
+        assert wait_until(lambda: watch.spin(0.1) or watch.monitor_done(70.0), 20.0)
+        assert not watch.monitor_done(80.0)
+    finally:
+        peer.close()
+        watch.close()

@@ -8,7 +8,9 @@ The three nodes are started the way ``ros2 run`` finds them (through the ament i
 ``time_scale`` x real time, the monitor on ``use_sim_time``. The recorder writes the bag
 (rosbag2 layout, MCAP; log times are its wall-clock receive times, as ``ros2 bag record``
 without ``--use-sim-time``; the messages' header stamps are sim time); the run ends when the simulator's ``duration_s`` is reached, after which
-monitor and recorder are stopped with SIGINT (the recorder finalises the bag). ``make demo`` and
+monitor and recorder are stopped with SIGINT (the recorder finalises the bag). A run that makes no
+progress (neither sim time nor the monitor's data stamp advances) for ``STALL_S`` is stopped with an
+error; a slow one is not (back-pressure on a loaded machine slows a run without anything being wrong). ``make demo`` and
 the sample bags in ``bags/`` are made with this script (``bags/README.md`` has the commands).
 """
 from __future__ import annotations
@@ -155,38 +157,64 @@ def wait_for_subscribers(domain_id: int, topics, timeout_s: float) -> dict:
         rclpy.try_shutdown(context=context)
 
 
-def wait_for_monitor(domain_id: int, duration_s: float, timeout_s: float) -> str:
-    """Wait until the monitor has processed the data up to ``duration_s`` and no μ check is running
-    (its latched ``/gr/monitor/diagnostics``: ``data_stamp_s``, ``margin_busy``), so that stopping
-    it loses no result. Returns what it saw last."""
-    import rclpy
-    import rclpy.executors
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+STALL_S = 60.0
+"""Wall seconds without progress (sim time on ``/clock``, the monitor's data stamp) after which a
+run is declared hung. Progress, not total wall time, is watched: on a loaded machine back-pressure
+slows a run down without anything being wrong with it."""
 
-    context, node = _graph_node(domain_id)
-    seen = {"data_stamp_s": "-", "margin_busy": "-"}
-    try:
-        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-        def on_diagnostics(msg):
-            for status in msg.status:
-                if status.name.endswith("gr_monitor: stability"):  # "/gr_monitor: stability"
-                    seen.update({kv.key: kv.value for kv in status.values if kv.key in seen})
+class ProgressWatch:
+    """Follows a run from outside: the simulator's ``/clock`` and the monitor's latched
+    ``/gr/monitor/diagnostics`` (``data_stamp_s``, ``margin_busy``), on a graph node of its own.
+    :meth:`spin` processes what arrived; :meth:`stalled_s` is the wall time since either advanced."""
 
-        node.create_subscription(DiagnosticArray, "/gr/monitor/diagnostics", on_diagnostics, qos)
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.2)
-            stamp = float(seen["data_stamp_s"]) if seen["data_stamp_s"] not in ("-", "nan") else -1.0
-            if stamp >= duration_s - 0.01 and seen["margin_busy"] == "False":
-                break
-        node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=context)
-    return f"data up to {seen['data_stamp_s']} s, margin busy: {seen['margin_busy']}"
+    def __init__(self, domain_id: int):
+        import rclpy.executors
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+        from grstab import outputs
+        from grstab.ros import topics
+
+        self.context, self.node = _graph_node(domain_id)
+        self.sim_time_s = -1.0
+        self.monitor = {"data_stamp_s": "-", "margin_busy": "-"}
+        self._progress = (self.sim_time_s, "-")
+        self._progress_at = time.monotonic()
+        topics.subscription(self.node, outputs.CLOCK, self._on_clock)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.node.create_subscription(DiagnosticArray, "/gr/monitor/diagnostics", self._on_diagnostics, latched)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def _on_clock(self, msg):
+        self.sim_time_s = msg.clock.sec + 1e-9 * msg.clock.nanosec
+
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name.endswith("gr_monitor: stability"):  # "/gr_monitor: stability"
+                self.monitor.update({kv.key: kv.value for kv in status.values if kv.key in self.monitor})
+
+    def spin(self, timeout_s: float = 0.2):
+        self.executor.spin_once(timeout_sec=timeout_s)
+        progress = (self.sim_time_s, self.monitor["data_stamp_s"])
+        if progress != self._progress:
+            self._progress, self._progress_at = progress, time.monotonic()
+
+    def stalled_s(self) -> float:
+        return time.monotonic() - self._progress_at
+
+    def monitor_done(self, duration_s: float) -> bool:
+        """Whether the monitor has processed the data up to ``duration_s`` and no μ check is running."""
+        stamp = self.monitor["data_stamp_s"]
+        stamp = float(stamp) if stamp not in ("-", "nan") else -1.0
+        return stamp >= duration_s - 0.01 and self.monitor["margin_busy"] == "False"
+
+    def close(self):
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
 
 
 def sensor_parameters(sensors: str | None) -> tuple[dict, dict]:
@@ -222,40 +250,52 @@ def run(name: str, bag_dir: pathlib.Path, domain_id: int = 87, time_scale: float
         if not quiet:
             print(f"[scenario {name}] {text}", flush=True)
 
-    recorder = _node("gr_monitor", "gr_recorder_node",
-                     {"output_dir": str(bag_dir.parent), "bag_name": bag_dir.name},
-                     env, logs / "recorder.log")
-    monitor = _node("gr_monitor", "gr_monitor_node", {"use_sim_time": True, **scenario.monitor, **monitor_sensors}, env,
-                    logs / "monitor.log", scenario.params_files.get("monitor"))
-    # the recorder subscribes to a topic when it sees its publisher: wait until it has every
-    # monitor output (volatile topics lose what is published before), then start the simulator
-    seen = wait_for_subscribers(domain_id, RECORDED_OUTPUTS, timeout_s=60.0)
-    if not all(seen.values()):
-        raise RuntimeError(f"the recorder did not subscribe to {[t for t, ok in seen.items() if not ok]} "
-                           f"(see {logs / 'recorder.log'})")
-    sim_params = {"real_time": False, "time_scale": scale, "duration_s": scenario.duration_s, "seed": seed,
-                  "wait_for_subscribers": 2, **scenario.sim, **sim_sensors}
-    say(f"{scenario.description}; {scenario.duration_s:g} s of sim time at {scale:g} x real time")
-    sim = _node("gr_sim", "gr_sim_node", sim_params, env, logs / "sim.log", scenario.params_files.get("sim"))
-    started = time.monotonic()
-    limit = 60.0 + 3.0 * scenario.duration_s / max(scale, 0.1)
+    # every process started is stopped, whatever fails (SIGINT: the recorder finalises the bag)
+    procs, watch = {}, None
     try:
+        procs["recorder"] = _node("gr_monitor", "gr_recorder_node",
+                                  {"output_dir": str(bag_dir.parent), "bag_name": bag_dir.name},
+                                  env, logs / "recorder.log")
+        procs["monitor"] = _node("gr_monitor", "gr_monitor_node",
+                                 {"use_sim_time": True, **scenario.monitor, **monitor_sensors}, env,
+                                 logs / "monitor.log", scenario.params_files.get("monitor"))
+        # the recorder subscribes to a topic when it sees its publisher: wait until it has every
+        # monitor output (volatile topics lose what is published before), then start the simulator
+        seen = wait_for_subscribers(domain_id, RECORDED_OUTPUTS, timeout_s=STALL_S)
+        if not all(seen.values()):
+            raise RuntimeError(f"the recorder did not subscribe to {[t for t, ok in seen.items() if not ok]} "
+                               f"(see {logs / 'recorder.log'})")
+        sim_params = {"real_time": False, "time_scale": scale, "duration_s": scenario.duration_s, "seed": seed,
+                      "wait_for_subscribers": 2, **scenario.sim, **sim_sensors}
+        say(f"{scenario.description}; {scenario.duration_s:g} s of sim time at {scale:g} x real time")
+        watch = ProgressWatch(domain_id)
+        sim = procs["sim"] = _node("gr_sim", "gr_sim_node", sim_params, env, logs / "sim.log",
+                                   scenario.params_files.get("sim"))
+        started = time.monotonic()
         while sim.poll() is None:
-            if time.monotonic() - started > limit:
-                raise TimeoutError(f"the simulator did not finish within {limit:.0f} s (see {logs / 'sim.log'})")
-            for proc, what in ((monitor, "monitor"), (recorder, "recorder")):
-                if proc.poll() is not None:
-                    raise RuntimeError(f"the {what} exited early with code {proc.returncode} "
+            watch.spin()
+            if watch.stalled_s() > STALL_S:
+                raise TimeoutError(f"the simulator made no progress for {STALL_S:.0f} s (sim time "
+                                   f"{watch.sim_time_s:.2f} s; see {logs / 'sim.log'})")
+            for what in ("monitor", "recorder"):
+                if procs[what].poll() is not None:
+                    raise RuntimeError(f"the {what} exited early with code {procs[what].returncode} "
                                        f"(see {logs / (what + '.log')})")
-            time.sleep(0.2)
         if sim.returncode != 0:
             raise RuntimeError(f"the simulator exited with code {sim.returncode} (see {logs / 'sim.log'})")
         say(f"simulation done in {time.monotonic() - started:.1f} s wall time")
-        caught_up = wait_for_monitor(domain_id, scenario.duration_s, timeout_s=60.0)
-        say(f"monitor caught up: {caught_up}")
+        # stopping the monitor before it has processed everything would lose results: wait while it
+        # makes progress (a slow μ check on a loaded machine is no failure)
+        while not watch.monitor_done(scenario.duration_s) and watch.stalled_s() < STALL_S:
+            watch.spin()
+        say(f"monitor caught up: data up to {watch.monitor['data_stamp_s']} s, "
+            f"margin busy: {watch.monitor['margin_busy']}")
         time.sleep(1.0)  # the last reports reach the recorder
     finally:
-        codes = {"sim": _stop(sim, 10), "monitor": _stop(monitor, 20), "recorder": _stop(recorder, 20)}
+        if watch is not None:
+            watch.close()
+        timeouts = {"sim": 10, "monitor": 20, "recorder": 20}  # stopped in this order
+        codes = {what: _stop(procs[what], timeouts[what]) for what in timeouts if what in procs}
     bad = {k: v for k, v in codes.items() if v not in (0, None)}
     if bad:
         raise RuntimeError(f"nodes exited with {bad} (logs in {logs})")
