@@ -104,14 +104,30 @@ def spin_until(executor, predicate, timeout_s: float) -> bool:
 
 
 def stall(node, executor, reader) -> None:
-    """Hold the reader until the simulator's writes block (the retry path runs), then release it."""
-    reader.send_signal(signal.SIGSTOP)
+    """Hold the reader until the simulator's writes block (the retry path runs), then release it.
+
+    The blocked simulator retries inside its timer callback, so ``spin_once`` does not return
+    while the reader is held: a watcher thread releases it as soon as a write has blocked. (Held
+    longer than the participant lease, 20 s by default, the reader would be dropped from the
+    match, the writes would go through without it and the next stall would find no reader.)"""
     before = node._stalled_writes
+    blocked = threading.Event()
+
+    def release_when_blocked():
+        wait_until(lambda: node._stalled_writes > before, 180.0, 0.01)  # an int read across threads
+        blocked.set()
+        reader.send_signal(signal.SIGCONT)
+
+    watcher = threading.Thread(target=release_when_blocked, daemon=True)
+    reader.send_signal(signal.SIGSTOP)
+    watcher.start()
     try:
         # (a loaded machine slows the simulator down: give the writer history time to fill)
-        assert spin_until(executor, lambda: node._stalled_writes > before, 180.0), "no back-pressure"
+        assert spin_until(executor, blocked.is_set, 180.0), "no back-pressure"
     finally:
+        watcher.join(180.0)
         reader.send_signal(signal.SIGCONT)
+    assert node.state_pub.get_subscription_count() == 1, "the reader was dropped from the match"
 
 
 def test_publishing_keeps_nothing_per_sample(sim_with_reader):
