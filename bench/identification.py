@@ -44,7 +44,8 @@ CONFIG = MonitorConfig()  # the monitor's identification defaults
 
 def simulate_identifiers(rotor, sensors_name: str, seed: int, window_s: float, inputs: tuple[str, ...],
                          zeta_f: float = 0.2):
-    """One run's identifiers, per input (fed as the monitor feeds them), and its simulator samples."""
+    """One run's identifiers and channel reconstructions, per input (fed as the monitor feeds
+    them), and its simulator samples."""
     sensors = PRESETS[sensors_name]
     reconstructions = {name: ChannelReconstruction(rotor, 1.0 / DT, zeta_f=zeta_f, prefilter_always=name == "lag_angle",
                                                    sensor_delay_s=sensors.anti_alias_delay_s(DT)) for name in inputs}
@@ -67,18 +68,18 @@ def simulate_identifiers(rotor, sensors_name: str, seed: int, window_s: float, i
             ident = used.identification
             if ident is not None and len(ident):
                 identifiers[name].update(ident.stamps, ident.azimuth, ident.omega, ident.q, ident.qd, ident.qdd)
-    return identifiers, truth
+    return identifiers, reconstructions, truth
 
 
 def run_seed(rotor, sensors_name: str, seed: int, window_s: float, inputs: tuple[str, ...], zeta_f: float = 0.2):
     """One run: per input, (estimates (2, N), reported sigmas (2, N)); the bounds (2, N) per kind."""
     sensors = PRESETS[sensors_name]
-    identifiers, truth = simulate_identifiers(rotor, sensors_name, seed, window_s, inputs, zeta_f)
+    identifiers, reconstructions, truth = simulate_identifiers(rotor, sensors_name, seed, window_s, inputs, zeta_f)
     results = {}
     for name, identifier in identifiers.items():
-        est = identifier.estimate()
+        est = identifier.estimate().calibrated(reconstructions[name].variance_factor())  # as the monitor publishes it
         results[name] = (np.stack([est.stiffness_deviation, est.damping_deviation]),
-                         np.stack([est.stiffness_std, est.damping_std]))
+                         np.stack([est.stiffness_std_calibrated, est.damping_std_calibrated]))
     window = int(round(window_s / DT))
     time_s = np.concatenate([t.time for t in truth])[-window:]
     psi = np.concatenate([t.azimuth for t in truth])[-window:]

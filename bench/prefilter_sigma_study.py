@@ -14,10 +14,10 @@ white-error variance is compared with
   or flat weights over 1 to 4 s of block lags.
 
 Prints per lag span the mean factor, its relative spread over seeds and blades, and the coverage
-of the 1-sigma interval it would give (target 68 %). Then the factor from the design alone
-(:func:`design_factor`): the prefiltered equation error's spectrum and the regressors' from the
-model, the prefilter and the preset's noise figures, no data (a preset without fused channels
-only). A study, not part of ``make bench``.
+of the 1-sigma interval it would give (target 68 %). Then the factor from the design alone, as
+the monitor computes it (:func:`grstab.estimate.prefilter_variance_factor`: the prefiltered
+equation error's spectrum and the regressors' from the model, the prefilter, the fusion weights
+and each run's own noise estimates). A study, not part of ``make bench``.
 """
 from __future__ import annotations
 
@@ -34,8 +34,6 @@ import numpy as np  # noqa: E402
 
 from grstab.identify import N_PARAMETERS, iv_posterior  # noqa: E402
 from grstab.presets import preset  # noqa: E402
-from grstab.estimate import ChannelReconstruction  # noqa: E402
-from grstab.sensors import PRESETS  # noqa: E402
 from identification import CONFIG, DT, simulate_identifiers  # noqa: E402
 
 LAG_SPANS_S = (1.0, 2.0, 3.0, 4.0)
@@ -69,43 +67,17 @@ def window_estimate(blocks):
     return theta[:, :2], np.sqrt(np.einsum("kii->ki", white))[:, :2], factors
 
 
-def design_factor(rotor, design, angle_noise_std: float, hub_noise_std: float) -> np.ndarray:
-    """Sandwich over white-error variance of the window mean, (dK, dC), from the design alone.
-
-    The equation error of the prefiltered blade equation is ``F (A n_phi + S n_u)`` (``A = J s^2
-    + C s + K_eff`` the blade's lag operator, white angle and hub-acceleration noise), the
-    regressors ``F phi`` and ``s F phi`` with ``phi = -S U / A`` for a hub term ``U`` flat near the
-    lag frequency. For a scalar regressor of spectrum ``R`` and an error of spectrum ``S_e`` the
-    sandwich variance over the white one is ``mean(R S_e) / (mean(R) mean(S_e))``, the means over
-    a uniform grid of the decimated band."""
-    import math
-
-    from scipy import signal
-
-    w = np.linspace(0.05, 2 * math.pi * 0.9 * design.fs / design.decimation / 2, 200000)
-    s = 1j * w
-    lowpass = signal.freqs_zpk(*signal.butter(8, 2 * math.pi * design.lowpass_hz, analog=True, output="zpk"), worN=w)[1]
-    prefilter = design.omega_f**2 * s / ((s**2 + 2 * design.zeta_f * design.omega_f * s + design.omega_f**2)
-                                         * (s + design.omega_hp)) * lowpass
-    inertia, damping = float(rotor.inertia[0]), float(rotor.lag_damping[0])
-    moment = float(np.atleast_1d(rotor.static_moment)[0])
-    k_eff = float(rotor.lag_stiffness[0] + np.atleast_1d(rotor.hinge_offset)[0] * moment * rotor.omega_nominal**2)
-    lag = inertia * s**2 + damping * s + k_eff
-    error = np.abs(prefilter) ** 2 * (np.abs(lag) ** 2 * angle_noise_std**2 + moment**2 * hub_noise_std**2)
-    regressor = np.abs(prefilter / lag) ** 2
-    return np.array([np.sum(r * error) * w.size / (np.sum(r) * np.sum(error)) for r in (regressor, w**2 * regressor)])
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=16)
     parser.add_argument("--preset", default="minimal")
     args = parser.parse_args(argv)
     rotor = preset("sanches2013")
-    runs = []
+    runs, factors = [], []
     for seed in range(args.seeds):
-        identifiers, _ = simulate_identifiers(rotor, args.preset, seed, 10.0, ("lag_angle",))
+        identifiers, reconstructions, _ = simulate_identifiers(rotor, args.preset, seed, 10.0, ("lag_angle",))
         runs.append(window_estimate(identifiers["lag_angle"].block_sums()))
+        factors.append(reconstructions["lag_angle"].variance_factor())
     theta = np.array([r[0] for r in runs])  # (seeds, N, 2): truth 0
     white = np.array([r[1] for r in runs])
     spread = np.sqrt(np.var(theta, axis=0, ddof=1).mean(axis=0))
@@ -122,15 +94,13 @@ def main(argv=None) -> int:
         mean = factor.mean(axis=(0, 1))
         print(f"| {key[0]:g} | {key[1]} | {mean.round(3).tolist()} | {(factor.std(axis=(0, 1)) / mean).round(2).tolist()} "
               f"| {(100 * coverage).round(0).tolist()} % |")
-    channels = PRESETS[args.preset].channels
-    if channels["lag_rate"].present or channels["lag_acceleration"].present:
-        print("design factor: only for a preset without measured lag rates and accelerations (no fusion)")
-        return 0
-    design = ChannelReconstruction(rotor, 1.0 / DT, prefilter_always=True).design
-    factor = design_factor(rotor, design, channels["lag_angle"].noise_std, channels["hub_acceleration"].noise_std)
+    # the monitor's factor (grstab.estimate.prefilter_variance_factor, from each run's own noise estimates)
+    factor = np.array(factors)  # (seeds, N, 2)
     sigma = white * np.sqrt(factor)
     coverage = (np.abs(theta) <= sigma).mean(axis=(0, 1))
-    print(f"design factor dK, dC {factor.round(3).tolist()}: coverage of 1 sigma {(100 * coverage).round(0).tolist()} %")
+    print(f"design factor dK, dC {factor.mean(axis=(0, 1)).round(3).tolist()} (relative spread "
+          f"{(factor.std(axis=(0, 1)) / factor.mean(axis=(0, 1))).round(3).tolist()}): "
+          f"coverage of 1 sigma {(100 * coverage).round(0).tolist()} %")
     return 0
 
 

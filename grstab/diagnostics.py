@@ -281,11 +281,12 @@ def blade_statuses(health, n_blades: int, th: Thresholds, held_s=None) -> list[S
     worst = worst_blade(health, th)
     for k in range(n_blades):
         findings = []
-        for label, dev, std in (("stiffness", health.stiffness_deviation[k], health.stiffness_std[k]),
-                                ("damping", health.damping_deviation[k], health.damping_std[k])):
-            if abs(dev) <= th.blade_sigma * std:
+        for label, dev, std, shown in (
+                ("stiffness", health.stiffness_deviation[k], health.stiffness_std[k], health.stiffness_std_calibrated[k]),
+                ("damping", health.damping_deviation[k], health.damping_std[k], health.damping_std_calibrated[k])):
+            if abs(dev) <= th.blade_sigma * std:  # the rules' noise allowance (white errors: conservative)
                 continue
-            text = f"{label} {dev:+.1%} (±{std:.1%})"
+            text = f"{label} {dev:+.1%} (±{shown:.1%})"
             if abs(dev) >= th.blade_deviation_error:
                 findings.append((ERROR, text + (": damper lost" if label == "damping" and dev <= -0.9 else "")))
             elif abs(dev) >= th.blade_deviation_warn:
@@ -301,9 +302,11 @@ def blade_statuses(health, n_blades: int, th: Thresholds, held_s=None) -> list[S
         if worst == k + 1:
             message += " (worst blade)"
         values = (("stiffness_deviation", _fmt(health.stiffness_deviation[k])),
-                  ("stiffness_std", _fmt(health.stiffness_std[k])),
+                  ("stiffness_std", _fmt(health.stiffness_std_calibrated[k])),
+                  ("stiffness_std_white", _fmt(health.stiffness_std[k])),
                   ("damping_deviation", _fmt(health.damping_deviation[k])),
-                  ("damping_std", _fmt(health.damping_std[k])),
+                  ("damping_std", _fmt(health.damping_std_calibrated[k])),
+                  ("damping_std_white", _fmt(health.damping_std[k])),
                   ("window_s", _fmt(health.window_s, ".3f")),
                   ("finding_held_s", _fmt(min(held[k], 1e9), ".1f")),
                   ("sample_count", str(health.sample_count)))

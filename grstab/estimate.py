@@ -53,9 +53,20 @@ over the last ``FUSION_MEMORY_S`` (exponential forgetting, so that a sensor that
 run is judged on its recent data). A channel that disagrees with the angle (``d_j`` with more than
 ``FUSION_GATE`` times the variance the densities predict: a stuck or wrong sensor) is not fused.
 
+**The prefiltered identification's sigma** (:func:`prefilter_variance_factor`). The identifier's
+covariance assumes white equation errors. The prefiltered error ``F (A n_phi + S n_u)`` is not
+white when ``zeta_f`` is above the rotor's damping: it dips at the lag frequency, where the
+regressors hold their power, so the white-error sigma is wider than the estimate's spread
+(about 2.6x on 0.02 deg lag-angle sensors). The factor that corrects the variance comes from the
+design alone: the error's and the regressors' spectra from the nominal blade, the prefilter, the
+fusion weights and the noise levels the channels show above ``NOISE_BAND_HZ``. The monitor
+publishes the corrected sigma; its alarm rules keep the white-error sigma as their noise
+allowance (:class:`grstab.identify.IdentificationResult`).
+
 Discretisation: the bilinear transform of each of ``F, s F, s^2 F`` (a linear map, so the
-prefiltered equation holds with the filters' own discretisation error, ``(omega T)^2 / 12``
-relative, 1e-5 at the lag frequency). After a reset (start, gap, a change of the measured
+prefiltered equation holds with the filters' own discretisation error), prewarped at
+``omega_f`` so that the discrete ``s`` is the exact derivative at the lag frequency (plain, it
+overstates it by ``(omega T)^2 / 12``, which biased dK by +3e-5); the fusion's band-passes alike. After a reset (start, gap, a change of the measured
 channels) the filters start at rest; the first ``settle_s`` (five of the slowest time constants)
 are not identified from (7 time constants: the start-up transient down to 1e-3).
 
@@ -86,6 +97,7 @@ MAY_BE_ABSENT = ("hub_displacement", "hub_velocity", "lag_rate", "lag_accelerati
 DIFFERENTIATOR_HZ = 20.0  # LCE lag-rate estimate: bandwidth of the differentiator, Hz
 NOISE_BAND_HZ = 80.0  # channel noise densities from the variance above this (far above the rotor's motion)
 FUSION_GATE = 10.0  # a derivative channel whose disagreement with the angle exceeds its predicted variance this much is not fused
+VARIANCE_FACTOR_POINTS = 20000  # frequency grid of the prefilter's variance factor (0.014 rad/s steps at 1 kHz)
 FUSION_MEMORY_S = 10.0  # time constant of the fusion's noise and agreement statistics, s (one identification window)
 
 
@@ -129,7 +141,14 @@ class _StreamingFilter:
         return y
 
 
-def _bilinear_sos(zeros, poles, gain, fs) -> np.ndarray:
+def _bilinear_sos(zeros, poles, gain, fs, exact_at: float | None = None) -> np.ndarray:
+    """Second-order sections of the analog ``zeros, poles, gain`` by the bilinear transform at
+    ``fs`` (Hz); with ``exact_at`` (rad/s) prewarped there: ``s`` then maps to an operator that is
+    exactly ``j exact_at`` at that frequency. The prefilter's identity needs its ``s F`` to be the
+    derivative of its ``F``; the plain transform's ``(2/T) tan(w T/2)`` overstates it by
+    ``(w T)^2 / 12``, which biased dK by +3e-5 (about 1.4 sigma on ideal sensors)."""
+    if exact_at is not None:
+        fs = exact_at / (2.0 * math.tan(exact_at / (2.0 * fs)))
     z, p, k = signal.bilinear_zpk(np.asarray(zeros, dtype=complex), np.asarray(poles, dtype=complex), gain, fs)
     return signal.zpk2sos(z, p, k)
 
@@ -160,7 +179,37 @@ class PrefilterDesign:
         resonance = np.roots([1.0, 2 * z * w, w * w])
         poles = np.r_[resonance, -self.omega_hp, lp_p]
         zeros = np.r_[np.zeros(1 + derivative), lp_z]
-        return _bilinear_sos(zeros, poles, w * w * lp_k, self.fs)
+        return _bilinear_sos(zeros, poles, w * w * lp_k, self.fs, exact_at=w)
+
+
+def prefilter_variance_factor(rotor: Rotor, design: PrefilterDesign, w: np.ndarray, angle_noise_psd: np.ndarray,
+                              hub_noise_var: float) -> np.ndarray:
+    """(N, 2) factor on the white-error variance of the prefiltered identification's ``dK``, ``dC``
+    per blade that makes it the estimate's actual variance (the sandwich ``H^-1 W V W^T H^-1`` over
+    the white ``sigma_e^2 H^-1``), from the design alone.
+
+    The prefiltered blade equation's error is ``F (A n_phi + S n_u)`` (``A = J s^2 + C s + K_eff``,
+    the blade's nominal lag operator; ``n_phi`` the fused angle noise of spectrum
+    ``angle_noise_psd`` (N, len(w)); ``n_u`` the hub acceleration noise, white of variance
+    ``hub_noise_var`` per sample), not white: it dips at the lag frequency, where the regressors
+    ``F phi``, ``s F phi`` (``phi = -S U / A``, the hub term ``U`` flat near the lag frequency)
+    hold their power. For a scalar regressor of spectrum ``R`` and an error of spectrum ``S_e``
+    the factor is ``mean(R S_e) / (mean(R) mean(S_e))`` over the uniform grid ``w`` (rad/s) of the
+    decimated band. Scale-free: only the shapes and the ratio of the two noises count.
+    """
+    s = 1j * w
+    lowpass = signal.freqs_zpk(*signal.butter(8, 2 * math.pi * design.lowpass_hz, analog=True, output="zpk"),
+                               worN=w)[1]
+    prefilter = design.omega_f**2 * s / ((s**2 + 2 * design.zeta_f * design.omega_f * s + design.omega_f**2)
+                                         * (s + design.omega_hp)) * lowpass
+    moment = np.asarray(rotor.static_moment, dtype=float)[:, None]
+    k_eff = (rotor.lag_stiffness + rotor.hinge_offset * rotor.static_moment * rotor.omega_nominal**2)[:, None]
+    lag = np.asarray(rotor.inertia, dtype=float)[:, None] * s**2 + rotor.lag_damping[:, None] * s + k_eff
+    error = np.abs(prefilter) ** 2 * (np.abs(lag) ** 2 * angle_noise_psd + moment**2 * hub_noise_var)
+    regressor = np.abs(prefilter / lag) ** 2
+    factors = [np.sum(r * error, axis=1) * w.size / (np.sum(r, axis=1) * np.sum(error, axis=1))
+               for r in (regressor, w**2 * regressor)]
+    return np.stack(factors, axis=1)
 
 
 def _white_gain(sos: np.ndarray, length: int) -> float:
@@ -169,6 +218,39 @@ def _white_gain(sos: np.ndarray, length: int) -> float:
     impulse = np.zeros(length)
     impulse[0] = 1.0
     return float(np.sum(signal.sosfilt(sos, impulse) ** 2))
+
+
+class _NoiseLevel:
+    """White variance per sample of a channel's noise, from its variance above ``NOISE_BAND_HZ``
+    (the high-pass's white gain divided out), forgotten over ``FUSION_MEMORY_S``; columns apart."""
+
+    def __init__(self, fs: float, columns: int, memory_samples: int):
+        self.fs = float(fs)
+        highpass = signal.butter(4, NOISE_BAND_HZ, "highpass", fs=fs, output="sos")
+        self._gain = _white_gain(highpass, memory_samples)
+        self._filter = _StreamingFilter(highpass, columns)
+        self._columns = int(columns)
+        self.reset()
+
+    def reset(self) -> None:
+        self._filter.reset()
+        self._sum = np.zeros(self._columns)
+        self._count = 0.0
+
+    def update(self, values: np.ndarray, settled: np.ndarray) -> None:
+        """``values`` (m, columns); ``settled`` (m,) bool: the samples past the filters' start."""
+        decay = math.exp(-float(settled.sum()) / (FUSION_MEMORY_S * self.fs))
+        self._sum = self._sum * decay + np.sum(self._filter(values)[settled] ** 2, axis=0)
+        self._count = self._count * decay + float(settled.sum())
+
+    @property
+    def ready(self) -> bool:
+        return self._count > 0
+
+    @property
+    def variance(self) -> np.ndarray:
+        """(columns,) white variance per sample (nan before any settled sample)."""
+        return self._sum / self._count / self._gain if self._count > 0 else np.full(self._columns, np.nan)
 
 
 class LagAngleFusion:
@@ -187,69 +269,66 @@ class LagAngleFusion:
 
     def __init__(self, omega_f: float, zeta_f: float, fs: float, n_blades: int, settle_samples: int):
         self.omega_f = float(omega_f)
+        self.zeta_f = float(zeta_f)
         self.fs = float(fs)
         self.settle_samples = int(settle_samples)
         self.n_blades = int(n_blades)
         poles = np.roots([1.0, 2 * zeta_f * omega_f, omega_f * omega_f])
         gain = 2 * zeta_f * omega_f
         memory = int(20 * fs / (zeta_f * omega_f))
-        highpass = signal.butter(4, NOISE_BAND_HZ, "highpass", fs=fs, output="sos")
-        self._noise_gain = _white_gain(highpass, memory)
         self._filters, self._gains = {}, {}
+        self.noise = {"lag_angle": _NoiseLevel(fs, n_blades, memory)}
         for name, order in self.ORDERS.items():
-            angle = _bilinear_sos(np.zeros(order), np.tile(poles, order), gain**order, fs)  # B^j
-            channel = _bilinear_sos([], np.tile(poles, order), gain**order, fs)  # B^j / s^j
-            self._filters[name] = (_StreamingFilter(angle, n_blades), _StreamingFilter(channel, n_blades),
-                                   _StreamingFilter(highpass, n_blades))
+            angle = _bilinear_sos(np.zeros(order), np.tile(poles, order), gain**order, fs, exact_at=omega_f)  # B^j
+            channel = _bilinear_sos([], np.tile(poles, order), gain**order, fs, exact_at=omega_f)  # B^j / s^j
+            self._filters[name] = (_StreamingFilter(angle, n_blades), _StreamingFilter(channel, n_blades))
             self._gains[name] = (_white_gain(angle, memory), _white_gain(channel, memory))
-        self._angle_noise = _StreamingFilter(highpass, n_blades)
+            self.noise[name] = _NoiseLevel(fs, n_blades, memory)
         self.reset()
 
     def reset(self) -> None:
         """Filters at rest, statistics forgotten."""
-        self._angle_noise.reset()
         for filters in self._filters.values():
             for f in filters:
                 f.reset()
-        zeros = {"noise": np.zeros(self.n_blades), "difference": np.zeros(self.n_blades),
-                 "difference_sum": np.zeros(self.n_blades)}
+        for level in self.noise.values():
+            level.reset()
+        zeros = {"difference": np.zeros(self.n_blades), "difference_sum": np.zeros(self.n_blades)}
         self._sums = {name: {k: v.copy() for k, v in zeros.items()} for name in self.ORDERS}
-        self._angle_sum = np.zeros(self.n_blades)
         self._count = 0.0  # samples in the statistics, exponentially weighted
         self.weights = {name: np.zeros(self.n_blades) for name in self.ORDERS}
 
     @property
     def ready(self) -> bool:
         """True once settled samples have given the noise statistics (weights before that are 0)."""
-        return self._count > 0
+        return self.noise["lag_angle"].ready
 
     def fuse(self, lag: np.ndarray, derivatives: dict, since_reset: int) -> np.ndarray:
         """The fused lag angles (m, N); see the class docstring."""
         m = lag.shape[0]
         settled = since_reset + np.arange(m) >= self.settle_samples
         decay = math.exp(-float(settled.sum()) / (FUSION_MEMORY_S * self.fs))  # forget, per chunk
-        self._angle_sum *= decay
         self._count *= decay
         differences = {}
         for name, values in derivatives.items():
-            band_angle, band_channel, noise = self._filters[name]
+            band_angle, band_channel = self._filters[name]
             differences[name] = band_channel(values) - band_angle(lag)  # noise only, after settling
             sums = self._sums[name]
             for value in sums.values():
                 value *= decay
-            sums["noise"] += np.sum(noise(values)[settled] ** 2, axis=0)
+            self.noise[name].update(values, settled)
             sums["difference"] += np.sum(differences[name][settled] ** 2, axis=0)
             sums["difference_sum"] += np.sum(differences[name][settled], axis=0)  # a bias: a constant there
-        self._angle_sum += np.sum(self._angle_noise(lag)[settled] ** 2, axis=0)
+        self.noise["lag_angle"].update(lag, settled)
         self._count += float(settled.sum())
         self.weights = {name: np.zeros(self.n_blades) for name in self.ORDERS}
         if not differences or self._count == 0:
             return lag
-        angle_var = self._angle_sum / self._count / self._noise_gain  # white variance per sample
+        angle_var = self.noise["lag_angle"].variance  # white variance per sample
         precision = {"angle": 1.0 / np.maximum(angle_var, 1e-300)}
         for name in differences:
             sums, (gain_angle, gain_channel) = self._sums[name], self._gains[name]
-            var = sums["noise"] / self._count / self._noise_gain
+            var = self.noise[name].variance
             predicted = angle_var * gain_angle + var * gain_channel
             mean = sums["difference_sum"] / self._count
             agrees = sums["difference"] / self._count - mean**2 <= FUSION_GATE * predicted
@@ -261,6 +340,22 @@ class LagAngleFusion:
             self.weights[name] = precision[name] / total
             fused += self.weights[name] * difference
         return fused
+
+    def fused_noise_psd(self, w: np.ndarray) -> np.ndarray:
+        """(N, len(w)) two-sided white-equivalent spectrum of the fused angles' noise at ``w``
+        (rad/s), in the channels' variance per sample: ``|1 - sum k_j B^j|^2 N_phi + sum k_j^2
+        |B^j / (j w)^j|^2 N_j`` with the current weights and noise estimates (nan before they exist)."""
+        band = 2 * self.zeta_f * self.omega_f * 1j * w / ((1j * w) ** 2 + 2 * self.zeta_f * self.omega_f * 1j * w
+                                                             + self.omega_f**2)
+        angle_gain = np.ones((self.n_blades, w.size), dtype=complex)
+        psd = np.zeros((self.n_blades, w.size))
+        for name, order in self.ORDERS.items():
+            k = self.weights[name][:, None]
+            if not k.any():
+                continue
+            angle_gain -= k * band**order
+            psd += k**2 * np.abs(band**order / (1j * w) ** order) ** 2 * self.noise[name].variance[:, None]
+        return psd + np.abs(angle_gain) ** 2 * self.noise["lag_angle"].variance[:, None]
 
 
 @dataclass(frozen=True)
@@ -308,6 +403,10 @@ class ChannelReconstruction:
         wd = 2 * math.pi * DIFFERENTIATOR_HZ
         self._rate = _StreamingFilter(_bilinear_sos([0.0], np.roots([1.0, math.sqrt(2) * wd, wd * wd]), wd * wd, fs), n)
         self.fusion = LagAngleFusion(omega_f, zeta_f, fs, n, int(math.ceil(self.design.settle_s * fs)))
+        self._hub_noise = _NoiseLevel(fs, 2, int(20 * fs / (zeta_f * omega_f)))
+        # the decimated band, resolving the rotor's lag resonance (a few per cent of damping)
+        self._factor_grid = np.linspace(0.05, 0.9 * math.pi * fs / max(decimation, 1), VARIANCE_FACTOR_POINTS)
+        self._factor_cache = (None, None)
         self.mode = "none"  # identification input of the last chunk: measured, prefiltered, none
         self.presence = np.ones(len(CHANNEL_NAMES), dtype=bool)
         self.reset()
@@ -317,6 +416,7 @@ class ChannelReconstruction:
         for f in (*self._lag, self._hub, self._rate):
             f.reset()
         self.fusion.reset()
+        self._hub_noise.reset()
         self._since_reset = 0
         self._phase = 0
 
@@ -377,6 +477,7 @@ class ChannelReconstruction:
         measured = {name: values[:, 2:] for name, values in (("lag_rate", chunk.qd), ("lag_acceleration", chunk.qdd))
                     if named[name]}
         lag = self.fusion.fuse(chunk.q[:, 2:], measured, self._since_reset)
+        self._hub_noise.update(chunk.qdd[:, :2], self._since_reset + np.arange(m) >= self.fusion.settle_samples)
         phi, dphi, ddphi = (f(lag) for f in self._lag)
         psi = chunk.azimuth
         s, c = np.sin(psi), np.cos(psi)
@@ -394,6 +495,24 @@ class ChannelReconstruction:
         inert = np.zeros((int(keep.sum()), 2))
         return type(chunk)(chunk.stamps[keep], psi[keep], chunk.omega[keep], np.column_stack([inert, phi[keep]]),
                            np.column_stack([inert, dphi[keep]]), np.column_stack([hub[keep], ddphi[keep]]))
+
+    def variance_factor(self) -> np.ndarray | None:
+        """(N, 2) factor on the identifier's white-error variance of ``dK``, ``dC`` under the
+        prefilter (:func:`prefilter_variance_factor`, with the channels' current noise estimates
+        and fusion weights); None where the white variance is the estimate's (measured channels:
+        their equation errors are white) or before the noise is estimated."""
+        if self.mode != "prefiltered" or not (self.fusion.ready and self._hub_noise.ready):
+            return None
+        psd = self.fusion.fused_noise_psd(self._factor_grid)
+        hub = float(np.mean(self._hub_noise.variance))  # x'' and y'' alike, rotated into each blade's frame
+        # the factor depends on the spectra's shape only: recomputed when the noise ratio or the
+        # weights move by more than a few per cent
+        key = tuple(np.round(np.log(np.maximum(psd[:, ::997] / max(hub, 1e-300), 1e-300)), 1).ravel()) + \
+            tuple(np.round(w, 2) for weights in self.fusion.weights.values() for w in weights)
+        if key != self._factor_cache[0]:
+            factor = prefilter_variance_factor(self.rotor, self.design, self._factor_grid, psd, hub)
+            self._factor_cache = (key, factor)
+        return self._factor_cache[1]
 
     def channels(self) -> dict[str, str]:
         """For the diagnostics: which channels are measured, which estimated (and how), which

@@ -65,7 +65,7 @@ Estimation: **instrumental variables** over a sliding window, with a Bayesian pr
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -91,6 +91,12 @@ class IdentificationResult:
     ``*_rate`` and ``*_rate_std`` (1/s): the trend of each deviation over the window and its
     1-sigma uncertainty (``inf``: not estimated). Where the rate is significant, the deviation is
     the trend's value at the newest sample instead of the window mean (lag-compensated).
+
+    ``stiffness_std``, ``damping_std`` assume white equation errors: what the alarm rules (the
+    significance of a deviation, the trend, the forecast) allow for noise. Under the lag-angle
+    prefilter the errors are coloured and that allowance is wider than the estimate's actual
+    spread; ``*_std_calibrated`` is the 1-sigma of the estimate itself (:meth:`calibrated`; the
+    same as ``*_std`` where no factor is known), what the monitor publishes.
     """
 
     stiffness_deviation: np.ndarray
@@ -107,6 +113,8 @@ class IdentificationResult:
     stiffness_rate_std: np.ndarray = None
     damping_rate: np.ndarray = None
     damping_rate_std: np.ndarray = None
+    stiffness_std_calibrated: np.ndarray = None
+    damping_std_calibrated: np.ndarray = None
 
     def __post_init__(self):
         n = self.stiffness_deviation.shape
@@ -116,6 +124,19 @@ class IdentificationResult:
         for name in ("stiffness_rate_std", "damping_rate_std"):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.full(n, np.inf))
+        for name in ("stiffness_std", "damping_std"):
+            if getattr(self, name + "_calibrated") is None:
+                object.__setattr__(self, name + "_calibrated", getattr(self, name))
+
+    def calibrated(self, variance_factor) -> "IdentificationResult":
+        """This result with ``*_std_calibrated = *_std * sqrt(factor)``; ``variance_factor`` (N, 2)
+        for ``dK``, ``dC`` (:meth:`grstab.estimate.ChannelReconstruction.variance_factor`), None:
+        unchanged."""
+        if variance_factor is None:
+            return self
+        root = np.sqrt(np.asarray(variance_factor, dtype=float))
+        return replace(self, stiffness_std_calibrated=self.stiffness_std * root[:, 0],
+                                   damping_std_calibrated=self.damping_std * root[:, 1])
 
 
 @dataclass(frozen=True)

@@ -153,8 +153,9 @@ def health_fields(report: HealthReport) -> dict:
     """``gr_stability_msgs/BladeHealth`` of a blade-health report."""
     r = report.result
     return {"header": header_fields(report.stamp),
-            "stiffness_deviation": _floats(r.stiffness_deviation), "stiffness_deviation_std": _floats(r.stiffness_std),
-            "damping_deviation": _floats(r.damping_deviation), "damping_deviation_std": _floats(r.damping_std),
+            "stiffness_deviation": _floats(r.stiffness_deviation),
+            "stiffness_deviation_std": _floats(r.stiffness_std_calibrated),
+            "damping_deviation": _floats(r.damping_deviation), "damping_deviation_std": _floats(r.damping_std_calibrated),
             "window_s": float(r.window_s), "sample_count": int(r.sample_count), "worst_blade": int(report.worst_blade)}
 
 

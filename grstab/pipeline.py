@@ -665,12 +665,13 @@ class MonitorPipeline:
     def _estimate(self) -> IdentificationResult:
         """The identification now, its rates from the longer window where those are more precise
         (computed once per block of that window: they change slowly, and a report comes 10 times a second)."""
+        factor = self.reconstruction.variance_factor()  # the published sigma's, under the prefilter
         if self.rate_identifier is None:
-            return self.identifier.estimate()
+            return self.identifier.estimate().calibrated(factor)
         block = self.rate_identifier.newest_block
         if self._rate_hint is None or block != self._rate_hint_block:
             self._rate_hint, self._rate_hint_block = self.rate_identifier.rates(), block
-        return self.identifier.estimate(rate_hint=self._rate_hint)
+        return self.identifier.estimate(rate_hint=self._rate_hint).calibrated(factor)
 
     def _detect_change(self, stamp: float) -> None:
         """An abrupt change restarts the changed blades' identification window there (post-change

@@ -124,10 +124,25 @@ def test_invalid_thresholds_named(kwargs, field):
         Thresholds(**kwargs)
 
 
-def health(dk, dc, std=0.01, count=5000):
+def health(dk, dc, std=0.01, count=5000, calibrated=None):
+    """A blade-health result; ``calibrated``: the published sigma (default: ``std``)."""
     dk, dc = np.asarray(dk, float), np.asarray(dc, float)
+    shown = std if calibrated is None else calibrated
     return SimpleNamespace(stiffness_deviation=dk, stiffness_std=np.full_like(dk, std), damping_deviation=dc,
-                           damping_std=np.full_like(dc, std), window_s=10.0, sample_count=count)
+                           damping_std=np.full_like(dc, std), window_s=10.0, sample_count=count,
+                           stiffness_std_calibrated=np.full_like(dk, shown), damping_std_calibrated=np.full_like(dc, shown))
+
+
+def test_levels_allow_the_white_sigma_and_publish_the_calibrated_one():
+    """The rules judge a deviation against the white-error sigma (the noise allowance); the message
+    and the values show the calibrated sigma of the estimate."""
+    h = health([0.0, 0.0, 0.0, 0.0], [0.0, 0.0, -0.2, 0.0], std=0.1, calibrated=0.04)
+    statuses = blade_statuses(h, 4, TH)
+    assert statuses[2].level == OK  # -20 % is within 3 x 0.1, though beyond 3 x 0.04
+    values = dict(statuses[2].values)
+    assert values["damping_std"] == "0.04" and values["damping_std_white"] == "0.1"
+    h = health([0.0, 0.0, 0.0, 0.0], [0.0, 0.0, -0.98, 0.0], std=0.1, calibrated=0.04)
+    assert "(±4.0%)" in blade_statuses(h, 4, TH)[2].message
 
 
 def test_failed_damper_names_the_blade():

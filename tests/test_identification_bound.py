@@ -31,10 +31,11 @@ def identify(sensors, seed, prefilter, seconds):
     identifier = SlidingWindowIdentifier(ROTOR, 10.0)
     ident = reconstruction.process(batch).identification
     identifier.update(ident.stamps, ident.azimuth, ident.omega, ident.q, ident.qd, ident.qdd)
-    est = identifier.estimate()
+    est = identifier.estimate().calibrated(reconstruction.variance_factor())  # as the monitor publishes it
     last = slice(-10_000, None)
-    return (np.stack([est.stiffness_deviation, est.damping_deviation]), np.stack([est.stiffness_std, est.damping_std]),
-            out.azimuth[last], out.state[last], out.acceleration[last])
+    return (np.stack([est.stiffness_deviation, est.damping_deviation]),
+            np.stack([est.stiffness_std_calibrated, est.damping_std_calibrated]),
+            out.azimuth[last], out.state[last], out.acceleration[last], np.stack([est.stiffness_std, est.damping_std]))
 
 
 @pytest.fixture(scope="module")
@@ -69,23 +70,27 @@ def test_model_bound_scales_with_the_lag_angle_noise():
             quiet_hub, present=False)}), DT, out.azimuth, ROTOR.omega_nominal, out.acceleration[:, :2])
 
 
-def spread_and_coverage(runs):
+def spread_and_coverage(runs, sigma_index=1):
     estimates = np.array([r[0] for r in runs])
-    sigmas = np.array([r[1] for r in runs])
+    sigmas = np.array([r[sigma_index] for r in runs])
     std = np.sqrt(np.mean(np.var(estimates, axis=0, ddof=1), axis=-1))  # (2,) pooled over blades
     coverage = np.mean(np.abs(estimates) <= sigmas, axis=(0, 2))
     return std, coverage
 
 
-def test_minimal_sensors_near_the_bound(minimal_runs):
+def test_minimal_sensors_near_the_bound_and_calibrated(minimal_runs):
     """Lag-angle prefilter on minimal sensors: spread within 1.5x of the bound (2x here: 8 seeds
-    leave the spread itself uncertain by 25 %); the reported sigma is conservative (docs/sensors.md)."""
+    leave the spread itself uncertain by 25 %). The published sigma (the white-error sigma times
+    the design's variance factor) covers the truth about 68 % of the time (32 estimates per
+    deviation: 0.45-0.9); the white-error sigma alone would cover it nearly always."""
     std, coverage = spread_and_coverage(minimal_runs)
+    _, white_coverage = spread_and_coverage(minimal_runs, sigma_index=5)
     bounds = [model_bound(ROTOR, PRESETS["minimal"], DT, r[2], ROTOR.omega_nominal, r[4][:, :2]) for r in minimal_runs]
     crb = np.sqrt([np.mean([b.stiffness_std**2 for b in bounds]), np.mean([b.damping_std**2 for b in bounds])])
-    print(f"minimal: std {std} CRB {crb} ratio {std / crb} coverage {coverage}")
+    print(f"minimal: std {std} CRB {crb} ratio {std / crb} coverage {coverage} (white sigma: {white_coverage})")
     assert np.all(std / crb < 2.0) and np.all(std / crb > 0.6)
-    assert np.all(coverage >= 0.6), "the reported sigma may be conservative, never overconfident"
+    assert np.all((coverage > 0.45) & (coverage < 0.9)), coverage
+    assert np.all(white_coverage > 0.9)
 
 
 def test_measured_channels_calibrated_and_at_the_regression_bound(measured_runs):
