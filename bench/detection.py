@@ -208,9 +208,14 @@ def limit_cycle_family() -> list[Scenario]:
             for seed in SEEDS]
 
 
-def nominal_family(minutes: float) -> list[Scenario]:
+def nominal_family(minutes: float, seeds=SEEDS) -> list[Scenario]:
     return [Scenario("nominal", name, "", (), 0.0, seed, 60.0 * minutes, math.nan)
-            for name in ("sanches2013", "hammond1974") for seed in SEEDS]
+            for name in ("sanches2013", "hammond1974") for seed in seeds]
+
+
+def finished_in(logs) -> set[tuple[str, int]]:
+    """(label, seed) of every scenario whose progress line is in one of the ``logs`` (texts)."""
+    return {(m.group(3), int(m.group(4))) for log in logs for m in map(LOG_LINE.match, log.splitlines()) if m}
 
 
 def first(times, levels, at_least) -> float:
@@ -412,19 +417,27 @@ LOG_LINE = re.compile(r"^\[(\d+)/(\d+)\] (.+) seed (\d+): warn (\S+) error (\S+)
 
 
 def summarise_log(log: str, args) -> str:
-    """A shorter summary from the progress lines of a run that did not finish (first alarms only:
-    the lines do not carry the named blade, the forecast or later alarm episodes)."""
+    """A shorter summary from the progress lines of a run that did not finish, with its
+    continuations (``--skip-done``) appended (first alarms only: the lines do not carry the named
+    blade, the forecast or later alarm episodes)."""
     value = lambda text: math.nan if text == "–" else float(text)  # noqa: E731
     rows = [m.groups() for m in map(LOG_LINE.match, log.splitlines()) if m]
-    total = int(rows[0][1]) if rows else 0
+    # each run's progress: how many of its scenarios it finished (a run starts "N scenarios, ...")
+    runs = [[int(m.group(1)), 0] for m in re.finditer(r"^(\d+) scenarios, ", log, re.MULTILINE)] or [[0, 0]]
+    run = -1
+    for line in log.splitlines():
+        run += bool(re.match(r"^\d+ scenarios, ", line))
+        runs[max(run, 0)][1] += bool(LOG_LINE.match(line))
+    progress = "; ".join(f"{done} of {total}" for total, done in runs)
     nominal = [r for r in rows if "nominal" in r[2]]
     steps = [r for r in rows if " step " in r[2]]
     drifts = [r for r in rows if r not in nominal and r not in steps]
     sensors = "" if args.sensors == "ideal" else f" --sensors {args.sensors}"
     lines = ["# Detection quality at the defaults (partial run)" + ("" if not sensors else f", `{args.sensors}` sensors"), "",
              f"From the progress lines of `python bench/detection.py --family {args.family} --nominal-minutes "
-             f"{args.nominal_minutes:g}{sensors}` (summarised with `--from-log`): the run was stopped after {len(rows)} of "
-             f"its {total} scenarios (the longest come first), so only these are in the tables; {machine_info()}. "
+             f"{args.nominal_minutes:g}{sensors}` and its continuations (`--skip-done`; summarised with `--from-log`): "
+             f"scenarios finished per run {progress} (the longest come first), only these are in the tables; "
+             f"{machine_info()}. "
              "Everything else as in the full benchmark: the monitor pipeline at "
              + setting_text(args.sensors) + ", μ checks' latency modelled in data time, levels read once "
              "per second of data, the onset from the accurate Floquet multiplier of the true aged rotor. How the "
@@ -476,14 +489,18 @@ def main(argv=None) -> int:
                         "another preset than ideal)")
     parser.add_argument("--from-json", default="", help="only summarise the results of an earlier run "
                         "(out/bench/detection.json) again")
-    parser.add_argument("--from-log", default="", help="summarise the per-scenario lines of a run's log (a run "
-                        "stopped before its end: the scenarios it finished)")
+    parser.add_argument("--from-log", nargs="+", default=[], help="summarise the per-scenario lines of runs' logs "
+                        "(a run stopped before its end: the scenarios it finished; its continuation with --skip-done)")
+    parser.add_argument("--skip-done", nargs="+", default=[], help="leave out the scenarios these logs' progress "
+                        "lines hold (to finish a stopped run)")
+    parser.add_argument("--nominal-seeds", nargs="+", type=int, default=list(SEEDS),
+                        help="noise seeds of the nominal runs (new seeds add hours of nominal data)")
     args = parser.parse_args(argv)
     suffix = "" if args.sensors == "ideal" else f"-{args.sensors}"
     args.output = args.output or str(ROOT / "docs" / f"detection{suffix}.md")
     start = time.perf_counter()
     if args.from_log:
-        text = summarise_log(pathlib.Path(args.from_log).read_text(), args)
+        text = summarise_log("\n".join(pathlib.Path(log).read_text() for log in args.from_log), args)
         pathlib.Path(args.output).write_text(text)
         print(text)
         return 0
@@ -502,8 +519,10 @@ def main(argv=None) -> int:
     drifts, left_out = drift_family(RATES if args.family == "full" else QUICK_RATES)
     if args.family == "quick":
         drifts = [s for s in drifts if s.seed == SEEDS[0]]
-    scenarios = drifts + step_family() + limit_cycle_family() + nominal_family(args.nominal_minutes)
-    scenarios = [replace(s, sensors=args.sensors) for s in scenarios if args.only is None or s.kind in args.only]
+    scenarios = drifts + step_family() + limit_cycle_family() + nominal_family(args.nominal_minutes, args.nominal_seeds)
+    done = finished_in(pathlib.Path(log).read_text() for log in args.skip_done)
+    scenarios = [replace(s, sensors=args.sensors) for s in scenarios
+                 if (args.only is None or s.kind in args.only) and (s.label, s.seed) not in done]
     scenarios.sort(key=lambda s: -s.duration_s)  # longest first: the pool finishes together
     print(f"{len(scenarios)} scenarios, {sum(s.duration_s for s in scenarios) / 3600:.2f} h of data", flush=True)
     results = []
@@ -516,6 +535,7 @@ def main(argv=None) -> int:
     flags = ["--family", args.family, "--nominal-minutes", f"{args.nominal_minutes:g}"]
     flags += ["--sensors", args.sensors] if args.sensors != "ideal" else []
     flags += ["--only", *args.only] if args.only else []
+    flags += ["--nominal-seeds", *map(str, args.nominal_seeds)] if tuple(args.nominal_seeds) != SEEDS else []
     wall_s = time.perf_counter() - start
     out = ROOT / "out" / "bench"
     out.mkdir(parents=True, exist_ok=True)
