@@ -1,6 +1,7 @@
 """Detection quality of the monitor at its defaults: alarm lead time, step detection, false alarms.
 
     . ros2_ws/env.sh && python bench/detection.py [--family quick|full] [--nominal-minutes 20] [--jobs 2] [--sensors typical]
+    python bench/detection.py --sensors minimal --nominal-minutes 10 --explain "hammond1974 nominal" 5   # why it alarmed
 
 Every scenario is simulated offline (:class:`grstab.simulate.RotorSimulator` with the simulator's
 default excitation, noise and initial lag) and fed to the same :class:`grstab.pipeline.MonitorPipeline`
@@ -476,6 +477,23 @@ def summarise_log(log: str, args) -> str:
     return "\n".join(lines) + "\n"
 
 
+def explain(args) -> int:
+    """``--explain``: one scenario's non-OK seconds with the stability message (why it alarmed)."""
+    label, seed = args.explain[0], int(args.explain[1])
+    family = nominal_family(args.nominal_minutes, (seed,)) + limit_cycle_family() + step_family()
+    found = [s for s in family if s.label == label and s.seed == seed]
+    if not found:  # the drifts last: their onsets take a Floquet bisection each
+        found = [s for s in drift_family(RATES)[0] if s.label == label and s.seed == seed]
+    if not found:
+        print(f"--explain: no scenario {label!r} with seed {seed}", file=sys.stderr)
+        return 2
+    run = simulate(replace(found[0], sensors=args.sensors))
+    for t, level, blades, _, _, message, _ in run["rows"]:
+        if level not in (diagnostics.OK, diagnostics.STALE):
+            print(f"{t:.0f} s {diagnostics.LEVEL_NAMES[level]} (blade levels {blades}): {message}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--family", choices=("quick", "full"), default="quick",
@@ -493,6 +511,9 @@ def main(argv=None) -> int:
                         "(a run stopped before its end: the scenarios it finished; its continuation with --skip-done)")
     parser.add_argument("--skip-done", nargs="+", default=[], help="leave out the scenarios these logs' progress "
                         "lines hold (to finish a stopped run)")
+    parser.add_argument("--explain", nargs=2, metavar=("LABEL", "SEED"), default=None,
+                        help="run one scenario (its label as in the progress lines, e.g. 'hammond1974 nominal') and "
+                        "print every second whose stability level is not OK, with its message")
     parser.add_argument("--nominal-seeds", nargs="+", type=int, default=list(SEEDS),
                         help="noise seeds of the nominal runs (new seeds add hours of nominal data)")
     args = parser.parse_args(argv)
@@ -516,6 +537,8 @@ def main(argv=None) -> int:
         pathlib.Path(args.output).write_text(text)
         print(text)
         return 0
+    if args.explain:
+        return explain(args)
     drifts, left_out = drift_family(RATES if args.family == "full" else QUICK_RATES)
     if args.family == "quick":
         drifts = [s for s in drifts if s.seed == SEEDS[0]]
