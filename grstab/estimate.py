@@ -66,8 +66,8 @@ allowance (:class:`grstab.identify.IdentificationResult`).
 Discretisation: the bilinear transform of each of ``F, s F, s^2 F`` (a linear map, so the
 prefiltered equation holds with the filters' own discretisation error), prewarped at
 ``omega_f`` so that the discrete ``s`` is the exact derivative at the lag frequency (plain, it
-overstates it by ``(omega T)^2 / 12``, which biased dK by +3e-5); the fusion's band-passes alike. After a reset (start, gap, a change of the measured
-channels) the filters start at rest; the first ``settle_s`` (five of the slowest time constants)
+overstates it by ``(omega T)^2 / 12``, which biased dK by +3e-5); the fusion's band-passes alike.
+After a reset (start, gap, a change of the measured channels) the filters start at rest; the first ``settle_s`` (five of the slowest time constants)
 are not identified from (7 time constants: the start-up transient down to 1e-3).
 
 Limits: saturated dampers are nonlinear in ``phi'`` (the prefilter does not commute with them):
@@ -275,7 +275,7 @@ class LagAngleFusion:
         self.n_blades = int(n_blades)
         poles = np.roots([1.0, 2 * zeta_f * omega_f, omega_f * omega_f])
         gain = 2 * zeta_f * omega_f
-        memory = int(20 * fs / (zeta_f * omega_f))
+        memory = self.memory_samples = int(20 * fs / (zeta_f * omega_f))  # the band-passes' impulse responses
         self._filters, self._gains = {}, {}
         self.noise = {"lag_angle": _NoiseLevel(fs, n_blades, memory)}
         for name, order in self.ORDERS.items():
@@ -403,7 +403,7 @@ class ChannelReconstruction:
         wd = 2 * math.pi * DIFFERENTIATOR_HZ
         self._rate = _StreamingFilter(_bilinear_sos([0.0], np.roots([1.0, math.sqrt(2) * wd, wd * wd]), wd * wd, fs), n)
         self.fusion = LagAngleFusion(omega_f, zeta_f, fs, n, int(math.ceil(self.design.settle_s * fs)))
-        self._hub_noise = _NoiseLevel(fs, 2, int(20 * fs / (zeta_f * omega_f)))
+        self._hub_noise = _NoiseLevel(fs, 2, self.fusion.memory_samples)
         # the decimated band, resolving the rotor's lag resonance (a few per cent of damping)
         self._factor_grid = np.linspace(0.05, 0.9 * math.pi * fs / max(decimation, 1), VARIANCE_FACTOR_POINTS)
         self._factor_cache = (None, None)
@@ -503,13 +503,14 @@ class ChannelReconstruction:
         their equation errors are white) or before the noise is estimated."""
         if self.mode != "prefiltered" or not (self.fusion.ready and self._hub_noise.ready):
             return None
-        psd = self.fusion.fused_noise_psd(self._factor_grid)
         hub = float(np.mean(self._hub_noise.variance))  # x'' and y'' alike, rotated into each blade's frame
-        # the factor depends on the spectra's shape only: recomputed when the noise ratio or the
-        # weights move by more than a few per cent
-        key = tuple(np.round(np.log(np.maximum(psd[:, ::997] / max(hub, 1e-300), 1e-300)), 1).ravel()) + \
+        # the factor depends on the spectra's shape only: recomputed (a spectrum on the whole grid)
+        # when a noise ratio or a weight moves by more than a few per cent, not at every report
+        ratios = np.concatenate([level.variance for level in self.fusion.noise.values()]) / max(hub, 1e-300)
+        key = tuple(np.round(np.log(np.maximum(ratios, 1e-300)), 1)) + \
             tuple(np.round(w, 2) for weights in self.fusion.weights.values() for w in weights)
         if key != self._factor_cache[0]:
+            psd = self.fusion.fused_noise_psd(self._factor_grid)
             factor = prefilter_variance_factor(self.rotor, self.design, self._factor_grid, psd, hub)
             self._factor_cache = (key, factor)
         return self._factor_cache[1]
