@@ -57,6 +57,13 @@ Estimation: **instrumental variables** over a sliding window, with a Bayesian pr
   :meth:`SlidingWindowIdentifier.estimate`, where more precise than the window's own trend and
   consistent with it, they are the reported rates, and each deviation is this window's fit with
   the rate known (its value at the newest sample: no lag bias, about the window mean's variance).
+  Where the window's own trend disagrees with them (beyond 3 standard deviations of the difference:
+  a drift that began or bent inside the longer window), its own trend is reported instead, but only
+  once the disagreement has lasted ``bend_hold_s`` of data time without a break (a quarter of the
+  window: half the trend's span). A burst of noise entering the trend's newest end pulls its slope
+  for at most that long before it moves past the middle of the span; on low-SNR data (lag angles
+  at 0.02 deg) such one-second swings to 3-6 of their standard deviations came a few times an
+  hour, and each made a forecast WARN (docs/sensors.md). A real bend persists.
 - **Restart** (:meth:`SlidingWindowIdentifier.restart`): after an abrupt change (found by
   :mod:`grstab.changepoint` on these block sums) a blade's window starts at the change, so the new
   state is learnt from post-change data only. Instruments need ``delay`` consecutive samples: after a gap
@@ -222,6 +229,8 @@ class SlidingWindowIdentifier:
         self._t_last = np.zeros(slots)
         self._newest = -np.inf
         self._start = np.full(n, -np.inf)  # per blade: data before this stamp is forgotten (restart)
+        self.bend_hold_s = 0.5 * TREND_FRACTION * self.window_s
+        self._disagree_since = np.full((n, N_PARAMETERS), np.nan)  # data time the trend began to disagree with the hint
         self._recent = np.zeros((0, n, N_PARAMETERS))  # regressors of the last `delay` samples: the next instruments
 
     def reset(self) -> None:
@@ -230,6 +239,7 @@ class SlidingWindowIdentifier:
         self._count[:] = 0
         self._newest = -np.inf
         self._start[:] = -np.inf
+        self._disagree_since[:] = np.nan
         self.break_continuity()
 
     def break_continuity(self) -> None:
@@ -239,7 +249,9 @@ class SlidingWindowIdentifier:
     def restart(self, stamp: float, blades) -> None:
         """Forget the data of ``blades`` (0-based) before ``stamp`` (s; a block boundary, see
         :meth:`block_sums`): their window starts again at an abrupt change."""
-        self._start[np.asarray(blades, dtype=int)] = float(stamp)
+        blades = np.asarray(blades, dtype=int)
+        self._start[blades] = float(stamp)
+        self._disagree_since[blades] = np.nan
 
     def update(self, stamps, psi, omega, q, qd, qdd) -> None:
         """Add m consecutive samples (stamps (m,) in s, increasing across calls; other arrays as in
@@ -386,10 +398,12 @@ class SlidingWindowIdentifier:
 
         ``rate_hint``: ``(rate, rate_std)``, each (N, 3) in 1/s, the deviations' rates from a
         longer window (:class:`RateTracker`). Where the hint is more precise than this window's own
-        trend and consistent with it (within 3 standard deviations of their difference: a drift
-        that bends, e.g. one that began inside the longer window, keeps the short trend), the
-        deviation is the window mean moved by ``rate * lag`` to the newest sample, with variance
-        ``var_mean + lag^2 rate_std^2``, and the hint is the reported rate.
+        trend and consistent with it (within 3 standard deviations of their difference), or has
+        disagreed for less than ``bend_hold_s`` (a drift that bends, e.g. one that began inside the
+        longer window, keeps the short trend once that has lasted), the deviation is the window
+        mean moved by ``rate * lag`` to the newest sample, with variance ``var_mean + lag^2
+        rate_std^2``, and the hint is the reported rate. Each call records since when the trend has
+        disagreed (calls at the same newest sample agree).
         """
         live, counts, window = self._windows()
         count = int(counts.max(initial=0))
@@ -416,8 +430,11 @@ class SlidingWindowIdentifier:
         std = np.where(drifting, trend_std, std)
         if rate_hint is not None:
             hint, hint_std = (np.asarray(a, dtype=float) for a in rate_hint)
-            use = (np.isfinite(hint_std) & np.isfinite(rate_std) & (hint_std < finite_std)
-                   & (np.abs(hint - finite_rate) <= 3.0 * np.sqrt(hint_std**2 + finite_std**2)))
+            precise = np.isfinite(hint_std) & np.isfinite(rate_std) & (hint_std < finite_std)
+            disagree = precise & (np.abs(hint - finite_rate) > 3.0 * np.sqrt(hint_std**2 + finite_std**2))
+            self._disagree_since = np.where(disagree, np.fmin(self._disagree_since, self._newest), np.nan)
+            bent = disagree & (self._newest - self._disagree_since >= self.bend_hold_s)
+            use = precise & ~bent
             value, value_std = self._value_at_rate(sums, counts, np.where(use, hint, 0.0),
                                                    np.where(use, hint_std, 0.0))
             theta, std = np.where(use, value, theta), np.where(use, value_std, std)
@@ -484,8 +501,10 @@ def iv_posterior(sums: dict, count, prior_std) -> tuple[np.ndarray, np.ndarray, 
     dof = count - informative.sum(axis=-1)
     # 2SLS normal equations, A^T S^-1 A and A^T S^-1 b; columns without signal get S = 1 there
     # (a few samples, e.g. a change detector's shortest candidate, leave S rank-deficient: a ridge
-    # of 1e-12 of its scale keeps the solve defined without moving a well-determined estimate)
+    # of 1e-12 of its scale keeps the solve defined without moving a well-determined estimate; a
+    # sample whose instruments are still priming has regressors but S = 0: scale 1, the prior)
     scale = np.max(np.einsum("...ii->...i", sums["zz"]), axis=-1, keepdims=True)[..., None]
+    scale = np.where(scale > 0.0, scale, 1.0)
     zz = sums["zz"] + ((~informative)[..., None] + 1e-12 * scale) * eye
     weight = np.swapaxes(np.linalg.solve(zz, sums["zphi"]), -1, -2)  # A^T S^-1 (S symmetric)
     normal = weight @ sums["zphi"]

@@ -338,8 +338,8 @@ class MarginView:
 @dataclass(frozen=True)
 class EventReport:
     """A stream event: ``kind`` ``"gap"`` (``value``: its length in s), ``"time_reset"``
-    (``value``: the backwards jump in s), ``"lce_failure"`` or ``"trajectory_failure"``
-    (``detail``: the error) or ``"change"`` (an abrupt change: ``value`` its time in s,
+    (``value``: the backwards jump in s), ``"lce_failure"``, ``"trajectory_failure"`` or
+    ``"change_detection_failure"`` (``detail``: the error) or ``"change"`` (an abrupt change: ``value`` its time in s,
     ``detail`` the blades)."""
 
     stamp: float
@@ -680,7 +680,12 @@ class MonitorPipeline:
         if self.identified.sample_count == 0 or block == self._tested_block:
             return  # the candidates are block boundaries: test once per block (0.25 s), not per report
         self._tested_block = block
-        change = self.detector.test(self.identifier.block_sums())
+        try:
+            change = self.detector.test(self.identifier.block_sums())
+        except (ValueError, np.linalg.LinAlgError) as exc:  # a numerical failure: no test this block, keep monitoring
+            self._out.append(EventReport(stamp, "change_detection_failure", math.nan, str(exc)))
+            self._fault(f"change detection failure: {exc}", stamp)
+            return
         if change is None:
             return
         for blade in change.blades:  # each at its own most likely change time

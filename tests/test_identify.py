@@ -191,3 +191,54 @@ def test_a_longer_window_gives_precise_rates_and_a_lag_free_value():
     assert abs(hinted.stiffness_deviation[0] - truth) <= abs(alone.stiffness_deviation[0] - truth) + 0.002
     # a blade without drift keeps a rate consistent with 0
     assert np.all(np.abs(hinted.stiffness_rate[1:]) < 4 * hinted.stiffness_rate_std[1:])
+
+
+def test_the_window_trend_replaces_the_hint_only_once_their_disagreement_has_lasted():
+    """Blade 1's stiffness drifts +2 %/s (a drift the longer window has not seen: the hint says 0
+    with a tiny std). The window's own trend disagrees with the hint at once, but the reported rate
+    stays the hint's until the disagreement has lasted ``bend_hold_s`` (a quarter of the window);
+    from then on the trend's. A break in the disagreement (a call where they agree) starts the
+    clock again, and so does a restart of the blade's window (the trend is then a new one)."""
+    rotor = sanches2013()
+    rate = 0.02
+    samples = simulate(rotor, 16.0, dk=[parse_profile(f"drift:start=0,rate={rate}"), 0.0, 0.0, 0.0])
+    ident = SlidingWindowIdentifier(rotor, 10.0)
+    assert ident.bend_hold_s == pytest.approx(2.5)
+    n = rotor.n_dof
+    zero_hint = (np.zeros((rotor.n_blades, 3)), np.full((rotor.n_blades, 3), 1e-5))
+
+    def feed(t0, t1):
+        s = (samples.time > t0) & (samples.time <= t1)
+        m = samples.measured[s]
+        ident.update(samples.time[s], samples.azimuth[s], samples.omega[s], m[:, :n], m[:, n:2 * n], m[:, 2 * n:])
+
+    feed(0.0, 10.0)
+    own = ident.estimate()
+    assert abs(own.stiffness_rate[0] - rate) < 4 * own.stiffness_rate_std[0] < 0.5 * rate  # the trend sees it
+    assert ident.estimate(rate_hint=zero_hint).stiffness_rate[0] == 0.0  # disagreement begins: the hint
+    feed(10.0, 12.0)
+    assert ident.estimate(rate_hint=zero_hint).stiffness_rate[0] == 0.0  # 2 s < 2.5 s: still the hint
+    ident.estimate(rate_hint=(np.full((rotor.n_blades, 3), rate), zero_hint[1]))  # they agree: the clock stops
+    feed(12.0, 13.0)
+    assert ident.estimate(rate_hint=zero_hint).stiffness_rate[0] == 0.0  # a new disagreement
+    feed(13.0, 15.6)
+    bent = ident.estimate(rate_hint=zero_hint)
+    assert bent.stiffness_rate[0] == pytest.approx(ident.estimate().stiffness_rate[0])  # lasted 2.6 s: the trend
+    assert bent.stiffness_rate[1] == 0.0  # the other blades agree with the hint
+    ident.restart(15.0, [0])
+    feed(15.6, 16.0)
+    assert ident.estimate(rate_hint=zero_hint).stiffness_rate[0] == 0.0
+
+
+def test_a_window_of_samples_whose_instruments_are_still_priming_keeps_the_prior():
+    """Found by the typical-sensor limit-cycle run: a change detector's newest candidate held one
+    sample, with regressors but no instrument yet (``zz`` all 0, ``phiphi`` not), and the 2SLS
+    solve raised "Singular matrix" out of the pipeline. Such a window says nothing: the prior."""
+    from grstab.identify import iv_posterior
+    p = 3
+    phi = np.array([0.0, 0.7, 0.05])
+    sums = {"zphi": np.zeros((p, p)), "zz": np.zeros((p, p)), "zy": np.zeros(p),
+            "phiphi": np.outer(phi, phi), "phiy": phi * 0.2, "yy": np.array(0.04)}
+    theta, cov, _ = iv_posterior(sums, np.array(1), np.full(p, 0.5))
+    np.testing.assert_allclose(theta, 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.diag(cov), 0.25, rtol=1e-9)

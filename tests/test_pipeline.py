@@ -317,3 +317,19 @@ def test_energy_coordinates_steady_a_short_window():
     assert np.std(settled["energy"]) < 0.005 < 0.02 < np.std(settled["si"])
     with pytest.raises(ValueError, match="lce_coordinates"):
         MonitorConfig.from_parameters({**MonitorConfig().parameters(), "lce_coordinates": "polar"})
+
+
+def test_a_failing_change_test_is_reported_and_monitoring_goes_on(stream):
+    """A numerical failure of the change detector (as the singular 2SLS solve the typical-sensor
+    limit-cycle run found) is an event with the error, not an exception out of ingest: the LCE and
+    the identification go on."""
+    pipe = MonitorPipeline(ROTOR, SMALL)
+
+    def failing(sums):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    pipe.detector.test = failing
+    reports = pipe.ingest(stream)
+    failures = [r for r in of(reports, EventReport) if r.kind == "change_detection_failure"]
+    assert failures and failures[0].detail == "Singular matrix"
+    assert of(reports, LceReport) and of(reports, HealthReport)[-1].result.sample_count > 0
