@@ -19,8 +19,10 @@ node's diagnostics rate.
 - **Steps**: one blade's damper at -1, -0.8, -0.6 at t = 15 s, each blade, 3 seeds; the detection
   delay is from the step to the first stability or blade ERROR that names the stepped blade.
 - **Limit cycle**: hammond1974 with saturated dampers whose ``C_L`` (and ``chi_bar``) drift down at
-  -2 %/s from t = 10 s: past the linearised onset the dampers hold a limit cycle (WARN expected,
-  not ERROR).
+  -2 %/s from t = 10 s, for ``LIMIT_CYCLE_S``: past the linearised onset the dampers hold a limit
+  cycle. On ideal sensors the identified dampers give the alarm before the onset; where the
+  identification pauses (saturated dampers without a measured lag rate) only the measured growth
+  can, after the onset; either way the level must still read WARN at the end (the cycle held).
 - **Nominal**: long runs of both presets, several seeds: every stability or blade WARN/ERROR is a
   false alarm (counted per hour of data).
 
@@ -69,6 +71,7 @@ MAX_ONSET_S = 400.0  # drifts whose onset is later than this after their start a
 AFTER_ONSET_S = 5.0  # each run goes this far past the onset (an alarm later than the onset is a miss anyway)
 LEVEL_PERIOD_S = 1.0  # levels are read at the node's diagnostics rate
 SEEDS = (1, 2, 3)
+LIMIT_CYCLE_S = 100.0  # the cycle forms about 25 s after the linearised onset (42 s) and is then held
 
 
 @dataclass(frozen=True)
@@ -90,6 +93,8 @@ class Scenario:
         if self.kind == "nominal":
             return f"{self.preset} nominal"
         blades = "+".join(str(b + 1) for b in self.blades)
+        if self.kind == "limit_cycle":
+            return f"{self.preset} saturated dampers {self.value * 100:+g} %/s blades {blades}"
         if self.kind == "step":
             return f"{self.preset} {self.parameter} step {self.value:+g} blade {blades}"
         return f"{self.preset} {self.parameter} {self.value * 100:+g} %/s blades {blades}"
@@ -205,8 +210,8 @@ def limit_cycle_family() -> list[Scenario]:
     stiffness, damping = aging_of(scn, rotor.n_blades)
     linear = rotor.with_damper("linear")  # the equilibrium's linearisation: slope C_L
     onset = true_onset(rotor, stiffness, damping, 60.0, linearised_rotor=linear)
-    return [Scenario("limit_cycle", "hammond1974", "damping", (0, 1, 2, 3), -0.02, seed, 60.0, onset, "saturated", 1.0)
-            for seed in SEEDS]
+    return [Scenario("limit_cycle", "hammond1974", "damping", (0, 1, 2, 3), -0.02, seed, LIMIT_CYCLE_S, onset,
+                     "saturated", 1.0) for seed in SEEDS]
 
 
 def nominal_family(minutes: float, seeds=SEEDS) -> list[Scenario]:
@@ -270,6 +275,7 @@ def evaluate(run: dict) -> dict:
         named = next((r[3] for r in run["rows"] if r[0] == err), 0) if math.isfinite(err) else 0
         out["named_blade"] = named
         out["named_ok"] = named - 1 in scn.blades
+        out["final_level"] = diagnostics.LEVEL_NAMES[stability[-1]]  # a held limit cycle: WARN to the end
         # forecast error at the first WARN: predicted against true remaining time
         warn = out["first_warn_s"]
         if math.isfinite(warn):
@@ -338,6 +344,7 @@ def summarise(results: list[dict], left_out: list[str], args, wall_s: float, sen
     warn10_feasible = [r for r in feasible if math.isfinite(r["first_warn_s"]) and r["onset_s"] - r["first_warn_s"] >= 10.0]
     leads = [r["lead_error_s"] for r in slow if math.isfinite(r["first_error_s"])]
     steps = [r for r in results if r["kind"] == "step"]
+    cycles = [r for r in results if r["kind"] == "limit_cycle"]
     lost = [r for r in steps if r["label"].split()[3] == "-1"]
     nominal = [r for r in results if r["kind"] == "nominal"]
     hours = sum(r["data_s"] for r in nominal) / 3600.0
@@ -369,6 +376,9 @@ def summarise(results: list[dict], left_out: list[str], args, wall_s: float, sen
         f"({sum(math.isfinite(r['detected_s']) for r in lost)} of {len(lost)} detected within the run) |",
         f"| false alarms in nominal data (stability or blade WARN/ERROR) | {false} in {hours:.2f} h "
         f"({false / max(hours, 1e-9):.2f} per hour) |",
+        f"| limit cycle (saturated dampers): first alarm after the onset, worst; WARN held at the end | "
+        f"{fmt(max((-r['lead_warn_s'] for r in cycles), default=math.nan))} s; "
+        f"{sum(r.get('final_level') == 'WARN' for r in cycles)} of {len(cycles)} |",
         "",
         "## Drifts",
         "",
@@ -383,7 +393,7 @@ def summarise(results: list[dict], left_out: list[str], args, wall_s: float, sen
         "|---|---|---|---|---|---|",
     ]
     by_label = {}
-    for r in drifts + [r for r in results if r["kind"] == "limit_cycle"]:
+    for r in drifts:
         by_label.setdefault(r["label"], []).append(r)
     for label, rs in by_label.items():
         lw = min((r["lead_warn_s"] for r in rs), key=lambda v: v if math.isfinite(v) else -math.inf)
@@ -392,6 +402,11 @@ def summarise(results: list[dict], left_out: list[str], args, wall_s: float, sen
         fc = rs[0]
         lines.append(f"| {label} | {fmt(rs[0]['onset_s'])} | {fmt(lw)} | {fmt(le)} | {named} | "
                      f"{fmt(fc.get('forecast_at_warn_s', math.nan))} ({fmt(fc.get('true_remaining_at_warn_s', math.nan))}) |")
+    lines += ["", "## Limit cycles", "", f"{LIMIT_CYCLE_S:g} s runs; times of data, s (a negative lead: after the "
+              "linearised onset).", "", "| scenario | seed | onset s | WARN lead s | ERROR lead s | level at the end |",
+              "|---|---|---|---|---|---|"]
+    lines += [f"| {r['label']} | {r['seed']} | {fmt(r['onset_s'])} | {fmt(r['lead_warn_s'])} | {fmt(r['lead_error_s'])} | "
+              f"{r.get('final_level', '–')} |" for r in cycles]
     lines += ["", "## Steps", "", "Delay from the step (t = 15 s) to the first stability or blade ERROR that names "
               "the stepped blade; worst of the seeds.", "",
               "| scenario | rotor unstable after the step | delay s |", "|---|---|---|"]
@@ -432,7 +447,8 @@ def summarise_log(log: str, args) -> str:
     progress = "; ".join(f"{done} of {total}" for total, done in runs)
     nominal = [r for r in rows if "nominal" in r[2]]
     steps = [r for r in rows if " step " in r[2]]
-    drifts = [r for r in rows if r not in nominal and r not in steps]
+    # limit cycles (their own label since 2026-12-20; before, the drift's) have a table of their own in a full run
+    drifts = [r for r in rows if r not in nominal and r not in steps and " saturated dampers " not in r[2]]
     sensors = "" if args.sensors == "ideal" else f" --sensors {args.sensors}"
     lines = ["# Detection quality at the defaults (partial run)" + ("" if not sensors else f", `{args.sensors}` sensors"), "",
              f"From the progress lines of `python bench/detection.py --family {args.family} --nominal-minutes "

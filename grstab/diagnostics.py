@@ -12,10 +12,12 @@ Levels are the ``diagnostic_msgs/DiagnosticStatus`` bytes: ``OK = 0``, ``WARN = 
            ``forecast_error_s``; or the trajectory check (accurate Floquet of the identified
            rotor, and of it moved along its rates) is unstable now or within ``forecast_error_s``;
            or the measured motion grows exponentially (diverging), unless a converged LCE reads
-           clearly stable (then WARN);
+           clearly stable (then WARN); or, with linear dampers, it stopped growing but stays grown
+           (held: :mod:`grstab.divergence`); the LCE and margins count against measured growth only
+           while the identification runs (not on the nominal rotor of a paused one);
     WARN   the smallest margin < ``margin_warn``; or the forecast puts it at 0 within
            ``forecast_warn_s``; or the trajectory within ``forecast_warn_s``; or the converged
-           largest LCE > ``-lce_warn`` (approaching 0); or the LCE reads a limit cycle; or the newest margin is older than ``margin_max_age_s``
+           largest LCE > ``-lce_warn`` (approaching 0); or the LCE reads a limit cycle; or, with saturated dampers, the motion stays grown after a growth (held: a limit cycle); or the newest margin is older than ``margin_max_age_s``
            of data time (checks failing or timing out);
     OK     otherwise.
 ``gr_monitor: blade N`` (1-based)
@@ -113,7 +115,7 @@ def _fmt(value: float, spec: str = ".4g") -> str:
 
 def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th: Thresholds,
                      saturated_dampers: bool = False, growth=None, worst_blade: int = 0,
-                     trajectory=None) -> Status:
+                     trajectory=None, model_identified: bool = True) -> Status:
     """The overall stability status.
 
     ``lce``: the latest window estimate (``exponents``, ``converged``, ``regime``) or None;
@@ -128,7 +130,12 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
     the saturated dampers hold a limit cycle, which is a WARN, not an ERROR. ``trajectory``: the
     latest :class:`grstab.forecast.TrajectoryCheck` (accurate Floquet of the identified rotor and of
     it moved along its rates) or None: ERROR when it is unstable now or within
-    ``forecast_error_s``, WARN within ``forecast_warn_s``.
+    ``forecast_error_s``, WARN within ``forecast_warn_s``. ``model_identified``: False while the
+    identification is paused (saturated dampers without a measured lag rate, ``minimal``): the LCE
+    and the margins then judge the nominal rotor, which is no evidence against measured growth.
+    Held growth (:class:`grstab.divergence.Growth` ``held``) is a WARN with saturated dampers (a
+    limit cycle) or where the LCE reads stable, else an ERROR (a linear rotor's motion cannot stay
+    grown: it is held by its sensors' full scale or by something the model lacks).
     """
     values = [("valid_sample_age_s", _fmt(valid_age_s, ".3f"))]
     if valid_age_s > th.stale_timeout_s:
@@ -148,15 +155,22 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
             findings.append((WARN, f"largest LCE {largest:+.3g} 1/s is approaching 0 (> -{th.lce_warn:g})"))
     if growth is not None:
         values += [("growth_rate_1_s", _fmt(growth.rate)), ("growth_rate_std_1_s", _fmt(growth.rate_std))]
-        lce_stable = converged and largest < -th.lce_warn
+        lce_stable = model_identified and converged and largest < -th.lce_warn
         # a randomly forced stable rotor can grow along a clean exponential for a few seconds now and
         # then (once in 2 h of nominal data): when both model-based checks read the rotor clearly
         # stable, such growth is no finding (its rate stays in the values)
-        margins_stable = bool(margins) and all(
+        margins_stable = model_identified and bool(margins) and all(
             m.floquet_max_multiplier_nominal < 1.0 and m.margin >= th.margin_warn and m.age_s <= th.margin_max_age_s
             for m in margins.values())
-        if growth.diverging and lce_stable and margins_stable:
+        if growth.held:
+            values.append(("growth_held_ratio", _fmt(growth.held_ratio, ".3g")))
+        if (growth.diverging or growth.held) and lce_stable and margins_stable:
             values.append(("growth_contradicted", "True"))
+        elif growth.held:
+            held = (f"the motion grew and stays {growth.held_ratio:.3g} times its level before the growth: "
+                    + ("a limit cycle held by the saturated dampers" if saturated_dampers else
+                       "held by its sensors' full scale or by something the model lacks"))
+            findings.append((WARN if saturated_dampers or lce_stable else ERROR, held))
         elif growth.diverging and lce_stable:
             findings.append((WARN, f"the motion grows at {growth.rate:+.3g} 1/s while the LCE reads "
                                    f"{largest:+.3g} 1/s (stable)"))

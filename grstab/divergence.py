@@ -14,11 +14,18 @@ responds more and more, but not along a clean exponential for 8 s; where a conve
 reads clearly stable, the growth is reported as a WARN, not an ERROR
 (:func:`grstab.diagnostics.stability_status`). Large values are evidence here, not bad input: the monitor accepts
 them (it rejects only what cannot be a motion at all, :mod:`grstab.pipeline`).
+
+**Held growth.** Growth that stops while the motion stays large is no recovery: a stable rotor's
+motion decays back after it, and one that stays up is held by something nonlinear (saturated
+dampers in a limit cycle, or sensors at their full scale). The monitor remembers the level the last
+diverging fit started from (the lowest block of the diverging fits); once the growth no longer reads
+diverging, the motion is **held** while its newest block's amplitude stays at least
+``exp(min_growth)`` (1.8 times) that level, and released when it falls below.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -26,13 +33,17 @@ import numpy as np
 @dataclass(frozen=True)
 class Growth:
     """The measured growth: ``rate`` (1/s, of the amplitude) and its standard error
-    ``rate_std``, ``r2`` of the log-linear fit, ``span_s`` of data it covers, ``diverging``."""
+    ``rate_std``, ``r2`` of the log-linear fit, ``span_s`` of data it covers, ``diverging``;
+    ``held``: the growth has stopped but the motion stays grown (module docstring), and
+    ``held_ratio``: its amplitude now over the level the growth started from (nan when not held)."""
 
     rate: float
     rate_std: float
     r2: float
     span_s: float
     diverging: bool
+    held: bool = False
+    held_ratio: float = math.nan
 
 
 class GrowthMonitor:
@@ -55,6 +66,8 @@ class GrowthMonitor:
         self._next = 0
         self._index = None  # block being filled
         self._sum, self._count, self._t_sum = 0.0, 0, 0.0
+        self._grown_from = math.nan  # log mean square the last diverging fit started from
+        self._latest = None
 
     def update(self, stamps, lag_angle) -> None:
         """Add consecutive samples: ``stamps`` (m,) s, ``lag_angle`` (m, N) rad."""
@@ -75,13 +88,27 @@ class GrowthMonitor:
     def _close(self) -> None:
         if self._count and self._sum > 0.0:
             self._times[self._next] = self._t_sum / self._count
-            self._log_ms[self._next] = math.log(self._sum / self._count)
+            newest = self._log_ms[self._next] = math.log(self._sum / self._count)
             self._next = (self._next + 1) % self._blocks
+            self._latest = self._held(self._fit(), newest)
         self._sum, self._count, self._t_sum = 0.0, 0, 0.0
 
     def estimate(self) -> Growth | None:
         """The growth over the completed blocks of the last ``fit_s`` (None with fewer than half of
-        them; diverging only once they span the whole ``fit_s``)."""
+        them; diverging only once they span the whole ``fit_s``), as of the newest completed block."""
+        return self._latest
+
+    def _held(self, growth: Growth | None, newest_log_ms: float) -> Growth | None:
+        if growth is None:
+            return None
+        if growth.diverging:
+            return growth
+        if math.isnan(self._grown_from) or newest_log_ms < self._grown_from + 2.0 * self.min_growth:
+            self._grown_from = math.nan  # decayed back (or never grew): released
+            return growth
+        return replace(growth, held=True, held_ratio=math.exp(0.5 * (newest_log_ms - self._grown_from)))
+
+    def _fit(self) -> Growth | None:
         ok = np.isfinite(self._times)
         if ok.sum() < max(3, self._blocks // 2):
             return None
@@ -102,4 +129,6 @@ class GrowthMonitor:
         steady = bool(np.all(np.isfinite(halves))) and halves[1] >= 0.7 * halves[0]
         diverging = (rate > self.min_rate and rate > self.sigma * rate_std and r2 >= self.min_r2 and steady
                      and span >= 0.9 * (self.fit_s - self.block_s) and rate * span >= self.min_growth)
+        if diverging:  # the level it grew from: the fit's lowest block, the lowest of the whole growth
+            self._grown_from = float(np.fmin(self._grown_from, y.min()))
         return Growth(rate, rate_std, r2, span, bool(diverging))

@@ -843,7 +843,8 @@ class MonitorPipeline:
         stability = diagnostics.stability_status(self.latest_lce, margins, valid_age_s, th,
                                                  saturated_dampers=bool(self.rotor.saturated.any()),
                                                  growth=self.latest_growth,
-                                                 worst_blade=self.named_blade(), trajectory=self.trajectory)
+                                                 worst_blade=self.named_blade(), trajectory=self.trajectory,
+                                                 model_identified=self.reconstruction.mode != "none")
         extra = (("data_stamp_s", f"{self._last_stamp:.3f}"),  # the newest data behind these levels
                  ("margin_checks", str(self.margin_checks)), ("margin_skipped", str(self.margin_skipped)),
                  ("margin_failures", str(self.margin_failures)), ("margin_busy", str(self.margin_busy)),

@@ -240,3 +240,32 @@ def test_a_blade_warns_only_once_its_finding_has_held():
     hold.update(held, drifting, TH)
     assert blade_statuses(drifting, 4, TH, hold.held_s(held))[1].level == WARN
     assert blade_statuses(drifting, 4, TH)[1].level == WARN  # without a hold: judged on its own
+
+
+HELD = Growth(rate=0.0, rate_std=0.001, r2=0.1, span_s=7.75, diverging=False, held=True, held_ratio=250.0)
+
+
+@pytest.mark.parametrize("saturated, estimate, margins, level", [
+    (True, None, {}, WARN),  # saturated dampers: a limit cycle
+    (False, None, {}, ERROR),  # a linear rotor's motion cannot stay grown
+    (False, lce(-0.09), {}, WARN),  # the LCE reads stable: as for growth against it
+    (False, lce(-0.09), {"stiffness": margin(0.6), "damping": margin(0.2)}, OK),  # both contradict: no finding
+])
+def test_motion_that_stays_grown_after_a_growth_is_a_finding(saturated, estimate, margins, level):
+    status = stability_status(estimate, margins, 0.0, TH, saturated_dampers=saturated, growth=HELD)
+    assert status.level == level, status.message
+    assert ("stays 250 times its level" in status.message) == (level != OK)
+    assert ("limit cycle held by the saturated dampers" in status.message) == (level != OK and saturated)
+    assert dict(status.values)["growth_held_ratio"] == "250"
+
+
+def test_a_paused_identification_contradicts_no_measured_growth():
+    """With the identification paused (saturated dampers, no measured lag rate) the LCE and the
+    margins judge the nominal rotor: stable readings of it do not hide measured growth."""
+    growth = Growth(rate=0.5, rate_std=0.01, r2=0.99, span_s=7.75, diverging=True)
+    both_stable = (lce(-0.09), {"stiffness": margin(0.6), "damping": margin(0.6)})
+    assert stability_status(*both_stable, 0.0, TH, growth=growth).level == OK
+    paused = stability_status(*both_stable, 0.0, TH, growth=growth, model_identified=False)
+    assert paused.level == ERROR and "diverging" in paused.message
+    held = stability_status(*both_stable, 0.0, TH, saturated_dampers=True, growth=HELD, model_identified=False)
+    assert held.level == WARN and "limit cycle" in held.message

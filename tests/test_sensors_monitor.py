@@ -12,7 +12,7 @@ from grstab.identify import SlidingWindowIdentifier
 from grstab.pipeline import HealthReport, MonitorConfig, MonitorPipeline, SampleBatch
 from grstab.presets import hammond1974, sanches2013
 from grstab.sensors import PRESETS
-from grstab.simulate import DEFAULT_EXCITATION, RotorSimulator
+from grstab.simulate import DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, RotorSimulator
 
 ROTOR = sanches2013()
 DT = 1e-3
@@ -151,6 +151,37 @@ def test_saturated_dampers_without_lag_rate_pause_the_identification():
     assert used.identification is None
     assert reconstruction.channels()["identification_input"] == "paused: saturated dampers need a measured lag_rate"
 
+
+
+@pytest.mark.slow
+def test_a_limit_cycle_on_minimal_sensors_is_seen_by_its_growth_and_held():
+    """hammond1974's saturated dampers drift -2 %/s from 10 s (the detection benchmark's
+    limit-cycle run); on minimal sensors they are not identified, so only the measured motion
+    tells: OK before the linearised onset (42 s), ERROR while the motion grows, and from then on
+    WARN (a limit cycle held by the saturated dampers), never OK again. Before the held-growth
+    rule the level went back to "stable: margin 64 %" with the lag angles at the sensors' full
+    scale (the LCE and margins of the paused identification's nominal rotor)."""
+    from grstab.aging import Constant, Drift
+    from grstab.sensors import monitor_settings
+    rotor = hammond1974().with_damper("saturated", cl_ratio=1.0)
+    drift = tuple(Drift(start=10.0, rate=-0.02) for _ in range(4))
+    state0 = np.zeros(rotor.n_states)
+    state0[2] = DEFAULT_INITIAL_LAG_RAD
+    sim = RotorSimulator(rotor, DT, damping_aging=drift, stiffness_aging=(Constant(0.0),) * 4,
+                         excitation=DEFAULT_EXCITATION, sensors="minimal", seed=1, initial_state=state0)
+    pipeline = MonitorPipeline(rotor, MonitorConfig(**monitor_settings("minimal", DT)))
+    levels = []
+    for _ in range(85):
+        out = sim.step(1000)
+        pipeline.ingest(SampleBatch.from_measured(out.time, out.measured_azimuth, out.measured_omega, out.measured))
+        stability = pipeline.statuses()[0]
+        levels.append((float(out.time[-1]), stability.level, stability.message))
+    assert all(level == 0 for t, level, _ in levels if 30.0 <= t <= 42.0)
+    diverging = [t for t, level, message in levels if level == 2 and "diverging" in message]
+    assert diverging and diverging[0] > 42.0
+    after = [(level, message) for t, level, message in levels if t > diverging[-1]]
+    assert after and all(level == 1 and "limit cycle held by the saturated dampers" in message
+                         for level, message in after)
 
 def test_analyze_bag_of_minimal_sensors(tmp_path):
     """A bag recorded from minimal sensors (empty lag rate and acceleration arrays, NaN hub
