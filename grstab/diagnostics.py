@@ -17,8 +17,10 @@ Levels are the ``diagnostic_msgs/DiagnosticStatus`` bytes: ``OK = 0``, ``WARN = 
            while the identification runs (not on the nominal rotor of a paused one);
     WARN   the smallest margin < ``margin_warn``; or the forecast puts it at 0 within
            ``forecast_warn_s``; or the trajectory within ``forecast_warn_s``; or the converged
-           largest LCE > ``-lce_warn`` (approaching 0); or the LCE reads a limit cycle; or, with saturated dampers, the motion stays grown after a growth (held: a limit cycle); or the newest margin is older than ``margin_max_age_s``
-           of data time (checks failing or timing out);
+           largest LCE > ``-lce_warn`` (approaching 0); or the LCE reads a limit cycle; or, with
+           saturated dampers, the motion stays grown after a growth (held: a limit cycle); or the
+           newest margin is older than ``margin_max_age_s`` of data time (checks failing or timing
+           out);
     OK     otherwise.
 ``gr_monitor: blade N`` (1-based)
     A deviation is *significant* when ``|d| > blade_sigma * std``. ERROR: a significant stiffness
