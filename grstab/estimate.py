@@ -541,9 +541,12 @@ class ChannelReconstruction:
                                   "not fused)")
         unused += [c for c in ("hub_displacement", "hub_velocity") if not named[c]]
         absent_needed = [c for c in NEEDED_FOR_IDENTIFICATION if not named[c]]
+        rates_measured = named["lag_rate"] and named["lag_acceleration"]
+        saturated_why = ("paused: saturated dampers are identified only from the measured lag_rate and "
+                         "lag_acceleration, which id_input: lag_angle does not use" if rates_measured
+                         else "paused: saturated dampers need a measured lag_rate")
         why = {"measured": "measured channels", "prefiltered": "lag angles and hub accelerations, prefiltered",
-               "none": (f"paused: {', '.join(absent_needed)} absent" if absent_needed
-                        else "paused: saturated dampers need a measured lag_rate")}[self.mode]
+               "none": f"paused: {', '.join(absent_needed)} absent" if absent_needed else saturated_why}[self.mode]
         return {"channels_measured": ", ".join(measured) or "none",
                 "channels_estimated": "; ".join(estimated) or "none",
                 "channels_absent": ", ".join(c for c in CHANNEL_NAMES if not named[c]) or "none",

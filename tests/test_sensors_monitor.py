@@ -150,6 +150,12 @@ def test_saturated_dampers_without_lag_rate_pause_the_identification():
     used = reconstruction.process(chunk)
     assert used.identification is None
     assert reconstruction.channels()["identification_input"] == "paused: saturated dampers need a measured lag_rate"
+    # with the rates measured but the prefilter asked for (id_input: lag_angle, as on typical sensors)
+    always = ChannelReconstruction(rotor, 1000.0, prefilter_always=True)
+    measured = SampleBatch(chunk.stamps, chunk.azimuth, chunk.omega, chunk.q, np.zeros((5, n)), chunk.qdd)
+    assert always.process(measured).identification is None
+    assert "only from the measured lag_rate and lag_acceleration, which id_input: lag_angle does not use" in \
+        always.channels()["identification_input"]
 
 
 
