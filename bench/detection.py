@@ -18,11 +18,13 @@ node's diagnostics rate.
   more than ``MAX_ONSET_S`` after the start are left out (the table says how many).
 - **Steps**: one blade's damper at -1, -0.8, -0.6 at t = 15 s, each blade, 3 seeds; the detection
   delay is from the step to the first stability or blade ERROR that names the stepped blade.
-- **Limit cycle**: hammond1974 with saturated dampers whose ``C_L`` (and ``chi_bar``) drift down at
-  -2 %/s from t = 10 s, for ``LIMIT_CYCLE_S``: past the linearised onset the dampers hold a limit
-  cycle. On ideal sensors the identified dampers give the alarm before the onset; where the
-  identification pauses (saturated dampers without a measured lag rate) only the measured growth
-  can, after the onset; either way the level must still read WARN at the end (the cycle held).
+- **Saturated dampers**: hammond1974 with saturated dampers whose ``C_L`` (and ``chi_bar``) drift
+  down at -2 %/s from t = 10 s, for ``LIMIT_CYCLE_S``: the linearised onset at 42 s, the dampers
+  gone at 60 s; between the two the motion grows towards a limit cycle, after it diverges. On
+  ideal sensors the identified dampers give the alarm before the onset; where the identification
+  pauses (saturated dampers without a measured lag rate) only the measured growth can, after the
+  onset; either way the level must read ERROR at the end (labelled "saturated dampers"; the kind
+  is still ``limit_cycle``).
 - **Nominal**: long runs of both presets, several seeds: every stability or blade WARN/ERROR is a
   false alarm (counted per hour of data).
 
@@ -71,7 +73,7 @@ MAX_ONSET_S = 400.0  # drifts whose onset is later than this after their start a
 AFTER_ONSET_S = 5.0  # each run goes this far past the onset (an alarm later than the onset is a miss anyway)
 LEVEL_PERIOD_S = 1.0  # levels are read at the node's diagnostics rate
 SEEDS = (1, 2, 3)
-LIMIT_CYCLE_S = 100.0  # the cycle forms about 25 s after the linearised onset (42 s) and is then held
+LIMIT_CYCLE_S = 100.0  # 40 s with the dampers gone: the motion has grown to be seen on every preset
 
 
 @dataclass(frozen=True)
@@ -275,7 +277,7 @@ def evaluate(run: dict) -> dict:
         named = next((r[3] for r in run["rows"] if r[0] == err), 0) if math.isfinite(err) else 0
         out["named_blade"] = named
         out["named_ok"] = named - 1 in scn.blades
-        out["final_level"] = diagnostics.LEVEL_NAMES[stability[-1]]  # a held limit cycle: WARN to the end
+        out["final_level"] = diagnostics.LEVEL_NAMES[stability[-1]]  # dampers gone: ERROR to the end
         # forecast error at the first WARN: predicted against true remaining time
         warn = out["first_warn_s"]
         if math.isfinite(warn):
@@ -376,9 +378,9 @@ def summarise(results: list[dict], left_out: list[str], args, wall_s: float, sen
         f"({sum(math.isfinite(r['detected_s']) for r in lost)} of {len(lost)} detected within the run) |",
         f"| false alarms in nominal data (stability or blade WARN/ERROR) | {false} in {hours:.2f} h "
         f"({false / max(hours, 1e-9):.2f} per hour) |",
-        f"| limit cycle (saturated dampers): first alarm after the onset, worst; WARN held at the end | "
+        f"| saturated dampers fading (gone at 60 s): first alarm after the onset, worst; ERROR at the end | "
         f"{fmt(max((-r['lead_warn_s'] for r in cycles), default=math.nan))} s; "
-        f"{sum(r.get('final_level') == 'WARN' for r in cycles)} of {len(cycles)} |",
+        f"{sum(r.get('final_level') == 'ERROR' for r in cycles)} of {len(cycles)} |",
         "",
         "## Drifts",
         "",
@@ -402,8 +404,8 @@ def summarise(results: list[dict], left_out: list[str], args, wall_s: float, sen
         fc = rs[0]
         lines.append(f"| {label} | {fmt(rs[0]['onset_s'])} | {fmt(lw)} | {fmt(le)} | {named} | "
                      f"{fmt(fc.get('forecast_at_warn_s', math.nan))} ({fmt(fc.get('true_remaining_at_warn_s', math.nan))}) |")
-    lines += ["", "## Limit cycles", "", f"{LIMIT_CYCLE_S:g} s runs; times of data, s (a negative lead: after the "
-              "linearised onset).", "", "| scenario | seed | onset s | WARN lead s | ERROR lead s | level at the end |",
+    lines += ["", "## Saturated dampers fading", "", f"{LIMIT_CYCLE_S:g} s runs, the dampers gone at 60 s; times of "
+              "data, s (a negative lead: after the linearised onset).", "", "| scenario | seed | onset s | WARN lead s | ERROR lead s | level at the end |",
               "|---|---|---|---|---|---|"]
     lines += [f"| {r['label']} | {r['seed']} | {fmt(r['onset_s'])} | {fmt(r['lead_warn_s'])} | {fmt(r['lead_error_s'])} | "
               f"{r.get('final_level', '–')} |" for r in cycles]

@@ -12,15 +12,16 @@ Levels are the ``diagnostic_msgs/DiagnosticStatus`` bytes: ``OK = 0``, ``WARN = 
            ``forecast_error_s``; or the trajectory check (accurate Floquet of the identified
            rotor, and of it moved along its rates) is unstable now or within ``forecast_error_s``;
            or the measured motion grows exponentially (diverging), unless a converged LCE reads
-           clearly stable (then WARN); or, with linear dampers, it stopped growing but stays grown
-           (held: :mod:`grstab.divergence`); the LCE and margins count against measured growth only
-           while the identification runs (not on the nominal rotor of a paused one);
+           clearly stable (then WARN); or it stopped growing but stays grown (held:
+           :mod:`grstab.divergence`) with linear dampers or at the sensors' full scale; the LCE
+           and margins count against measured growth only while the identification runs (not on
+           the nominal rotor of a paused one);
     WARN   the smallest margin < ``margin_warn``; or the forecast puts it at 0 within
            ``forecast_warn_s``; or the trajectory within ``forecast_warn_s``; or the converged
            largest LCE > ``-lce_warn`` (approaching 0); or the LCE reads a limit cycle; or, with
-           saturated dampers, the motion stays grown after a growth (held: a limit cycle); or the
-           newest margin is older than ``margin_max_age_s`` of data time (checks failing or timing
-           out);
+           saturated dampers, the motion stays grown after a growth, not clipped (a limit
+           cycle); or the newest margin is older than ``margin_max_age_s`` of data time (checks
+           failing or timing out);
     OK     otherwise.
 ``gr_monitor: blade N`` (1-based)
     A deviation is *significant* when ``|d| > blade_sigma * std``. ERROR: a significant stiffness
@@ -135,9 +136,10 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
     ``forecast_error_s``, WARN within ``forecast_warn_s``. ``model_identified``: False while the
     identification is paused (saturated dampers without a measured lag rate, ``minimal``): the LCE
     and the margins then judge the nominal rotor, which is no evidence against measured growth.
-    Held growth (:class:`grstab.divergence.Growth` ``held``) is a WARN with saturated dampers (a
-    limit cycle) or where the LCE reads stable, else an ERROR (a linear rotor's motion cannot stay
-    grown: it is held by its sensors' full scale or by something the model lacks).
+    Held growth (:class:`grstab.divergence.Growth` ``held``) at the sensors' full scale
+    (``clipped``) is an ERROR: the motion may be much larger. Otherwise it is a WARN with saturated
+    dampers (a limit cycle) or where the LCE reads stable, else an ERROR (a linear rotor's motion
+    cannot stay grown: something the model lacks holds it).
     """
     values = [("valid_sample_age_s", _fmt(valid_age_s, ".3f"))]
     if valid_age_s > th.stale_timeout_s:
@@ -168,10 +170,13 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
             values.append(("growth_held_ratio", _fmt(growth.held_ratio, ".3g")))
         if (growth.diverging or growth.held) and lce_stable and margins_stable:
             values.append(("growth_contradicted", "True"))
+        elif growth.held and growth.clipped:
+            findings.append((ERROR, f"the motion grew {growth.held_ratio:.3g} times and stays at its lag-angle "
+                                    "sensors' full scale (clipped): it may be much larger"))
         elif growth.held:
             held = (f"the motion grew and stays {growth.held_ratio:.3g} times its level before the growth: "
                     + ("a limit cycle held by the saturated dampers" if saturated_dampers else
-                       "held by its sensors' full scale or by something the model lacks"))
+                       "held by something the model lacks"))
             findings.append((WARN if saturated_dampers or lce_stable else ERROR, held))
         elif growth.diverging and lce_stable:
             findings.append((WARN, f"the motion grows at {growth.rate:+.3g} 1/s while the LCE reads "

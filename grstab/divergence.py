@@ -20,7 +20,11 @@ motion decays back after it, and one that stays up is held by something nonlinea
 dampers in a limit cycle, or sensors at their full scale). The monitor remembers the level the last
 diverging fit started from (the lowest block of the diverging fits); once the growth no longer reads
 diverging, the motion is **held** while its newest block's amplitude stays at least
-``exp(min_growth)`` (1.8 times) that level, and released when it falls below.
+``exp(min_growth)`` (1.8 times) that level, and released when it falls below. Held motion is
+**clipped** when in the newest block at least ``CLIPPED_FRACTION`` of some blade's samples sit at
+one extreme value (a sensor at its full scale: a sampled sine repeats its peak value in a sample
+or two per peak, 2 % of a block at the most; a pegged sensor in most of them): the motion may then
+be much larger than what is measured.
 """
 from __future__ import annotations
 
@@ -29,13 +33,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+CLIPPED_FRACTION = 0.1  # of a block's samples at one extreme value: the sensor is at its full scale
+
 
 @dataclass(frozen=True)
 class Growth:
     """The measured growth: ``rate`` (1/s, of the amplitude) and its standard error
     ``rate_std``, ``r2`` of the log-linear fit, ``span_s`` of data it covers, ``diverging``;
     ``held``: the growth has stopped but the motion stays grown (module docstring), and
-    ``held_ratio``: its amplitude now over the level the growth started from (nan when not held)."""
+    ``held_ratio``: its amplitude now over the level the growth started from (nan when not held);
+    ``clipped``: held at a lag-angle sensor's full scale (module docstring)."""
 
     rate: float
     rate_std: float
@@ -44,6 +51,7 @@ class Growth:
     diverging: bool
     held: bool = False
     held_ratio: float = math.nan
+    clipped: bool = False
 
 
 class GrowthMonitor:
@@ -66,6 +74,7 @@ class GrowthMonitor:
         self._next = 0
         self._index = None  # block being filled
         self._sum, self._count, self._t_sum = 0.0, 0, 0.0
+        self._peak, self._at_peak = None, None  # per blade: the block's largest |angle| and its samples there
         self._grown_from = math.nan  # log mean square the last diverging fit started from
         self._latest = None
 
@@ -81,24 +90,36 @@ class GrowthMonitor:
             if self._index is not None and index[lo] != self._index:
                 self._close()
             self._index = int(index[lo])
+            self._track_peak(np.abs(np.asarray(lag_angle[lo:hi], dtype=float)))
             self._sum += float(power[lo:hi].sum())
             self._t_sum += float(stamps[lo:hi].sum())
             self._count += hi - lo
+
+    def _track_peak(self, magnitude) -> None:
+        peak = magnitude.max(axis=0)
+        at_peak = (magnitude == peak).sum(axis=0)
+        if self._peak is None:
+            self._peak, self._at_peak = peak, at_peak
+            return
+        self._at_peak = np.where(peak > self._peak, at_peak, self._at_peak + np.where(peak == self._peak, at_peak, 0))
+        self._peak = np.maximum(peak, self._peak)
 
     def _close(self) -> None:
         if self._count and self._sum > 0.0:
             self._times[self._next] = self._t_sum / self._count
             newest = self._log_ms[self._next] = math.log(self._sum / self._count)
             self._next = (self._next + 1) % self._blocks
-            self._latest = self._held(self._fit(), newest)
+            clipped = self._at_peak is not None and float(self._at_peak.max()) >= CLIPPED_FRACTION * self._count
+            self._latest = self._held(self._fit(), newest, clipped)
         self._sum, self._count, self._t_sum = 0.0, 0, 0.0
+        self._peak, self._at_peak = None, None
 
     def estimate(self) -> Growth | None:
         """The growth over the completed blocks of the last ``fit_s`` (None with fewer than half of
         them; diverging only once they span the whole ``fit_s``), as of the newest completed block."""
         return self._latest
 
-    def _held(self, growth: Growth | None, newest_log_ms: float) -> Growth | None:
+    def _held(self, growth: Growth | None, newest_log_ms: float, clipped: bool) -> Growth | None:
         if growth is None:
             return None
         if growth.diverging:
@@ -106,7 +127,7 @@ class GrowthMonitor:
         if math.isnan(self._grown_from) or newest_log_ms < self._grown_from + 2.0 * self.min_growth:
             self._grown_from = math.nan  # decayed back (or never grew): released
             return growth
-        return replace(growth, held=True, held_ratio=math.exp(0.5 * (newest_log_ms - self._grown_from)))
+        return replace(growth, held=True, held_ratio=math.exp(0.5 * (newest_log_ms - self._grown_from)), clipped=clipped)
 
     def _fit(self) -> Growth | None:
         ok = np.isfinite(self._times)

@@ -269,3 +269,12 @@ def test_a_paused_identification_contradicts_no_measured_growth():
     assert paused.level == ERROR and "diverging" in paused.message
     held = stability_status(*both_stable, 0.0, TH, saturated_dampers=True, growth=HELD, model_identified=False)
     assert held.level == WARN and "limit cycle" in held.message
+
+
+def test_held_motion_at_the_sensors_full_scale_is_an_error_whatever_the_dampers():
+    clipped = Growth(rate=0.0, rate_std=0.001, r2=0.1, span_s=7.75, diverging=False, held=True, held_ratio=250.0,
+                     clipped=True)
+    for saturated in (True, False):
+        status = stability_status(None, {}, 0.0, TH, saturated_dampers=saturated, growth=clipped,
+                                  model_identified=False)
+        assert status.level == ERROR and "full scale (clipped)" in status.message

@@ -69,3 +69,20 @@ def test_a_reset_forgets_the_growth():
     assert monitor.estimate() is None
     after = run(monitor, lambda t: np.full(t.shape, 0.2), 10.0, t0=30.0)
     assert not after[-1][1].held
+
+
+def test_held_motion_at_a_sensors_full_scale_is_clipped_and_a_sampled_sine_is_not():
+    """The same growth read by a sensor of 0.1 rad full scale (16 bits): held and clipped; read in
+    full (quantised alike, 0.2 rad peak inside a 0.3 rad range): held, not clipped."""
+    def quantised(full_scale):
+        lsb = 2 * full_scale / 65536
+        return lambda t, q: np.clip(np.round(q / lsb) * lsb, -full_scale, full_scale)
+
+    for full_scale, clipped in ((0.1, True), (0.3, False)):
+        monitor = GrowthMonitor()
+        t, q = motion(saturating, 40.0)
+        q = quantised(full_scale)(t, q)
+        for lo in range(0, t.size, 100):
+            monitor.update(t[lo:lo + 100], q[lo:lo + 100])
+        growth = monitor.estimate()
+        assert growth.held and growth.clipped == clipped

@@ -160,13 +160,14 @@ def test_saturated_dampers_without_lag_rate_pause_the_identification():
 
 
 @pytest.mark.slow
-def test_a_limit_cycle_on_minimal_sensors_is_seen_by_its_growth_and_held():
+def test_saturated_dampers_fading_on_minimal_sensors_are_seen_by_the_growth_and_never_read_ok():
     """hammond1974's saturated dampers drift -2 %/s from 10 s (the detection benchmark's
-    limit-cycle run); on minimal sensors they are not identified, so only the measured motion
-    tells: OK before the linearised onset (42 s), ERROR while the motion grows, and from then on
-    WARN (a limit cycle held by the saturated dampers), never OK again. Before the held-growth
-    rule the level went back to "stable: margin 64 %" with the lag angles at the sensors' full
-    scale (the LCE and margins of the paused identification's nominal rotor)."""
+    saturated-damper run: the linearised onset at 42 s, the dampers gone at 60 s). On minimal
+    sensors they are not identified, so only the measured motion tells: OK before the onset,
+    ERROR "diverging" while the motion grows, then ERROR with the lag angles at the sensors' full
+    scale (15 deg), never OK again. Before the held-growth rule the level went back to "stable:
+    margin 64 %" once the growth stopped at full scale (the LCE and margins of the paused
+    identification's nominal rotor)."""
     from grstab.aging import Constant, Drift
     from grstab.sensors import monitor_settings
     rotor = hammond1974().with_damper("saturated", cl_ratio=1.0)
@@ -186,8 +187,8 @@ def test_a_limit_cycle_on_minimal_sensors_is_seen_by_its_growth_and_held():
     diverging = [t for t, level, message in levels if level == 2 and "diverging" in message]
     assert diverging and diverging[0] > 42.0
     after = [(level, message) for t, level, message in levels if t > diverging[-1]]
-    assert after and all(level == 1 and "limit cycle held by the saturated dampers" in message
-                         for level, message in after)
+    assert after and all(level == 2 for level, _ in after)
+    assert "full scale (clipped)" in after[-1][1]
 
 def test_analyze_bag_of_minimal_sensors(tmp_path):
     """A bag recorded from minimal sensors (empty lag rate and acceleration arrays, NaN hub
