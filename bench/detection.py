@@ -221,6 +221,24 @@ def nominal_family(minutes: float, seeds=SEEDS) -> list[Scenario]:
             for name in ("sanches2013", "hammond1974") for seed in seeds]
 
 
+def merged_runs(runs: list, args) -> dict:
+    """One run's saved results from several (``--from-json``): each later run's kinds of scenario
+    replace the earlier runs' results of those kinds; the settings are the first run's, the wall
+    time the sum."""
+    out = None
+    for saved in runs:
+        if isinstance(saved, list):  # written before the run's settings were saved with it
+            saved = {"family": args.family, "nominal_minutes": args.nominal_minutes, "wall_s": math.nan,
+                     "left_out": drift_family(RATES if args.family == "full" else QUICK_RATES)[1], "results": saved}
+        if out is None:
+            out = dict(saved)
+            continue
+        kinds = {r["kind"] for r in saved["results"]}
+        out["results"] = [r for r in out["results"] if r["kind"] not in kinds] + saved["results"]
+        out["wall_s"] = out["wall_s"] + saved["wall_s"]
+    return out
+
+
 def finished_in(logs) -> set[tuple[str, int]]:
     """(label, seed) of every scenario whose progress line is in one of the ``logs`` (texts)."""
     return {(m.group(3), int(m.group(4))) for log in logs for m in map(LOG_LINE.match, log.splitlines()) if m}
@@ -376,8 +394,8 @@ def summarise(results: list[dict], left_out: list[str], args, wall_s: float, sen
         f"{fmt(float(np.nanmedian([r['detected_s'] for r in lost])) if lost else math.nan, '.2f')} s, "
         f"{fmt(max(r['detected_s'] for r in lost) if lost else math.nan, '.2f')} s "
         f"({sum(math.isfinite(r['detected_s']) for r in lost)} of {len(lost)} detected within the run) |",
-        f"| false alarms in nominal data (stability or blade WARN/ERROR) | {false} in {hours:.2f} h "
-        f"({false / max(hours, 1e-9):.2f} per hour) |",
+        f"| false alarms in nominal data (stability or blade WARN/ERROR) | "
+        + (f"{false} in {hours:.2f} h ({false / hours:.2f} per hour) |" if nominal else "not in this run |"),
         f"| saturated dampers fading (gone at 60 s): first alarm after the onset, worst; ERROR at the end | "
         f"{fmt(max((-r['lead_warn_s'] for r in cycles), default=math.nan))} s; "
         f"{sum(r.get('final_level') == 'ERROR' for r in cycles)} of {len(cycles)} |",
@@ -523,8 +541,9 @@ def main(argv=None) -> int:
     parser.add_argument("--sensors", default="ideal", choices=sorted(PRESETS), help="sensor preset (docs/sensors.md)")
     parser.add_argument("--output", default="", help="default docs/detection.md (docs/detection-<preset>.md for "
                         "another preset than ideal)")
-    parser.add_argument("--from-json", default="", help="only summarise the results of an earlier run "
-                        "(out/bench/detection.json) again")
+    parser.add_argument("--from-json", nargs="+", default=[], help="only summarise the results of earlier runs "
+                        "(out/bench/detection.json) again; of several, a later run's kinds of scenario replace "
+                        "the earlier runs' results of those kinds (e.g. a re-run of --only limit_cycle)")
     parser.add_argument("--from-log", nargs="+", default=[], help="summarise the per-scenario lines of runs' logs "
                         "(a run stopped before its end: the scenarios it finished; its continuation with --skip-done)")
     parser.add_argument("--skip-done", nargs="+", default=[], help="leave out the scenarios these logs' progress "
@@ -544,10 +563,7 @@ def main(argv=None) -> int:
         print(text)
         return 0
     if args.from_json:
-        saved = json.loads(pathlib.Path(args.from_json).read_text())
-        if isinstance(saved, list):  # written before the run's settings were saved with it
-            saved = {"family": args.family, "nominal_minutes": args.nominal_minutes, "wall_s": math.nan,
-                     "left_out": drift_family(RATES if args.family == "full" else QUICK_RATES)[1], "results": saved}
+        saved = merged_runs([json.loads(pathlib.Path(path).read_text()) for path in args.from_json], args)
         sensors = saved.get("sensors", "ideal")
         flags = ["--family", saved["family"], "--nominal-minutes", f"{saved['nominal_minutes']:g}"]
         flags += ["--sensors", sensors] if sensors != "ideal" else []
