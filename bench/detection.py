@@ -551,6 +551,8 @@ def main(argv=None) -> int:
     parser.add_argument("--explain", nargs=2, metavar=("LABEL", "SEED"), default=None,
                         help="run one scenario (its label as in the progress lines, e.g. 'hammond1974 nominal') and "
                         "print every second whose stability level is not OK, with its message")
+    parser.add_argument("--rates", nargs="+", type=float, default=[],
+                        help="only the drifts of these of the family's rates (relative per s, e.g. 0.01 0.02)")
     parser.add_argument("--nominal-seeds", nargs="+", type=int, default=list(SEEDS),
                         help="noise seeds of the nominal runs (new seeds add hours of nominal data)")
     args = parser.parse_args(argv)
@@ -573,7 +575,10 @@ def main(argv=None) -> int:
         return 0
     if args.explain:
         return explain(args)
-    drifts, left_out = drift_family(RATES if args.family == "full" else QUICK_RATES)
+    rates = RATES if args.family == "full" else QUICK_RATES
+    if args.rates:  # a subset of the family's rates (the fast drifts, whose trends bend inside the rate window)
+        rates = tuple(r for r in rates if any(math.isclose(r, wanted) for wanted in args.rates))
+    drifts, left_out = drift_family(rates)
     if args.family == "quick":
         drifts = [s for s in drifts if s.seed == SEEDS[0]]
     scenarios = drifts + step_family() + limit_cycle_family() + nominal_family(args.nominal_minutes, args.nominal_seeds)
@@ -592,6 +597,7 @@ def main(argv=None) -> int:
     flags = ["--family", args.family, "--nominal-minutes", f"{args.nominal_minutes:g}"]
     flags += ["--sensors", args.sensors] if args.sensors != "ideal" else []
     flags += ["--only", *args.only] if args.only else []
+    flags += ["--rates", *map(str, args.rates)] if args.rates else []
     flags += ["--nominal-seeds", *map(str, args.nominal_seeds)] if tuple(args.nominal_seeds) != SEEDS else []
     wall_s = time.perf_counter() - start
     out = ROOT / "out" / "bench"
