@@ -83,14 +83,15 @@ class GrowthMonitor:
         stamps = np.asarray(stamps, dtype=float)
         if stamps.size == 0:
             return
-        power = np.mean(np.square(np.asarray(lag_angle, dtype=float)), axis=1)
+        magnitude = np.abs(np.asarray(lag_angle, dtype=float))
+        power = np.mean(np.square(magnitude), axis=1)
         index = np.floor(stamps / self.block_s).astype(np.int64)
         starts = np.flatnonzero(np.r_[True, index[1:] != index[:-1]])
         for lo, hi in zip(starts, np.r_[starts[1:], stamps.size]):
             if self._index is not None and index[lo] != self._index:
                 self._close()
             self._index = int(index[lo])
-            self._track_peak(np.abs(np.asarray(lag_angle[lo:hi], dtype=float)))
+            self._track_peak(magnitude[lo:hi])
             self._sum += float(power[lo:hi].sum())
             self._t_sum += float(stamps[lo:hi].sum())
             self._count += hi - lo
