@@ -1,9 +1,13 @@
 """Floquet analysis of linear time-periodic systems ``s' = A(t) s`` (spec 02, section 2.2).
 
-The monodromy matrix ``R = Phi(T, 0)`` is computed two ways:
+The monodromy matrix ``R = Phi(T, 0)`` is computed three ways:
 
-- :func:`monodromy` / :func:`ltp_monodromy`: accurate adaptive integration of ``Phi' = A(t) Phi``
-  over one period (the reference);
+- :func:`ltp_monodromy`: accurate adaptive integration of ``Phi' = A(t) Phi`` over one period
+  (DOP853; any ``A(t)`` given one time at a time: the general reference);
+- :func:`magnus_monodromy`, behind :func:`monodromy` for the rotor: the same accuracy from a
+  sixth-order Magnus integrator on fixed steps, ``A(t)`` evaluated at all the steps' Gauss
+  nodes at once, the step doubled until two results agree (about 5x faster than DOP853 for the
+  12-state rotor: the monitor's Floquet checks);
 - :func:`switched_monodromy`: the switched approximation ``R_a = prod_{k = n_h-1 .. 0} expm(A_k h)``
   with ``A`` held constant on each sub-interval, batched over any leading dimensions (many
   parameter points at once) with a numpy scaling-and-squaring Taylor exponential on stacks
@@ -143,11 +147,84 @@ def ltp_monodromy(a_of_t: Callable[[float], np.ndarray], period: float, n: int, 
     return sol.y[:, -1].reshape(n, n)
 
 
+# Sixth-order Magnus integrator on the three Gauss-Legendre nodes of each step (Blanes, Casas, Oteo
+# & Ros 2009, "The Magnus expansion and some of its applications", Physics Reports 470, section 5).
+_GAUSS3 = np.array([0.5 - math.sqrt(15.0) / 10.0, 0.5, 0.5 + math.sqrt(15.0) / 10.0])
+# Step doubling starts at this many steps per period. The rotor presets at their speeds need
+# 128 (64 -> 128 agree to ~5e-10 of the entries, the sixth-order estimate of the 128-step
+# error ~1e-11).
+_MAGNUS_FIRST_STEPS = 64
+# floquet.monodromy gives the fixed steps this many per period at most, then integrates
+# adaptively: far from the design speed (0.01 or 1e12 rad/s) the motion within one period is
+# too fast or too slow for fixed steps, and a failed attempt costs ~2000 steps (~0.1 s).
+_MAGNUS_ROTOR_STEPS = 1024
+
+
+def _magnus6_product(a_of_times: Callable[[np.ndarray], np.ndarray], t0: float, period: float,
+                     steps: int) -> np.ndarray:
+    """``prod_k exp(Omega_k)`` over ``steps`` equal steps of ``[t0, t0 + period]``; None when it
+    overflows."""
+    h = period / steps
+    times = t0 + (np.arange(steps)[:, None] + _GAUSS3[None, :]) * h
+    a = np.asarray(a_of_times(times.ravel()), dtype=float)
+    if a.ndim != 3 or a.shape[0] != 3 * steps or a.shape[1] != a.shape[2]:
+        raise ValueError(f"a_of_times: expected shape ({3 * steps}, n, n) for {3 * steps} times, got {a.shape}")
+    a = a.reshape(steps, 3, a.shape[1], a.shape[2])
+    b1 = h * a[:, 1]
+    b2 = (math.sqrt(15.0) * h / 3.0) * (a[:, 2] - a[:, 0])
+    b3 = (10.0 * h / 3.0) * (a[:, 2] - 2.0 * a[:, 1] + a[:, 0])
+
+    def bracket(x, y):
+        return x @ y - y @ x
+
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow: an A(t) far too fast for the steps
+        c1 = bracket(b1, b2)
+        c2 = -(1.0 / 60.0) * bracket(b1, 2.0 * b3 + c1)
+        omega = b1 + b3 / 12.0 + (1.0 / 240.0) * bracket(-20.0 * b1 - b3 + c1, b2 + c2)
+        if not np.all(np.isfinite(omega)):
+            return None
+        product = ordered_product(expm_stack(omega))
+    return product if np.all(np.isfinite(product)) else None
+
+
+def magnus_monodromy(a_of_times: Callable[[np.ndarray], np.ndarray], period: float, rtol: float = 1e-10,
+                     t0: float = 0.0, max_steps: int = 8192) -> np.ndarray:
+    """Monodromy ``Phi(t0 + T, t0)`` of ``s' = A(t) s`` by a sixth-order Magnus integrator.
+
+    ``a_of_times(t)`` returns the state matrices at the times ``t`` (s, shape ``(m,)``) as shape
+    ``(m, n, n)``; ``period`` is ``T`` (s). The period is split into 64 equal steps, then 128,
+    ... until the sixth-order estimate of the finer result's error, ``|R_2k - R_k| / 63``, is at
+    most ``rtol`` times ``max(1, max|R|)`` entrywise (the tolerance of :func:`ltp_monodromy`'s
+    entries). Raises RuntimeError when ``max_steps`` steps do not get there (an ``A(t)`` too fast
+    for fixed steps: use :func:`ltp_monodromy`). Returns shape ``(n, n)``.
+    """
+    if not (np.isfinite(period) and period > 0.0):
+        raise ValueError(f"period: must be finite and positive, got {period}")
+    if not 0.0 < rtol < 1.0:
+        raise ValueError(f"rtol: must be in (0, 1), got {rtol}")
+    if int(max_steps) != max_steps or max_steps < 2 * _MAGNUS_FIRST_STEPS:
+        raise ValueError(f"max_steps: expected an integer >= {2 * _MAGNUS_FIRST_STEPS}, got {max_steps}")
+    steps, coarse = _MAGNUS_FIRST_STEPS, None
+    while steps <= max_steps:
+        fine = _magnus6_product(a_of_times, t0, period, steps)
+        if fine is None:
+            break
+        if coarse is not None and np.abs(fine - coarse).max() / 63.0 <= rtol * max(1.0, np.abs(fine).max()):
+            return fine
+        coarse, steps = fine, 2 * steps
+    raise RuntimeError(f"magnus_monodromy: no convergence to rtol {rtol:g} within {max_steps} steps per period")
+
+
 def monodromy(rotor: Rotor, omega: float, rtol: float = 1e-10) -> np.ndarray:
     """Monodromy of the rotor's LTP model at constant speed ``omega`` (rad/s) over ``T = 2 pi / omega``,
-    from blade-1 azimuth 0, by accurate integration. Shape ``(2(N+2), 2(N+2))``."""
+    from blade-1 azimuth 0, to ``rtol``: :func:`magnus_monodromy` (up to 1024 steps per period),
+    else :func:`ltp_monodromy`. Shape ``(2(N+2), 2(N+2))``."""
     period = rotor_period(omega)
-    return ltp_monodromy(lambda t: state_matrix(rotor, omega * t, omega), period, rotor.n_states, rtol)
+    try:
+        return magnus_monodromy(lambda t: state_matrix(rotor, omega * t, omega), period, rtol,
+                                max_steps=_MAGNUS_ROTOR_STEPS)
+    except RuntimeError:
+        return ltp_monodromy(lambda t: state_matrix(rotor, omega * t, omega), period, rotor.n_states, rtol)
 
 
 def system_monodromy(system, rtol: float = 1e-10) -> np.ndarray:

@@ -11,6 +11,7 @@ from grstab import floquet, lce, stability_map
 from grstab.cli import CliError, common, lift_check, main, map as map_cli, mu as mu_cli
 from grstab.cli.common import (MAX_MEMORY_ENV, MAX_SECONDS_ENV, Cost, integration_cost, parse_range_spec, rotor_rates,
                                stepping_cost)
+from grstab.model import state_matrix
 from grstab.presets import hammond1974, sanches2013
 
 
@@ -174,7 +175,8 @@ def test_integration_estimate_is_within_a_factor_of_three_of_the_step_count(monk
         return solution
 
     monkeypatch.setattr(floquet, "solve_ivp", counting)
-    floquet.monodromy(rotor, omega, rtol)
+    # the adaptive integrator the estimate models (floquet.monodromy's fallback)
+    floquet.ltp_monodromy(lambda t: state_matrix(rotor, omega * t, omega), 2 * np.pi / omega, rotor.n_states, rtol)
     fastest, slowest = rotor_rates(rotor, omega)
     estimate = integration_cost(rotor.n_states, fastest, 2 * np.pi / omega, rtol, slowest)
     steps = float(estimate.size.split()[0])

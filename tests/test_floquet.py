@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from grstab import floquet
+from grstab import floquet, presets
 from grstab.model import state_matrix
 from grstab.presets import sanches2013
 
@@ -71,6 +71,65 @@ def test_commuting_ltp_has_the_closed_form_monodromy():
     expected = scipy.linalg.expm(2 * np.pi * a0)
     got = floquet.ltp_monodromy(lambda t: (1.0 + 0.8 * np.sin(t)) * a0, 2 * np.pi, 4)
     np.testing.assert_allclose(got, expected, rtol=1e-8, atol=1e-10)
+
+
+def test_magnus_monodromy_of_analytic_cases():
+    # Constant A: every Magnus step is exp(A h) exactly. Commuting A(t) = (1 + 0.8 sin t) A0: expm(2 pi A0).
+    rng = np.random.default_rng(2)
+    a = rng.normal(size=(6, 6)) - 1.5 * np.eye(6)
+    got = floquet.magnus_monodromy(lambda t: np.broadcast_to(a, (len(t), 6, 6)), 1.7)
+    np.testing.assert_allclose(got, scipy.linalg.expm(a * 1.7), rtol=1e-11, atol=1e-13)
+    a0 = np.random.default_rng(3).normal(size=(4, 4)) * 0.3
+    got = floquet.magnus_monodromy(lambda t: (1.0 + 0.8 * np.sin(t))[:, None, None] * a0, 2 * np.pi)
+    np.testing.assert_allclose(got, scipy.linalg.expm(2 * np.pi * a0), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("preset_name", ["sanches2013", "hammond1974"])
+def test_rotor_monodromy_agrees_with_tight_dop853_on_aged_rotors_and_off_speeds(preset_name):
+    # floquet.monodromy (Magnus, step doubling) against the independent adaptive integrator at a
+    # tolerance 1000x tighter, on rotors aged per blade and at speeds far from nominal.
+    nominal = presets.preset(preset_name)
+    rng = np.random.default_rng(11)
+    for k in range(4):
+        rotor = nominal.aged(rng.uniform(-0.4, 0.2, 4), rng.uniform(-1.0, 0.5, 4)) if k else nominal
+        omega = nominal.omega_nominal * (rng.uniform(0.3, 1.5) if k > 1 else 1.0)
+        reference = floquet.ltp_monodromy(lambda t: state_matrix(rotor, omega * t, omega), 2 * np.pi / omega,
+                                          rotor.n_states, rtol=1e-13)
+        got = floquet.monodromy(rotor, omega)
+        assert np.abs(got - reference).max() <= 1e-9 * max(1.0, np.abs(reference).max()), (k, omega)
+        assert floquet.max_multiplier(got) == pytest.approx(floquet.max_multiplier(reference), abs=1e-10)
+
+
+def test_magnus_integrator_is_sixth_order():
+    # Halving the step divides the error by ~2^6 = 64 (the step doubling's error estimate relies on it).
+    rotor, omega = sanches2013(), OMEGA
+    a_of_times = lambda t: state_matrix(rotor, omega * t, omega)  # noqa: E731
+    reference = floquet.ltp_monodromy(lambda t: a_of_times(np.atleast_1d(t))[0], PERIOD, rotor.n_states, rtol=1e-13)
+    errors = [np.abs(floquet._magnus6_product(a_of_times, 0.0, PERIOD, steps) - reference).max() for steps in (16, 32)]
+    assert 40.0 < errors[0] / errors[1] < 90.0, errors
+
+
+@pytest.mark.parametrize("omega, adaptive", [(OMEGA, False), (0.01, True)])
+def test_rotor_monodromy_integrates_adaptively_only_where_fixed_steps_do_not_converge(monkeypatch, omega, adaptive):
+    # At 0.01 rad/s one period holds ~1e4 radians of the hub's motion: the fixed steps give up,
+    # and the result is the adaptive integrator's.
+    calls = []
+    solve = floquet.solve_ivp
+    monkeypatch.setattr(floquet, "solve_ivp", lambda *a, **k: calls.append(1) or solve(*a, **k))
+    rotor = sanches2013()
+    got = floquet.monodromy(rotor, omega)
+    assert bool(calls) is adaptive
+    if adaptive:
+        reference = floquet.ltp_monodromy(lambda t: state_matrix(rotor, omega * t, omega), 2 * np.pi / omega,
+                                          rotor.n_states)
+        np.testing.assert_array_equal(got, reference)
+
+
+def test_magnus_monodromy_refuses_a_tolerance_it_cannot_reach():
+    a = np.array([[0.0, 1.0], [-1.0, -0.1]])
+    with pytest.raises(RuntimeError, match="no convergence to rtol"):
+        floquet.magnus_monodromy(lambda t: (1.0 + 0.5 * np.cos(t))[:, None, None] * a + np.sin(t)[:, None, None] * a.T,
+                                 2 * np.pi, rtol=1e-17)
 
 
 def test_nominal_sanches2013_largest_multiplier(nominal_monodromy):
@@ -144,6 +203,10 @@ def test_multipliers_exponents_and_max_are_consistent(nominal_monodromy):
     (lambda: floquet.switched_monodromy(np.zeros((2, 4, 3, 3)), [0.1, 0.2, 0.3]), "h"),
     (lambda: floquet.ltp_monodromy(lambda t: np.eye(2), 0.0, 2), "period"),
     (lambda: floquet.ltp_monodromy(lambda t: np.eye(2), 1.0, 2, rtol=0.0), "rtol"),
+    (lambda: floquet.magnus_monodromy(lambda t: np.zeros((len(t), 2, 2)), np.inf), "period"),
+    (lambda: floquet.magnus_monodromy(lambda t: np.zeros((len(t), 2, 2)), 1.0, rtol=1.0), "rtol"),
+    (lambda: floquet.magnus_monodromy(lambda t: np.zeros((2, 2)), 1.0), "a_of_times"),
+    (lambda: floquet.magnus_monodromy(lambda t: np.zeros((len(t), 2, 2)), 1.0, max_steps=100), "max_steps"),
     (lambda: floquet.monodromy(sanches2013(), -1.0), "omega"),
     (lambda: floquet.multipliers(np.zeros((3, 2))), "r"),
     (lambda: floquet.expm_stack(np.full((2, 2), np.nan)), "a"),

@@ -447,7 +447,9 @@ def rotor_rate(rotor: Rotor, omega: float, option: str = "--omega") -> float:
 
 def integration_cost(n: int, rate: float, period: float, rtol: float = 1e-10, slowest: float | None = None) -> Cost:
     """Adaptive DOP853 integration of the ``n x n`` monodromy over ``period`` (s) of a system whose
-    fastest rate is ``rate`` (1/s) (:func:`grstab.floquet.ltp_monodromy`). Steps (fitted to the
+    fastest rate is ``rate`` (1/s) (:func:`grstab.floquet.ltp_monodromy`; for the rotor an upper
+    bound: :func:`grstab.floquet.monodromy` integrates adaptively only where its cheaper fixed
+    steps do not converge). Steps (fitted to the
     step counts of the presets from 0.01 to 1e16 rad/s): accuracy-limited ``min(3x, 40 sqrt(x))``
     for ``x = rate T`` radians of the fastest motion, times ``1 + (span / 1e9)^0.42`` for a span
     ``rate / slowest`` of time scales (rounding makes the error control work harder), at least the
