@@ -41,6 +41,9 @@ import scipy.optimize
 _TEMPERATURES = (100.0, 1000.0, 10000.0)
 # Eigenvalues whose softmax weight is below this do not enter the gradient.
 _WEIGHT_FLOOR = 1e-12
+_LOG_WEIGHT_FLOOR = float(np.log(_WEIGHT_FLOOR))
+# Top eigenpairs asked for first (then twice those the last evaluation needed).
+_SUBSET_FIRST = 8
 # In centred coordinates Dt = n Lt Lt^H / ||Lt||_F^2 + _D_FLOOR I: each step keeps Dt positive
 # definite and well conditioned even where the optimal D of the LMI is singular.
 _D_FLOOR = 1e-6
@@ -153,48 +156,72 @@ class _Scalings:
         self.m, self.sizes, self.n = m, sizes, m.shape[0]
         self.starts = np.concatenate([[0], np.cumsum(sizes)])
         self.spans = [slice(a, b) for a, b in zip(self.starts[:-1], self.starts[1:])]
-        self.lower = [np.tril_indices(s, -1) for s in sizes]
         self.size = int(3 * np.sum(sizes**2))
         self.evaluations = 0
+        self.subset = _SUBSET_FIRST  # eigenpairs the next evaluation asks for first (_top_eigenpairs)
         self.centre, self.mc = np.eye(self.n, dtype=complex), m
+        self._index_parameters()
 
-    def _slices(self):
+    def _index_parameters(self) -> None:
+        """Where each parameter goes in the flattened (n, n) ``Lt`` and ``Gt``: per block ``Re Lt_i``,
+        ``Im Lt_i`` (row-major), the strictly lower triangle of ``Gt_i`` (real, imaginary parts) and
+        ``diag(Gt_i)``, the blocks one after the other (``3 m_i^2`` parameters each)."""
+        parts = {key: [] for key in ("l_re", "l_im", "g_re", "g_im", "g_diag", "l_at", "g_low", "g_up", "g_diag_at")}
         offset = 0
-        for i, s in enumerate(self.sizes):
-            k = len(self.lower[i][0])
-            edges = offset + np.cumsum([0, s * s, s * s, k, k, s])
-            yield i, [slice(edges[j], edges[j + 1]) for j in range(5)]
+        for start, size in zip(self.starts[:-1], self.sizes):
+            rows, cols = np.divmod(np.arange(size * size), size)
+            low_rows, low_cols = np.tril_indices(size, -1)
+            k, diag = low_rows.size, np.arange(size)
+            edges = offset + np.cumsum([0, size * size, size * size, k, k, size])
+            for key, a, b in zip(("l_re", "l_im", "g_re", "g_im", "g_diag"), edges[:-1], edges[1:]):
+                parts[key].append(np.arange(a, b))
+            parts["l_at"].append((start + rows) * self.n + start + cols)
+            parts["g_low"].append((start + low_rows) * self.n + start + low_cols)
+            parts["g_up"].append((start + low_cols) * self.n + start + low_rows)
+            parts["g_diag_at"].append((start + diag) * (self.n + 1))
             offset = edges[-1]
+        for key, pieces in parts.items():
+            setattr(self, f"_{key}", np.concatenate(pieces))
+
+    def _block_product(self, blocks: np.ndarray, right: np.ndarray) -> np.ndarray:
+        """``blocks @ right`` for a block-diagonal (n, n) ``blocks`` (the products of its diagonal blocks only)."""
+        out = np.empty(right.shape, complex)
+        for s in self.spans:
+            out[s] = blocks[s, s] @ right[s]
+        return out
+
+    def _block_gram(self, ell: np.ndarray, c: float) -> np.ndarray:
+        """``c Lt Lt^H + _D_FLOOR I`` (Hermitian) for a block-diagonal ``Lt``."""
+        d = np.zeros((self.n, self.n), complex)
+        for s in self.spans:
+            d[s, s] = c * ell[s, s] @ ell[s, s].conj().T
+        d = _hermitian(d)
+        d.flat[::self.n + 1] += _D_FLOOR
+        return d
 
     def unpack(self, x):
         """``x`` -> block diagonal factor ``Lt``, Hermitian ``Gt`` (both (n, n)), ``c = n / ||Lt||_F^2``."""
-        ell = np.zeros((self.n, self.n), complex)
-        g = np.zeros((self.n, self.n), complex)
-        for i, (lre, lim, gre, gim, gdiag) in self._slices():
-            s, size = self.spans[i], self.sizes[i]
-            rows, cols = self.lower[i]
-            ell[s, s] = (x[lre] + 1j * x[lim]).reshape(size, size)
-            block = np.zeros((size, size), complex)
-            block[rows, cols] = x[gre] + 1j * x[gim]
-            block = block + block.conj().T
-            block[np.diag_indices(size)] = x[gdiag]
-            g[s, s] = block
+        ell = np.zeros(self.n * self.n, complex)
+        ell[self._l_at] = x[self._l_re] + 1j * x[self._l_im]
+        g = np.zeros(self.n * self.n, complex)
+        g[self._g_low] = x[self._g_re] + 1j * x[self._g_im]
+        g[self._g_up] = x[self._g_re] - 1j * x[self._g_im]
+        g[self._g_diag_at] = x[self._g_diag]
+        ell, g = ell.reshape(self.n, self.n), g.reshape(self.n, self.n)
         return ell, g, self.n / np.vdot(ell, ell).real
 
     def pack(self, ell, g) -> np.ndarray:
         x = np.empty(self.size)
-        for i, (lre, lim, gre, gim, gdiag) in self._slices():
-            s = self.spans[i]
-            rows, cols = self.lower[i]
-            x[lre], x[lim] = ell[s, s].real.ravel(), ell[s, s].imag.ravel()
-            x[gre], x[gim] = g[s, s][rows, cols].real, g[s, s][rows, cols].imag
-            x[gdiag] = g[s, s].diagonal().real
+        ell, g = np.ravel(ell), np.ravel(g)
+        x[self._l_re], x[self._l_im] = ell[self._l_at].real, ell[self._l_at].imag
+        x[self._g_re], x[self._g_im] = g[self._g_low].real, g[self._g_low].imag
+        x[self._g_diag] = g[self._g_diag_at].real
         return x
 
     def centred(self, x):
         """``Dt`` and ``Gt`` at ``x``, both (n, n)."""
         ell, g, c = self.unpack(x)
-        return _hermitian(c * ell @ ell.conj().T) + _D_FLOOR * np.eye(self.n), g
+        return self._block_gram(ell, c), g
 
     def scalings(self, x):
         """``D`` and ``G`` of the original M at ``x``, as tuples of diagonal blocks."""
@@ -245,16 +272,38 @@ class _Scalings:
         """``lambda_max`` of the pencil at ``x``: the certified ``beta^2``."""
         self.evaluations += 1
         dt, gt = self.centred(x)
-        return _pencil_top(self.mc, dt, gt)
+        gm = self._block_product(gt, self.mc)
+        return _generalised_top(_hermitian(self.mc.conj().T @ self._block_product(dt, self.mc) + 1j * (gm - gm.conj().T)),
+                                dt)
+
+    def _top_eigenpairs(self, h: np.ndarray, temperature: float):
+        """The eigenpairs of the Hermitian ``h`` (ascending) whose softmax weight at ``temperature``
+        can exceed ``_WEIGHT_FLOOR``: the top ``k`` by a subset eigensolve, ``k`` doubled until the
+        smallest one returned is below that weight (then every other one is too), all of them once
+        ``k`` would reach half of ``n``. About twice as fast as the full eigensolve on the monitor's
+        120 x 120 pencils; the smoothed value then omits weights below the floor (a relative
+        ``n * _WEIGHT_FLOOR`` of the sum), as the gradient always did."""
+        n, k = self.n, self.subset
+        while 2 * k < n:
+            w, v = scipy.linalg.eigh(h, driver="evx", subset_by_index=[n - k, n - 1], check_finite=False)
+            if temperature * (w[0] - w[-1]) < _LOG_WEIGHT_FLOOR:
+                break
+            k *= 2
+        else:
+            w, v = np.linalg.eigh(h)
+        needed = int(np.count_nonzero(temperature * (w - w[-1]) >= _LOG_WEIGHT_FLOOR))
+        self.subset = max(_SUBSET_FIRST, 2 * needed)
+        return w, v
 
     def value_and_gradient(self, x, gamma: float, temperature: float, stop_below_zero: bool):
         """Smoothed ``lambda_max(Ht - gamma Dt)`` and its gradient; with ``stop_below_zero``,
         raises _Certified(x) as soon as ``Ht - gamma Dt < 0`` (then ``mu < sqrt(gamma)``)."""
         ell, g, c = self.unpack(x)
         m = self.mc
-        d = _hermitian(c * ell @ ell.conj().T) + _D_FLOOR * np.eye(self.n)
-        gm = g @ m
-        w, v = np.linalg.eigh(_hermitian(m.conj().T @ d @ m + 1j * (gm - gm.conj().T) - gamma * d))
+        d = self._block_gram(ell, c)
+        gm = self._block_product(g, m)
+        pencil = m.conj().T @ self._block_product(d, m) + 1j * (gm - gm.conj().T) - gamma * d
+        w, v = self._top_eigenpairs(_hermitian(pencil), temperature)
         self.evaluations += 1
         if stop_below_zero and w[-1] < 0.0:
             raise _Certified(x.copy())
@@ -264,21 +313,22 @@ class _Scalings:
         keep = weights > _WEIGHT_FLOOR * total
         p, v = weights[keep] / total, v[:, keep]
         mv = m @ v
-        # d lambda_k = v_k^H (M^H dD M + j (dG M - M^H dG) - gamma dD) v_k.
-        s_d = [(mv[s] * p) @ mv[s].conj().T - gamma * (v[s] * p) @ v[s].conj().T for s in self.spans]
-        s_l = [sd @ ell[s, s] for sd, s in zip(s_d, self.spans)]
+        # d lambda_k = v_k^H (M^H dD M + j (dG M - M^H dG) - gamma dD) v_k; only the diagonal blocks
+        # of these rank-k products enter (D and G are block diagonal).
+        mvp, vp = mv * p, v * p
+        s_l = np.zeros((self.n, self.n), complex)
+        z = np.zeros((self.n, self.n), complex)
+        for s in self.spans:
+            s_l[s, s] = (mvp[s] @ mv[s].conj().T - gamma * vp[s] @ v[s].conj().T) @ ell[s, s]
+            z[s, s] = 1j * (mvp[s] @ v[s].conj().T)
         # D = c L L^H with c = n / ||L||^2: the trace normalisation removes the radial component.
-        radial = sum(np.vdot(ell[s, s], sl).real for sl, s in zip(s_l, self.spans)) / np.vdot(ell, ell).real
+        radial = np.vdot(ell, s_l).real / np.vdot(ell, ell).real
+        y = (2.0 * c * (s_l - radial * ell)).ravel()
+        xg = (z + z.conj().T).ravel()
         grad = np.empty(self.size)
-        for i, (lre, lim, gre, gim, gdiag) in self._slices():
-            s = self.spans[i]
-            rows, cols = self.lower[i]
-            y = 2.0 * c * (s_l[i] - radial * ell[s, s])
-            grad[lre], grad[lim] = y.real.ravel(), y.imag.ravel()
-            z = 1j * ((mv[s] * p) @ v[s].conj().T)
-            xg = z + z.conj().T
-            grad[gre], grad[gim] = 2.0 * xg[rows, cols].real, 2.0 * xg[rows, cols].imag
-            grad[gdiag] = xg.diagonal().real
+        grad[self._l_re], grad[self._l_im] = y[self._l_at].real, y[self._l_at].imag
+        grad[self._g_re], grad[self._g_im] = 2.0 * xg[self._g_low].real, 2.0 * xg[self._g_low].imag
+        grad[self._g_diag] = xg[self._g_diag_at].real
         return top + np.log(total) / temperature, grad
 
 
@@ -290,10 +340,14 @@ class _Certified(Exception):
 
 def _pencil_top(m, d, g) -> float:
     gm = g @ m
-    pencil = _hermitian(m.conj().T @ d @ m + 1j * (gm - gm.conj().T))
+    return _generalised_top(_hermitian(m.conj().T @ d @ m + 1j * (gm - gm.conj().T)), d)
+
+
+def _generalised_top(pencil, d) -> float:
+    """The largest eigenvalue of the Hermitian pencil ``(pencil, d)``."""
     try:
         return float(scipy.linalg.eigh(pencil, _hermitian(d), eigvals_only=True,
-                                       subset_by_index=[m.shape[0] - 1] * 2)[-1])
+                                       subset_by_index=[pencil.shape[0] - 1] * 2)[-1])
     except np.linalg.LinAlgError:
         raise ValueError("d: the scaling D is not positive definite") from None
 
