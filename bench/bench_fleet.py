@@ -86,9 +86,12 @@ def analyze_bag_section(tmp: pathlib.Path, args) -> list[str]:
              "Real-time factor = data time / wall time; 'analysis' is the command's own `timing` (read, pipeline, "
              "μ checks, write), 'command' the whole process (imports, start-up, summary). Default monitor "
              f"parameters (a μ check of both sets every 10 s of data), and with `--margin-period-s 0` (no μ checks); "
-             f"best of {args.repeat}" + (", the trees interleaved" if args.before else "") + ".", "",
-             "| code | bag | data s | μ checks | analysis s | analysis x real time | command s | command x real time |",
-             "|---|---|---|---|---|---|---|---|"]
+             f"best of {args.repeat}" + (", the trees interleaved" if args.before else "") + ". 'μ s': the checks' own "
+             "time (the sum over the sets of checks x their mean compute time, from the summary); 'μ ceiling': data "
+             "time / μ s, the real-time factor if everything but the μ checks cost nothing.", "",
+             "| code | bag | data s | μ checks | μ s | μ ceiling | analysis s | analysis x real time | command s | "
+             "command x real time |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name in SAMPLE_BAGS[:1] if args.quick else SAMPLE_BAGS:
         for extra, label in (((), "default"), (("--margin-period-s", "0"), "off")):
             best: dict = {}
@@ -98,14 +101,21 @@ def analyze_bag_section(tmp: pathlib.Path, args) -> list[str]:
                     run = timed("analyze-bag", ROOT / "bags" / name, "-o", out, "--json", *extra, tree=tree)
                     summary = json.loads(run["stdout"])
                     row = (summary["timing"]["wall_s"], run["wall_s"], summary["timing"]["data_s"],
-                           summary["analysis"]["margin_checks"])
+                           summary["analysis"]["margin_checks"], margin_seconds(summary))
                     if tree_label not in best or row[1] < best[tree_label][1]:
                         best[tree_label] = row
                     shutil.rmtree(out)
-            for tree_label, (wall, command, data, checks) in best.items():
-                lines.append(f"| {tree_label} | `bags/{name}` | {data:.1f} | {checks if not extra else 'off'} | "
+            for tree_label, (wall, command, data, checks, mu_s) in best.items():
+                mu = f"{mu_s:.2f} | {data / mu_s:.1f}x" if mu_s else "- | -"
+                lines.append(f"| {tree_label} | `bags/{name}` | {data:.1f} | {checks if not extra else 'off'} | {mu} | "
                              f"{wall:.2f} | {data / wall:.1f}x | {command:.2f} | {data / command:.1f}x |")
     return lines
+
+
+def margin_seconds(summary: dict) -> float:
+    """The μ checks' own time in an ``analyze-bag --json`` summary: checks x mean compute time, summed over the sets."""
+    sets = [v for k, v in summary.items() if k.startswith("margin_") and isinstance(v, dict)]
+    return sum(v["checks"] * v["mean_compute_s"] for v in sets if v.get("checks") and v.get("mean_compute_s"))
 
 
 def _generate(args) -> str:
