@@ -35,7 +35,7 @@ def cases(package: str, deltas) -> dict:
         f"switched grid, {len(deltas)} points, n_h = 100": lambda: floquet.max_multiplier(ltp.switched_monodromy(deltas, 100)),
         "lifted model build (discretize + lift), foh, n_h = 30": lambda: lifting.lifted_lft(lifting.discretize_ltp(ltp, 30)),
         f"prod A_dp, {len(deltas)} deltas, foh, n_h = 30": lambda: lifting.closed_loop_product(disc, deltas),
-        "accurate monodromy (DOP853)": lambda: floquet.monodromy(presets.sanches2013(), 10 * np.pi),
+        "accurate monodromy (floquet.monodromy)": lambda: floquet.monodromy(presets.sanches2013(), 10 * np.pi),
     }
 
 
