@@ -179,17 +179,25 @@ def cost_section(tmp: pathlib.Path, args) -> list[str]:
             out = tmp / "lengths" / f"out_{int(length)}s_{repeat}"
             runs.append(timed("analyze-bag", bag, "-o", out, "--json"))
             shutil.rmtree(out)
-        rows.append((length, min(r["wall_s"] for r in runs), max(r["max_rss_mib"] for r in runs)))
-    x, y = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
-    slope, intercept = np.polyfit(x, y, 1)
-    residual = float(np.max(np.abs(y - (intercept + slope * x)) / y))
+        best = min(runs, key=lambda r: r["wall_s"])
+        summary = json.loads(best["stdout"])
+        rows.append((length, best["wall_s"], summary["analysis"]["margin_checks"], margin_seconds(summary),
+                     max(r["max_rss_mib"] for r in runs)))
+    x = np.array([r[0] for r in rows])
     lines = [f"### Cost against bag length (`grstab analyze-bag`, default parameters, a fresh process each, best of "
              f"{REPEATS})", "",
-             "| bag length s | wall s | s per data s | peak RSS (MiB) |", "|---|---|---|---|"]
-    lines += [f"| {length:g} | {wall:.2f} | {wall / length:.3f} | {rss:.0f} |" for length, wall, rss in rows]
-    lines += ["", f"straight line: {intercept:.2f} s + {slope:.3f} s per data second (largest deviation from it "
-                  f"{100 * residual:.0f} %); peak RSS from {rows[0][2]:.0f} to {rows[-1][2]:.0f} MiB over "
-                  f"{lengths[-1] / lengths[0]:g}x the length"]
+             "The μ checks are event-triggered (a drifting rotor is checked more often), so their number is not "
+             "proportional to the length; the rest of the command ('without μ') is the streaming part.", "",
+             "| bag length s | wall s | s per data s | μ checks | μ s | without μ s | peak RSS (MiB) |",
+             "|---|---|---|---|---|---|---|"]
+    lines += [f"| {length:g} | {wall:.2f} | {wall / length:.3f} | {checks} | {mu_s:.2f} | {wall - mu_s:.2f} | {rss:.0f} |"
+              for length, wall, checks, mu_s, rss in rows]
+    for label, y in (("wall", np.array([r[1] for r in rows])), ("without μ", np.array([r[1] - r[3] for r in rows]))):
+        slope, intercept = np.polyfit(x, y, 1)
+        residual = float(np.max(np.abs(y - (intercept + slope * x)) / y))
+        lines += ["", f"{label}: straight line {intercept:.2f} s + {slope:.3f} s per data second (largest deviation "
+                      f"from it {100 * residual:.0f} %)"]
+    lines += ["", f"peak RSS from {rows[0][4]:.0f} to {rows[-1][4]:.0f} MiB over {lengths[-1] / lengths[0]:g}x the length"]
     return lines
 
 

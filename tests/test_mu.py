@@ -191,6 +191,31 @@ def test_gradient_of_the_smoothed_objective_matches_finite_differences():
     np.testing.assert_allclose(grad, numeric, atol=1e-6 * np.abs(grad).max())
 
 
+@pytest.mark.parametrize("temperature", [200.0, 2.0])
+def test_objective_from_the_top_eigenpairs_matches_the_full_spectrum(temperature):
+    # 4 blocks of 10: the subset eigensolve (top 8, doubled while the softmax weights need more;
+    # at the low temperature every eigenvalue counts and it falls back to the full eigensolve).
+    m = random_matrix(7, 40)
+    problem = _Scalings(m, np.array([10, 10, 10, 10]))
+    problem.osborne_start()
+    rng = np.random.default_rng(8)
+    x = problem.pack(np.eye(40), np.zeros((40, 40))) + 0.05 * rng.standard_normal(problem.size)
+    gamma = 1.5
+    value, grad = problem.value_and_gradient(x, gamma, temperature, False)
+    ell, g, c = problem.unpack(x)
+    d = c * ell @ ell.conj().T + 1e-6 * np.eye(40)
+    mc = problem.mc
+    w = np.linalg.eigvalsh(mc.conj().T @ d @ mc + 1j * (g @ mc - mc.conj().T @ g) - gamma * d)
+    assert value == pytest.approx(w[-1] + np.log(np.exp(temperature * (w - w[-1])).sum()) / temperature, rel=1e-10)
+    step = 1e-6
+    for i in rng.choice(problem.size, 40, replace=False):
+        e = np.zeros(problem.size)
+        e[i] = step
+        numeric = (problem.value_and_gradient(x + e, gamma, temperature, False)[0]
+                   - problem.value_and_gradient(x - e, gamma, temperature, False)[0]) / (2 * step)
+        assert grad[i] == pytest.approx(numeric, abs=1e-5 * np.abs(grad).max()), i
+
+
 def test_minimize_inf_norm_on_a_line():
     # delta_1 + 2 delta_2 = 3: smallest inf-norm point is delta_1 = delta_2 = 1.
     delta = minimize_inf_norm(lambda d: np.array([d[0] + 2 * d[1] - 3]), lambda d: np.array([[1.0, 2.0]]),
