@@ -220,11 +220,14 @@ def monodromy(rotor: Rotor, omega: float, rtol: float = 1e-10) -> np.ndarray:
     from blade-1 azimuth 0, to ``rtol``: :func:`magnus_monodromy` (up to 1024 steps per period),
     else :func:`ltp_monodromy`. Shape ``(2(N+2), 2(N+2))``."""
     period = rotor_period(omega)
+
+    def a_of_t(t):  # one time or an array of them
+        return state_matrix(rotor, omega * np.asarray(t), omega)
+
     try:
-        return magnus_monodromy(lambda t: state_matrix(rotor, omega * t, omega), period, rtol,
-                                max_steps=_MAGNUS_ROTOR_STEPS)
+        return magnus_monodromy(a_of_t, period, rtol, max_steps=_MAGNUS_ROTOR_STEPS)
     except RuntimeError:
-        return ltp_monodromy(lambda t: state_matrix(rotor, omega * t, omega), period, rotor.n_states, rtol)
+        return ltp_monodromy(a_of_t, period, rotor.n_states, rtol)
 
 
 def system_monodromy(system, rtol: float = 1e-10) -> np.ndarray:

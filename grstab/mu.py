@@ -272,9 +272,12 @@ class _Scalings:
         """``lambda_max`` of the pencil at ``x``: the certified ``beta^2``."""
         self.evaluations += 1
         dt, gt = self.centred(x)
-        gm = self._block_product(gt, self.mc)
-        return _generalised_top(_hermitian(self.mc.conj().T @ self._block_product(dt, self.mc) + 1j * (gm - gm.conj().T)),
-                                dt)
+        return _generalised_top(self._pencil(dt, gt), dt)
+
+    def _pencil(self, d: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """``Mc^H D Mc + j (G Mc - Mc^H G)`` (Hermitian) for block-diagonal ``D`` and ``G``."""
+        gm = self._block_product(g, self.mc)
+        return _hermitian(self.mc.conj().T @ self._block_product(d, self.mc) + 1j * (gm - gm.conj().T))
 
     def _top_eigenpairs(self, h: np.ndarray, temperature: float):
         """The eigenpairs of the Hermitian ``h`` (ascending) whose softmax weight at ``temperature``
@@ -301,9 +304,7 @@ class _Scalings:
         ell, g, c = self.unpack(x)
         m = self.mc
         d = self._block_gram(ell, c)
-        gm = self._block_product(g, m)
-        pencil = m.conj().T @ self._block_product(d, m) + 1j * (gm - gm.conj().T) - gamma * d
-        w, v = self._top_eigenpairs(_hermitian(pencil), temperature)
+        w, v = self._top_eigenpairs(self._pencil(d, g) - gamma * d, temperature)
         self.evaluations += 1
         if stop_below_zero and w[-1] < 0.0:
             raise _Certified(x.copy())
