@@ -8,7 +8,8 @@ A YAML description names a preset to start from (optional) and overrides any fie
     lag_stiffness: [4.07e4, 4.07e4, 4.07e4, 3.5e4]
     damper: {law: saturated, cl_ratio: 0.2}
 
-Numbers are YAML numbers (not booleans or strings); ``hinge_offset``, ``omega_nominal`` and
+Numbers are YAML 1.2 numbers as ROS 2 params files write them (``4.07e4``, ``4e4``, ``.5``,
+``-1e-3``; :mod:`grstab.yaml12`), not booleans or strings; ``hinge_offset``, ``omega_nominal`` and
 ``damper_v_limit`` take one number, the hub fields one or two, ``damper_law`` one law or one per
 blade. ``name`` defaults to the file's stem. A file has at most :data:`MAX_DESCRIPTION_BYTES`;
 :func:`load_rotor` reports every problem as one line naming the file and the field.
@@ -22,6 +23,7 @@ import pathlib
 import numpy as np
 import yaml
 
+from . import yaml12
 from .model import Rotor, RotorDescriptionError
 
 
@@ -203,16 +205,13 @@ def _read_description(path: pathlib.Path):
     except UnicodeDecodeError as exc:
         raise RotorDescriptionError(f"not UTF-8 text (byte {exc.start})") from None
     try:
-        return yaml.load(text, Loader=_LOADER)
+        return yaml12.load(text)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
         raise RotorDescriptionError(f"not valid YAML: {exc.problem or exc.context}{where}") from None
     except (yaml.YAMLError, ValueError, RecursionError) as exc:  # e.g. an integer of 5000 digits
         raise RotorDescriptionError(f"not valid YAML: {' '.join(str(exc).split())[:200]}") from None
-
-
-_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when the wheel has it: ~7x faster
 
 
 def load_rotor(source: str | pathlib.Path) -> Rotor:

@@ -40,8 +40,9 @@ from typing import Any
 
 import yaml
 
+from .. import yaml12
 from .errors import BagError
-from .qos import QosProfile, load_yaml, parse_profiles
+from .qos import QosProfile, parse_profiles
 
 FILE_NAME = "metadata.yaml"
 ROOT_KEY = "rosbag2_bagfile_information"
@@ -142,7 +143,7 @@ def custom_data_of(stored: Mapping[str, Any] | None) -> dict[str, str] | None:
 def dumps(info: Mapping[str, Any], wrap: bool = True) -> str:
     """YAML text of ``info``: the metadata.yaml document (``wrap``), or the bare mapping rosbag2 stores
     in the MCAP ``rosbag2`` metadata record (``serialized_metadata``)."""
-    return yaml.safe_dump({ROOT_KEY: dict(info)} if wrap else dict(info), sort_keys=False, default_flow_style=False)
+    return yaml12.dump({ROOT_KEY: dict(info)} if wrap else dict(info), sort_keys=False, default_flow_style=False)
 
 
 def write(bag_dir: pathlib.Path, info: Mapping[str, Any]) -> pathlib.Path:
@@ -164,7 +165,7 @@ def read(bag_dir: pathlib.Path) -> dict[str, Any]:
     """The validated ``rosbag2_bagfile_information`` mapping of ``bag_dir/metadata.yaml``."""
     path = pathlib.Path(bag_dir) / FILE_NAME
     try:
-        doc = load_yaml(path.read_text(encoding="utf-8"))
+        doc = yaml12.load(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise BagError(f"{bag_dir} is not a finished bag: it has no {FILE_NAME} (if a recording was "
                        f"killed, `grstab bag recover {bag_dir}` rebuilds it)") from None

@@ -15,12 +15,7 @@ from typing import Any
 
 import yaml
 
-_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-
-
-def load_yaml(text: str):
-    """``yaml.safe_load`` with libyaml's parser when PyYAML has it (the same documents, ~10x faster)."""
-    return yaml.load(text, Loader=_LOADER)  # noqa: S506 - a safe loader
+from .. import yaml12
 
 INFINITE_NS = 2**63 - 1
 """RMW_DURATION_INFINITE in nanoseconds."""
@@ -119,7 +114,7 @@ def _policy(name: str, value: Any, allowed: tuple[str, ...]) -> str:
 
 def dump_profiles(profiles: Iterable[QosProfile]) -> str:
     """The YAML string rosbag2 puts in the MCAP channel metadata ``offered_qos_profiles``."""
-    return yaml.safe_dump([p.to_dict() for p in profiles], sort_keys=False, default_flow_style=False)
+    return yaml12.dump([p.to_dict() for p in profiles], sort_keys=False, default_flow_style=False)
 
 
 def parse_profiles(value: str | list | None) -> tuple[QosProfile, ...]:
@@ -128,7 +123,7 @@ def parse_profiles(value: str | list | None) -> tuple[QosProfile, ...]:
         return ()
     if isinstance(value, str):
         try:
-            value = load_yaml(value)
+            value = yaml12.load(value)
         except yaml.YAMLError as exc:
             raise ValueError(f"offered_qos_profiles is not valid YAML: {str(exc).splitlines()[0]}") from None
         if value is None:

@@ -32,8 +32,8 @@ from mcap.opcode import Opcode
 from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Message,
                           MessageIndex, Metadata, MetadataIndex, Schema, Statistics, SummaryOffset)
 
+from .. import yaml12
 from .errors import BagError
-from .qos import load_yaml
 
 MAGIC = b"\x89MCAP0\r\n"
 RECORD_PREFIX = 9
@@ -201,7 +201,7 @@ def stored_metadata(record: Metadata) -> dict[str, Any] | None:
     if record.name != "rosbag2" or "serialized_metadata" not in record.metadata:
         return None
     try:
-        stored = load_yaml(record.metadata["serialized_metadata"])
+        stored = yaml12.load(record.metadata["serialized_metadata"])
     except yaml.YAMLError:
         return None
     return stored if isinstance(stored, dict) else None

@@ -41,6 +41,7 @@ import re
 import numpy as np
 import yaml
 
+from .. import yaml12
 from ..lft import PeriodicLFT
 
 
@@ -238,7 +239,7 @@ def load_system(path) -> HarmonicSystem:
     if not path.is_file():
         raise SystemDescriptionError(f"system: {str(path)!r} is not a file")
     try:
-        description = yaml.safe_load(path.read_text())
+        description = yaml12.load(path.read_text())
     except yaml.YAMLError as exc:
         raise SystemDescriptionError(f"system: {path} is not valid YAML: {' '.join(str(exc).split())}") from None
     return system_from_dict(description or {}, default_name=path.stem)
