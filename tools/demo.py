@@ -5,7 +5,8 @@ past the true ground-resonance onset (about +8.3 %, t ~ 61 s). Simulator, monito
 separate ROS 2 processes (``tools/scenario.py``) in sim time, faster than real time. The bag
 goes to ``out/demo/<name>/``, the figure to ``out/demo/report.png``, and a short summary (margin
 over time, the first forecast of the time to instability, first WARN and ERROR against the true
-onset, identified aging) is printed. The monitor runs at its defaults.
+onset, identified aging) is printed. The monitor runs at its defaults. The nodes run on
+``ROS_DOMAIN_ID`` when it is set, else on domain :data:`DEFAULT_DOMAIN_ID`; the first line says which.
 """
 from __future__ import annotations
 
@@ -22,6 +23,8 @@ import scenario  # noqa: E402  (tools/scenario.py)
 from grstab import report  # noqa: E402
 
 OUT = pathlib.Path("out/demo")
+DEFAULT_DOMAIN_ID = 88
+"""The DDS domain of ``make demo`` when ROS_DOMAIN_ID is not set (two users on one host: set it)."""
 
 
 def main(argv=None) -> int:
@@ -36,7 +39,9 @@ def main(argv=None) -> int:
     name = args.name or f"stiffness_drift_{datetime.datetime.now():%Y%m%d-%H%M%S}"
     bag = OUT / name
     try:
-        scenario.run("stiffness_drift", bag, domain_id=88, time_scale=args.time_scale, sensors=args.sensors)
+        domain_id, which = scenario.domain_id_from_env(DEFAULT_DOMAIN_ID)
+        print(f"demo: {which}", flush=True)
+        scenario.run("stiffness_drift", bag, domain_id=domain_id, time_scale=args.time_scale, sensors=args.sensors)
         series = report.read_series(bag)
     except (OSError, RuntimeError, TimeoutError, ValueError) as exc:
         print(f"demo: {exc}", file=sys.stderr)

@@ -128,6 +128,20 @@ DDS_PROFILE = pathlib.Path(__file__).resolve().parents[1] / "dds" / "fastdds_loc
 LOOPBACK_DDS = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT", "FASTRTPS_DEFAULT_PROFILES_FILE": str(DDS_PROFILE),
                 "FASTDDS_DEFAULT_PROFILES_FILE": str(DDS_PROFILE)}
 
+MAX_DOMAIN_ID = 232
+"""The largest ROS_DOMAIN_ID on Linux (DDS derives the ports from it; ROS 2's "Domain ID" concepts page)."""
+
+
+def domain_id_from_env(default: int) -> tuple[int, str]:
+    """ROS_DOMAIN_ID when it is set (not empty), else ``default``; and one line saying which. A value
+    that is no domain id is a ValueError (one line), not replaced by the default."""
+    text = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if not text:
+        return default, f"ROS_DOMAIN_ID={default} (this tool's default; set ROS_DOMAIN_ID to choose another)"
+    if not (text.isascii() and text.isdigit()) or int(text) > MAX_DOMAIN_ID:
+        raise ValueError(f"ROS_DOMAIN_ID={text!r} is not a domain id (an integer 0-{MAX_DOMAIN_ID}): fix or unset it")
+    return int(text), f"ROS_DOMAIN_ID={int(text)} (from the environment)"
+
 
 def _graph_node(domain_id: int):
     """An rclpy context and node on ``domain_id`` with the nodes' discovery settings."""
@@ -307,7 +321,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("scenario", nargs="?", choices=sorted(SCENARIOS))
     parser.add_argument("-o", "--output", type=pathlib.Path, help="bag directory to create")
-    parser.add_argument("--domain-id", type=int, default=87)
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="DDS domain of the run (default: ROS_DOMAIN_ID when set, else 87)")
     parser.add_argument("--time-scale", type=float, default=None, help="sim time per wall second")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--sensors", choices=("ideal", "typical", "minimal"), default=None,
@@ -320,8 +335,11 @@ def main(argv=None) -> int:
         return 0
     output = args.output or pathlib.Path("out/scenarios") / args.scenario
     try:
-        run(args.scenario, output, args.domain_id, args.time_scale, args.seed, sensors=args.sensors)
-    except (OSError, RuntimeError, TimeoutError) as exc:
+        domain_id, which = (args.domain_id, f"--domain-id {args.domain_id}") if args.domain_id is not None \
+            else domain_id_from_env(87)
+        print(f"scenario: {which}", flush=True)
+        run(args.scenario, output, domain_id, args.time_scale, args.seed, sensors=args.sensors)
+    except (OSError, RuntimeError, TimeoutError, ValueError) as exc:
         print(f"scenario: {exc}", file=sys.stderr)
         return 1
     return 0
