@@ -7,8 +7,9 @@
   <maintainer email="grstab@example.com">grstab maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- every import of gr_sim/ by its rosdep key (tests/test_package_deps.py checks both ways) -->
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>gr_stability_msgs</exec_depend>

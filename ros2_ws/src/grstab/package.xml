@@ -7,19 +7,26 @@
   <maintainer email="grstab@example.com">grstab maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- grstab.ros (the nodes' shared helpers) and grstab.outputs.fill_message use these at run time -->
+  <!-- Every import of grstab/ by its rosdep key (tests/test_package_deps.py checks both ways; the keys
+       were looked up in ros/rosdistro, tests/rosdep_keys.txt). grstab.ros (the nodes' helpers) and
+       grstab.bag.schemas use rclpy, rcl_interfaces and ament_index_python; the message packages are
+       those of the topic table (grstab.outputs.TOPICS), whose types grstab.ros.topics imports by name. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>gr_stability_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- The MCAP bags need the PyPI packages mcap and mcap-ros2-support, which have no rosdep key:
-       pip install "mcap==1.6.0" "mcap-ros2-support==0.6.0" (README.md, "On an apt-installed ROS 2 Jazzy"). -->
+  <!-- a pip key of rosdep/python.yaml (rosdep installs it with pip, which brings mcap, lz4 and zstandard) -->
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- No rosdep key exists for mcap (the bags), dask and distributed (grstab fleet, sweeps with
+       scheduler) or pyarrow (fleet trend tables): README.md, "On an apt-installed ROS 2 Jazzy", installs
+       them with pip at the versions of requirements.lock. -->
 
   <export>
     <build_type>ament_python</build_type>
