@@ -105,11 +105,18 @@ def _key(key) -> str:
     return text if text.isidentifier() else _describe(key)
 
 
+def _got(value) -> str:
+    """``got <value>``, with a hint for a string that reads as a number elsewhere (``'4e4'``, ``010``)."""
+    hint = " (text here: quoted, or a spelling YAML 1.2 and ROS 2 read differently, docs/cli.md#numbers)" \
+        if isinstance(value, str) and yaml12.number_elsewhere(value) else ""
+    return f"got {_describe(value)}{hint}"
+
+
 def _number(value, field: str) -> float:
     """A real number of the description (not a boolean, a string or a date); NaN/inf are left to
     :func:`grstab.model.validate`, which names the field too."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise RotorDescriptionError(f"{field}: expected a number, got {_describe(value)}")
+        raise RotorDescriptionError(f"{field}: expected a number, {_got(value)}")
     try:
         return float(value)
     except OverflowError:
@@ -121,7 +128,7 @@ def _numbers(value, field: str):
     if isinstance(value, (list, tuple)):
         return [_number(v, f"{field}[{i}]") for i, v in enumerate(value)]
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise RotorDescriptionError(f"{field}: expected a number or a list of numbers, got {_describe(value)}")
+        raise RotorDescriptionError(f"{field}: expected a number or a list of numbers, {_got(value)}")
     return _number(value, field)
 
 

@@ -27,6 +27,7 @@ round-trip ``repr``, which all of them read as the same float).
 """
 from __future__ import annotations
 
+import io
 import re
 
 import yaml
@@ -43,12 +44,13 @@ FLOAT = re.compile(r"""^(?:[-+]?(?:\.[0-9]+|[0-9]+\.[0-9]*)(?:[eE][-+]?[0-9]+)?
                           |\.(?:nan|NaN|NAN))$""", re.X)
 """YAML 1.2 core-schema floats (those without a dot or exponent are :data:`INT`)."""
 
-ROS_SCALAR = re.compile(r"""^(?:[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?
+ROS_NUMBER = re.compile(r"""^(?:[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?
                                |[-+]?0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)(?:[pP][-+]?[0-9]+)?
-                               |[-+]?(?i:inf|infinity|nan)
-                               |[yYnN])$""", re.X)
+                               |[-+]?(?i:inf|infinity|nan))$""", re.X)
 """What rcl_yaml_param_parser also reads as a number (``strtoll``/``strtod`` consume all of it:
-``010``, ``09``, ``inf``, ``0x1p3``) or a boolean (``y``, ``n``): :class:`Dumper` quotes such strings."""
+``010``, ``09``, ``inf``, ``0x1p3``); it reads ``y`` and ``n`` as booleans too. :class:`Dumper`
+quotes such strings."""
+ROS_BOOL = re.compile(r"^[yYnN]$")
 
 _NUMBER_START = list("-+.0123456789")
 
@@ -81,7 +83,14 @@ class Dumper(yaml.SafeDumper):
 
 
 _add_numbers(Dumper)
-Dumper.add_implicit_resolver(FLOAT_TAG, ROS_SCALAR, _NUMBER_START + list("iInNyY"))
+Dumper.add_implicit_resolver(FLOAT_TAG, ROS_NUMBER, _NUMBER_START + list("iInN"))
+Dumper.add_implicit_resolver("tag:yaml.org,2002:bool", ROS_BOOL, list("yYnN"))
+
+
+def number_elsewhere(text: str) -> bool:
+    """Whether YAML 1.1, the YAML 1.2 numbers or rcl read the plain scalar ``text`` as a number (what
+    :class:`Dumper` quotes): for a hint when a field that wants a number gets such a string."""
+    return Dumper(io.StringIO()).resolve(yaml.ScalarNode, text, (True, False)) in (INT_TAG, FLOAT_TAG)
 
 
 def load(text: str | bytes):

@@ -138,7 +138,7 @@ def test_every_float_round_trips(value):
 
 
 @pytest.mark.parametrize("text", [text.strip("'\"") for text in STRINGS] + [text for text, _ in NUMBERS]
-                         + ["yes", "null", "1.5"])
+                         + ["yes", "null", "1.5", "y", "N"])
 def test_a_written_string_stays_a_string(rcl, text):
     written = yaml12.dump({"v": text})
     assert yaml12.load(written) == {"v": text}
@@ -174,11 +174,15 @@ def test_rotor_fields_take_every_spelling(tmp_path, text, field, value):
     assert getattr(rotor, field) == value if isinstance(value, float) else getattr(rotor, field).tolist() == value
 
 
-@pytest.mark.parametrize("text", ["lag_stiffness: '4e4'", "lag_stiffness: 1e", "lag_stiffness: e4",
-                                  "hinge_offset: 010", "hinge_offset: 1_000"])
-def test_rotor_fields_refuse_what_stays_a_string(tmp_path, text):
-    with pytest.raises(RotorDescriptionError, match="expected a number"):
+@pytest.mark.parametrize("text, hint", [
+    ("lag_stiffness: '4e4'", True), ("hinge_offset: 010", True), ("hinge_offset: 1_000", True),
+    ("hub_mass: [3000, inf]", True), ("lag_stiffness: 1e", False), ("lag_stiffness: e4", False),
+])
+def test_rotor_fields_refuse_what_stays_a_string(tmp_path, text, hint):
+    with pytest.raises(RotorDescriptionError, match="expected a number") as info:
         load_rotor(write(tmp_path, f"preset: sanches2013\n{text}\n"))
+    # a string that reads as a number to some reader says why it is text here
+    assert ("YAML 1.2 and ROS 2 read differently, docs/cli.md#numbers" in str(info.value)) == hint
 
 
 def test_the_presets_docstring_example_loads(tmp_path):
