@@ -18,6 +18,7 @@ import sys
 import xml.etree.ElementTree as ET
 
 import pytest
+from catkin_pkg.package import parse_package
 
 from grstab import outputs
 
@@ -58,16 +59,18 @@ def verified_keys() -> set[str]:
 
 def package_dirs() -> dict[str, pathlib.Path]:
     """The workspace's packages by name (ros2_ws/src/<name>, symlinks resolved)."""
-    return {ET.parse(xml).getroot().findtext("name"): xml.parent.resolve() for xml in WORKSPACE_SRC.glob("*/package.xml")}
+    return {parse_package(xml).name: xml.parent.resolve() for xml in WORKSPACE_SRC.glob("*/package.xml")}
 
 
-def declared(package_dir: pathlib.Path) -> dict[str, set[str]]:
-    """Keys of package.xml by tag (``depend``, ``exec_depend``, ``buildtool_depend``, ...)."""
-    by_tag: dict[str, set[str]] = {}
-    for element in ET.parse(package_dir / "package.xml").getroot():
-        if element.tag.endswith("depend"):
-            by_tag.setdefault(element.tag, set()).add(element.text.strip())
-    return by_tag
+def manifest(package_dir: pathlib.Path):
+    """package.xml as rosdep and colcon read it (catkin_pkg; ``<depend>`` counts as build and exec)."""
+    package = parse_package(package_dir / "package.xml")
+    package.validate()
+    return package
+
+
+def keys_of(dependencies) -> set[str]:
+    return {dependency.name for dependency in dependencies}
 
 
 def python_files(package_dir: pathlib.Path):
@@ -81,7 +84,7 @@ def python_files(package_dir: pathlib.Path):
 
 def used(package_dir: pathlib.Path) -> dict[str, str]:
     """What the package uses: rosdep key or pip requirement ("pip:<name>") -> where (one example)."""
-    name = ET.parse(package_dir / "package.xml").getroot().findtext("name")
+    name = manifest(package_dir).name
     uses: dict[str, str] = {}
 
     def use(module: str, where: str):
@@ -133,9 +136,11 @@ def used(package_dir: pathlib.Path) -> dict[str, str]:
 
 def problems(package_dir: pathlib.Path, workspace: set[str], keys: set[str]) -> list[str]:
     """What is wrong with the package.xml of ``package_dir``, one line each."""
-    tags = declared(package_dir)
-    all_declared = set().union(*tags.values()) if tags else set()
-    build_type = ET.parse(package_dir / "package.xml").getroot().findtext("export/build_type")
+    package = manifest(package_dir)
+    at_run_time = keys_of(package.exec_depends)
+    all_declared = at_run_time | keys_of(package.build_depends + package.buildtool_depends + package.test_depends
+                                         + package.build_export_depends + package.buildtool_export_depends)
+    build_type = package.get_build_type()
     uses = used(package_dir)
     found = []
     for key, where in sorted(uses.items()):
@@ -144,8 +149,8 @@ def problems(package_dir: pathlib.Path, workspace: set[str], keys: set[str]) -> 
         if key not in workspace and key not in keys:
             found.append(f"{where} uses {key}, which is neither a verified rosdep key (tests/rosdep_keys.txt) nor "
                          f"in IMPORT_KEYS / PIP_ONLY")
-        elif key not in all_declared:
-            found.append(f"{where} uses {key}, which package.xml does not declare")
+        elif key not in at_run_time:
+            found.append(f"{where} uses {key}, which package.xml does not declare (exec_depend or depend)")
     for key in sorted(all_declared):
         if key not in workspace and key not in keys:
             found.append(f"package.xml declares {key}, which is not a verified rosdep key (tests/rosdep_keys.txt)")
@@ -172,7 +177,8 @@ def test_messages_depend_as_the_cmake_file_says(workspace):
     cmake = (workspace["gr_stability_msgs"] / "CMakeLists.txt").read_text(encoding="utf-8")
     dependencies = set(re.search(r"DEPENDENCIES([^)]*)\)", cmake).group(1).split())
     field_packages = set(used(workspace["gr_stability_msgs"]))
-    assert dependencies == field_packages == declared(workspace["gr_stability_msgs"])["depend"]
+    package = manifest(workspace["gr_stability_msgs"])
+    assert dependencies == field_packages <= keys_of(package.build_depends) & keys_of(package.exec_depends)
 
 
 def test_a_wrong_package_xml_is_found(workspace, tmp_path):
@@ -183,7 +189,8 @@ def test_a_wrong_package_xml_is_found(workspace, tmp_path):
     xml = xml.replace("</package>", "  <exec_depend>std_srvs</exec_depend>\n</package>")
     (broken / "package.xml").write_text(xml, encoding="utf-8")
     found = problems(broken, set(workspace), verified_keys())
-    assert any("uses rclpy, which package.xml does not declare" in line for line in found), found
+    assert any("uses rclpy, which package.xml does not declare (exec_depend or depend)" in line for line in found), \
+        found
     assert "package.xml declares python3-foxglove-sdk-pip, which is not a verified rosdep key " \
            "(tests/rosdep_keys.txt)" in found
     assert "package.xml declares std_srvs, which nothing in the package uses" in found
@@ -196,7 +203,9 @@ def test_a_launch_file_without_its_dependencies_is_found(workspace, tmp_path):
     package = tmp_path / "demo_pkg"
     (package / "launch").mkdir(parents=True)
     (package / "package.xml").write_text(
-        '<package format="3"><name>demo_pkg</name><export><build_type>ament_python</build_type></export></package>')
+        '<package format="3"><name>demo_pkg</name><version>0.1.0</version><description>d</description>'
+        '<maintainer email="m@example.com">m</maintainer><license>Apache-2.0</license>'
+        '<export><build_type>ament_python</build_type></export></package>')
     (package / "launch" / "a.launch.xml").write_text(
         '<launch><include file="$(find-pkg-share gr_monitor)/launch/x.py"/><node pkg="gr_sim" exec="x"/></launch>')
     found = problems(package, set(workspace), verified_keys())
