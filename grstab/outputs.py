@@ -38,6 +38,7 @@ MARGIN = "/gr/stability/margin"
 BLADE_HEALTH = "/gr/blade_health"
 DIAGNOSTICS = "/diagnostics"
 DIAGNOSTICS_LATCHED = "/gr/monitor/diagnostics"
+MONITOR_CONFIG = "/gr/monitor/config"
 CLOCK = "/clock"
 GLOBAL_TOPICS = (DIAGNOSTICS, CLOCK)
 """Topics ROS defines as absolute names: every node publishes them at the root, whatever its namespace."""
@@ -86,6 +87,9 @@ TOPICS: dict[str, Topic] = {t.key: t for t in (
           "REP-107 statuses at 1 Hz: stability, one per blade, input"),
     Topic("gr/monitor/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", _reliable(1, "transient_local"),
           "the same array latched, for dashboards that start late"),
+    Topic("gr/monitor/config", "std_msgs/msg/String", _reliable(1, "transient_local"),
+          "the monitor's effective parameters as JSON (suite version, node, namespace, every parameter, the "
+          "non-default ones), latched; published at start and after every accepted change"),
     Topic(CLOCK, "rosgraph_msgs/msg/Clock",
           QosProfile(history="keep_last", depth=1, reliability="best_effort", durability="volatile"),
           "sim time (simulator with real_time:=false, player with publish_clock:=true); the profile ROS time "
@@ -93,9 +97,9 @@ TOPICS: dict[str, Topic] = {t.key: t for t in (
 )}
 RESULT_TOPICS = (LCE, MARGIN, BLADE_HEALTH, DIAGNOSTICS)
 """The topics ``grstab analyze-bag`` writes (the node's outputs, without the latched copy)."""
-RECORDED_TOPICS = (ROTOR_STATE, SIM_TRUTH, *RESULT_TOPICS)
+RECORDED_TOPICS = (ROTOR_STATE, SIM_TRUTH, *RESULT_TOPICS, MONITOR_CONFIG)
 """What ``gr_recorder_node`` records by default (its ``topics``: these names, resolved in its namespace)."""
-MONITOR_OUTPUTS = (LCE, MARGIN, BLADE_HEALTH, DIAGNOSTICS, DIAGNOSTICS_LATCHED)
+MONITOR_OUTPUTS = (LCE, MARGIN, BLADE_HEALTH, DIAGNOSTICS, DIAGNOSTICS_LATCHED, MONITOR_CONFIG)
 """What ``gr_monitor_node`` publishes."""
 SIM_OUTPUTS = (ROTOR_STATE, SIM_TRUTH, CLOCK)
 """What ``gr_sim_node`` publishes (``/clock`` only in sim time)."""

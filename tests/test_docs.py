@@ -54,8 +54,9 @@ def test_generated_tables_cover_every_declared_parameter():
     from gr_monitor import monitor_node
 
     monitor = [p.name for p in param_table.monitor_parameters()]
-    assert monitor[:6] == ["preset", "damper_law", "cl_ratio", "hardware_id", "margin_timeout_s", "input_period_s"]
-    assert monitor[6:] == [s.name for s in PARAMETERS]
+    assert monitor[:7] == ["preset", "damper_law", "cl_ratio", "hardware_id", "margin_timeout_s", "input_period_s",
+                           "strict_parameters"]
+    assert monitor[7:] == [s.name for s in PARAMETERS]
     assert monitor == [s.name for s in monitor_node.MonitorNode.PARAMETERS]
     sim = [p.name for p in param_table.sim_parameters()]
     assert len(sim) == len(set(sim)) and {"preset", "stiffness_aging", "rate_hz", "time_scale"} <= set(sim)

@@ -26,7 +26,7 @@ NAMESPACE = "/rotor1"
 EXTRA_TOPIC = "gr_test/extra"  # outside the topic table: served once a publisher appears
 DECIMATION = 3
 ROTOR_SAMPLES = 10
-SERVED = (*outputs.RESULT_TOPICS, outputs.DIAGNOSTICS_LATCHED)
+SERVED = outputs.MONITOR_OUTPUTS
 """The table keys of the bridge's default topics (the monitor's outputs)."""
 
 STOP_TIMEOUT_S = 30.0  # SIGINT to exit: the server's shutdown took over 10 s twice on a loaded 2-core machine
@@ -115,6 +115,7 @@ def known_messages():
     """One message per monitor output, with values that are not round in binary."""
     from diagnostic_msgs.msg import DiagnosticArray
     from gr_stability_msgs.msg import BladeHealth, LyapunovSpectrum, StabilityMargin
+    from std_msgs.msg import String
 
     lce = outputs.fill_message(LyapunovSpectrum(), {
         "header": outputs.header_fields(12.345678901), "exponents": [-0.0917, -0.0917, -1.3, -2.1e-3],
@@ -136,8 +137,9 @@ def known_messages():
                                    (("margin_stiffness", "0.03"), ("largest_lce_1_s", "-0.09"))),
                 *diagnostics.blade_statuses(None, 4, th)]
     diag = outputs.fill_message(DiagnosticArray(), outputs.diagnostics_fields(statuses, 12.5, "sanches2013"))
+    config = String(data='{"node": "/rotor1/gr_monitor", "parameters": {"margin_period_s": 5.0}}')
     return {outputs.LCE: lce, outputs.MARGIN: margin, outputs.BLADE_HEALTH: health, outputs.DIAGNOSTICS: diag,
-            outputs.DIAGNOSTICS_LATCHED: diag}
+            outputs.DIAGNOSTICS_LATCHED: diag, outputs.MONITOR_CONFIG: config}
 
 
 def rotor_states():

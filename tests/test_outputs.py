@@ -143,7 +143,8 @@ def test_topic_table_types_are_installed_and_latched_where_late_joiners_need_it(
         assert topic.qos.depth >= 1 or topic.qos.history == "keep_all"
     assert outputs.TOPICS[outputs.ROTOR_STATE].qos.history == "keep_all"  # as the simulator offers it
     latched = {n for n, t in outputs.TOPICS.items() if t.qos.durability == "transient_local"}
-    assert latched == {outputs.SIM_TRUTH, outputs.MARGIN, outputs.BLADE_HEALTH, outputs.DIAGNOSTICS_LATCHED}
+    assert latched == {outputs.SIM_TRUTH, outputs.MARGIN, outputs.BLADE_HEALTH, outputs.DIAGNOSTICS_LATCHED,
+                       outputs.MONITOR_CONFIG}
     assert set(outputs.RESULT_TOPICS) <= set(outputs.TOPICS)
     assert not set(outputs.RESULT_TOPICS) & {outputs.ROTOR_STATE, outputs.SIM_TRUTH}
     assert set(outputs.RECORDED_TOPICS) | set(outputs.MONITOR_OUTPUTS) | set(outputs.SIM_OUTPUTS) == set(outputs.TOPICS)

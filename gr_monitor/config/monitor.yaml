@@ -10,6 +10,7 @@
     hardware_id: ''
     margin_timeout_s: 120.0
     input_period_s: 0.1
+    strict_parameters: true
     sample_rate_hz: 1000.0
     window_s: 10.0
     lce_exponents: 4

@@ -12,8 +12,8 @@ rosbag2 and MCAP use (the ``.msg`` text with every dependency appended,
 taken **raw** from DDS (the CDR bytes as published) and forwarded unchanged, stamped with the
 node clock's time of receipt (sim time with ``use_sim_time:=true``).
 
-Topics (``topics``): by default the monitor's outputs (:data:`grstab.outputs.RESULT_TOPICS` and
-the latched diagnostics); names are resolved in the node's namespace like any subscription
+Topics (``topics``): by default the monitor's outputs (:data:`grstab.outputs.MONITOR_OUTPUTS`: the
+results, the diagnostics and their latched copy, the monitor's configuration); names are resolved in the node's namespace like any subscription
 (``gr/stability/margin`` in ``/rotor1`` is ``/rotor1/gr/stability/margin``). A topic of the
 suite's table (:data:`grstab.outputs.TOPICS`) is subscribed at start with the QoS its publisher
 offers (latched topics transient_local, so the latest margin and blade health arrive even when
@@ -42,8 +42,7 @@ from grstab.pipeline import ParameterSpec
 from grstab.ros import node_main, params
 from grstab.ros.topics import message_class, rclpy_qos
 
-DEFAULT_TOPICS = tuple(dict.fromkeys(outputs.TOPICS[key].name
-                                     for key in (*outputs.RESULT_TOPICS, outputs.DIAGNOSTICS_LATCHED)))
+DEFAULT_TOPICS = tuple(dict.fromkeys(outputs.TOPICS[key].name for key in outputs.MONITOR_OUTPUTS))
 """The monitor's outputs, named as the nodes use them (relative names resolve in the namespace)."""
 ROTOR_STATE_DEPTH = 100
 """keep_last depth of the rotor-state subscription (a reliable keep_last reader never blocks the

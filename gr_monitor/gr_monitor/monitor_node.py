@@ -20,6 +20,9 @@ defines it, and the status names say which monitor: ``"<fully qualified node nam
   **reliable, transient_local, depth 2** (one per set, so a late dashboard gets the latest
   stiffness *and* damping margin).
 - out ``gr/blade_health`` (BladeHealth) with every LCE report: **reliable, transient_local, depth 1**.
+- out ``gr/monitor/config`` (std_msgs/String, JSON: :func:`grstab.ros.params.configuration`) at
+  start and after every accepted parameter change: **reliable, transient_local, depth 1** (a
+  recorder or dashboard that starts late gets what the monitor runs on).
 - out ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at 1 Hz: **reliable, volatile, depth 10**
   (the REP-107 convention, what diagnostic_aggregator and rqt_robot_monitor subscribe to), and
   the same array latched on ``gr/monitor/diagnostics``: **reliable, transient_local, depth 1**
@@ -32,6 +35,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import json
 import math
 import multiprocessing
 import time
@@ -44,6 +48,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from std_msgs.msg import String
 
 from grstab import outputs, pipeline
 from grstab.model import DAMPER_LAWS, RotorDescriptionError
@@ -129,8 +134,12 @@ NODE_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "samples that arrive meanwhile wait in the subscription and are processed together (fewer "
                   "executor wake-ups; reports leave up to about this much later); 0 = no wait between takes; "
                   "at most half of stale_timeout_s", 0.0, 0.25),
+    ParameterSpec(params.STRICT_PARAMETERS, True, "-", "Refuse to start on a parameter override (-p or a params "
+                  "file) of a name the node does not declare, which would otherwise run on that parameter's default; "
+                  "false: warn and start", read_only=True),
 )
-"""The node's own parameters (the rotor, the diagnostics' hardware_id, the worker's timeout, its input pacing)."""
+"""The node's own parameters (the rotor, the diagnostics' hardware_id, the worker's timeout, its input pacing,
+what an unknown parameter does)."""
 PARAMETERS = NODE_PARAMETERS + pipeline.PARAMETERS
 """Everything the node declares: its own parameters and the pipeline's (:data:`grstab.pipeline.PARAMETERS`)."""
 
@@ -156,7 +165,7 @@ class MonitorNode(Node):
     EXECUTABLE = "gr_monitor_node"
     PARAMETERS = PARAMETERS
     SUMMARY = ("The ground-resonance stability monitor: subscribes gr/rotor_state, publishes gr/stability/lce, "
-               "gr/stability/margin, gr/blade_health, /diagnostics and gr/monitor/diagnostics.")
+               "gr/stability/margin, gr/blade_health, /diagnostics, gr/monitor/diagnostics and gr/monitor/config.")
 
     def __init__(self):
         super().__init__(self.NODE_NAME)
@@ -197,6 +206,8 @@ class MonitorNode(Node):
         self._logged_rejections = 0
         self._accepted = 0  # pipeline.accepted when last looked at
         self._undecodable = ""  # why the last undecodable message did not decode
+        self._publish_config()
+        self.add_post_set_parameters_callback(lambda _changed: self._publish_config())
         self.get_logger().info(
             f"monitoring {rotor.name} ({rotor.n_blades} blades, {', '.join(sorted(set(rotor.damper_law)))} dampers): "
             f"LCE window {config.window_s:g} s, margin every {config.margin_period_s:g} s of data "
@@ -270,6 +281,11 @@ class MonitorNode(Node):
             elif isinstance(report, EventReport):
                 self.get_logger().warning(f"input {report.kind.replace('_', ' ')} at t = {report.stamp:.3f} s: "
                                           f"{report.detail or f'{report.value:.3f} s'}")
+
+    def _publish_config(self) -> None:
+        """What the node runs on, latched on gr/monitor/config (at start and after each accepted change)."""
+        text = json.dumps(params.configuration(self, self.PARAMETERS))
+        self.publishers_by_topic[outputs.MONITOR_CONFIG].publish(String(data=text))
 
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()

@@ -9,8 +9,11 @@
   ``PARAMETERS`` table, :func:`grstab.ros.params.help_text`) and returns 0 without initialising
   ROS or creating anything; another argument outside ``--ros-args`` is a one-line error (exit 2);
 - start-up errors (a parameter of the wrong type or out of range, an invalid rotor description,
-  an existing bag, an unreadable file, an invalid name) are logged as **one line** and return 1,
-  never a traceback;
+  an existing bag, an unreadable file, an invalid name, an unknown parameter on the monitor) are
+  logged as **one line** and return 1, never a traceback;
+- once the node is built, one line of its effective non-default parameters is logged
+  (:func:`grstab.ros.params.effective_line`; unknown overrides were reported while it declared
+  its parameters, :func:`grstab.ros.params.check_overrides`);
 - SIGINT (Ctrl-C) and SIGTERM end the spin; the node is destroyed and its ``close`` runs in
   every case (it must not use the node's ROS handles). A node with ``DRAIN_ON_STOP`` (the
   recorder) first takes what its subscriptions still hold: see :func:`spin_until_stopped`.
@@ -32,7 +35,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from .params import help_text
+from .params import effective_line, help_text
 
 STARTUP_ERRORS = (ValueError, OSError, ParameterException, NameValidationException)
 """What an invalid start-up configuration raises (ValueError covers StartupError, the rotor
@@ -131,6 +134,7 @@ def run(node_class, args=None) -> int:
     code = 0
     try:
         node = node_class()
+        node.get_logger().info(effective_line(node, node_class.PARAMETERS))
         finished = getattr(node, "finished", None)
         if drains:
             spin_until_stopped(node)
