@@ -82,6 +82,7 @@ monitor reads them.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -136,9 +137,45 @@ class _StreamingFilter:
     def reset(self) -> None:
         self._zi = np.zeros((self.sos.shape[0], 2, self.columns))
 
+    def start_steady(self, x0) -> None:
+        """Start in the steady state of a constant input ``x0`` (columns,), not at rest."""
+        self._zi = signal.sosfilt_zi(self.sos)[:, :, None] * np.asarray(x0, dtype=float)[None, None, :]
+
     def __call__(self, x: np.ndarray) -> np.ndarray:
         y, self._zi = signal.sosfilt(self.sos, x, axis=0, zi=self._zi)
         return y
+
+
+class SpeedRate:
+    """The rotor speed's rate ``Omega'`` (rad/s^2) from the measured speed, sample by sample: the
+    derivative at the newest sample of the parabola through the last three (exact for a speed
+    that is quadratic over two sample intervals, and without delay: a delayed rate puts a
+    lag-rate-like error into the blade equation and biases ``dC``). Kept between calls;
+    :meth:`reset` after a gap. The first two samples after a reset use what they have (a
+    straight line through two samples; 0 for a lone one)."""
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self) -> None:
+        self._t = np.zeros(0)
+        self._w = np.zeros(0)
+
+    def __call__(self, stamps, omega) -> np.ndarray:
+        """``stamps`` (m,) s (increasing), ``omega`` (m,) rad/s -> ``Omega'`` (m,) rad/s^2."""
+        t = np.concatenate([self._t, np.asarray(stamps, dtype=float)])
+        w = np.concatenate([self._w, np.asarray(omega, dtype=float)])
+        kept = len(self._t)
+        self._t, self._w = t[-2:], w[-2:]
+        rate = np.zeros(len(t))
+        if len(t) >= 2:
+            rate[1:] = np.diff(w) / np.diff(t)
+        if len(t) >= 3:
+            t0, t1, t2 = t[:-2], t[1:-1], t[2:]
+            w0, w1, w2 = w[:-2], w[1:-1], w[2:]
+            rate[2:] = (w0 * (t2 - t1) / ((t0 - t1) * (t0 - t2)) + w1 * (t2 - t0) / ((t1 - t0) * (t1 - t2))
+                        + w2 * (2.0 * t2 - t0 - t1) / ((t2 - t0) * (t2 - t1)))
+        return rate[kept:]
 
 
 def _bilinear_sos(zeros, poles, gain, fs, exact_at: float | None = None) -> np.ndarray:
@@ -400,6 +437,10 @@ class ChannelReconstruction:
         n = rotor.n_blades
         self._lag = [_StreamingFilter(self.design.sections(d), n) for d in range(3)]
         self._hub = _StreamingFilter(self.design.sections(0), 2)
+        # the speed's prefiltered rate, s F Omega = F Omega' (started in the steady state of the
+        # first speed: from rest, the step to the running speed would ring through the settling)
+        self._speed = _StreamingFilter(self.design.sections(1), 1)
+        self._speed_rate = SpeedRate()
         wd = 2 * math.pi * DIFFERENTIATOR_HZ
         self._rate = _StreamingFilter(_bilinear_sos([0.0], np.roots([1.0, math.sqrt(2) * wd, wd * wd]), wd * wd, fs), n)
         self.fusion = LagAngleFusion(omega_f, zeta_f, fs, n, int(math.ceil(self.design.settle_s * fs)))
@@ -413,8 +454,10 @@ class ChannelReconstruction:
 
     def reset(self) -> None:
         """The stream breaks (gap, time reset): filters at rest, settling starts again."""
-        for f in (*self._lag, self._hub, self._rate):
+        for f in (*self._lag, self._hub, self._rate, self._speed):
             f.reset()
+        self._speed_rate.reset()
+        self._speed_started = False
         self.fusion.reset()
         self._hub_noise.reset()
         self._since_reset = 0
@@ -447,13 +490,13 @@ class ChannelReconstruction:
     def _process_run(self, chunk, presence) -> Reconstructed:
         if self.sensor_delay_s:  # the azimuth the delayed analog channels belong to
             psi = np.mod(chunk.azimuth - chunk.omega * self.sensor_delay_s, 2.0 * math.pi)
-            chunk = type(chunk)(chunk.stamps, np.where(psi >= 2.0 * math.pi, 0.0, psi), chunk.omega, chunk.q, chunk.qd,
-                                chunk.qdd)
+            chunk = chunk.with_speed(azimuth=np.where(psi >= 2.0 * math.pi, 0.0, psi))
         mode = self._prefilter_mode(presence)
         restart = mode != self.mode or not np.array_equal(presence, self.presence)
         if restart:
             self.reset()
         self.mode, self.presence = mode, presence.copy()
+        chunk = chunk.with_speed(omega_rate=self._speed_rate(chunk.stamps, chunk.omega))
         states = self._states(chunk, presence)
         if mode == "measured":
             return Reconstructed(chunk, states, restart)
@@ -468,7 +511,7 @@ class ChannelReconstruction:
             return chunk
         qd = chunk.qd.copy()
         qd[:, 2:] = self._rate(chunk.q[:, 2:])
-        return type(chunk)(chunk.stamps, chunk.azimuth, chunk.omega, chunk.q, qd, chunk.qdd)
+        return dataclasses.replace(chunk, qd=qd)
 
     def _prefiltered(self, chunk):
         """Prefiltered, decimated samples for the identifier (settling samples left out)."""
@@ -484,6 +527,10 @@ class ChannelReconstruction:
         x, y = chunk.qdd[:, 0], chunk.qdd[:, 1]
         frame = self._hub(np.column_stack([x * c + y * s, -x * s + y * c]))  # [a_r, a_t] of blade 1, filtered
         hub = np.column_stack([frame[:, 0] * c - frame[:, 1] * s, frame[:, 0] * s + frame[:, 1] * c])
+        if not self._speed_started:
+            self._speed.start_steady(chunk.omega[:1])
+            self._speed_started = True
+        speed_rate = self._speed(chunk.omega[:, None])[:, 0]
         index = self._phase + np.arange(m)
         settle = int(math.ceil(self.design.settle_s * self.design.fs))
         keep = (index % self.design.decimation == 0) & (self._since_reset + np.arange(m) >= settle)
@@ -494,7 +541,8 @@ class ChannelReconstruction:
         # hub displacement and velocity: the blade rows of the model have no terms in them (exact 0 coefficients)
         inert = np.zeros((int(keep.sum()), 2))
         return type(chunk)(chunk.stamps[keep], psi[keep], chunk.omega[keep], np.column_stack([inert, phi[keep]]),
-                           np.column_stack([inert, dphi[keep]]), np.column_stack([hub[keep], ddphi[keep]]))
+                           np.column_stack([inert, dphi[keep]]), np.column_stack([hub[keep], ddphi[keep]]),
+                           speed_rate[keep])
 
     def variance_factor(self) -> np.ndarray | None:
         """(N, 2) factor on the identifier's white-error variance of ``dK``, ``dC`` under the

@@ -76,7 +76,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .model import Rotor, damper_moment, ltp_matrices
+from .model import Rotor, damper_moment, ltp_matrices, speed_change_moment
 
 N_PARAMETERS = 3  # dK, dC (C_k or C_L), dchi (chi_bar; saturated dampers only)
 TREND_FRACTION = 0.5  # the trend (rate) is fitted over this newest part of the window
@@ -163,11 +163,12 @@ class BladeEquations:
         zeros = np.zeros(rotor.n_blades)
         return cls(rotor, rotor.replace(damper_chi_bar=zeros), rotor.replace(lag_damping=zeros))
 
-    def regression(self, psi, omega, q, qd, qdd):
+    def regression(self, psi, omega, q, qd, qdd, omega_rate=0.0):
         """Regressors and targets at the nominal rotor.
 
         ``psi`` (m,) blade-1 azimuth in rad, ``omega`` (m,) rotor speed in rad/s, ``q, qd, qdd``
-        (m, N+2) coordinates ``[x, y, phi_1..phi_N]`` and their first two derivatives (m, rad).
+        (m, N+2) coordinates ``[x, y, phi_1..phi_N]`` and their first two derivatives (m, rad),
+        ``omega_rate`` (m,) the speed's rate in rad/s^2 (0: constant speed).
         Returns ``phi`` of shape (m, N, 3) in N m (columns: ``K_nom phi``, ``f_C(phi')``,
         ``f_chi(phi')``) and ``y`` of shape (m, N) in N m, such that
         ``phi[i, k] . theta_k = y[i, k]`` holds exactly for the rotor aged by
@@ -183,7 +184,8 @@ class BladeEquations:
         residual = (np.einsum("mij,mj->mi", mass[:, blades], qdd)
                     + np.einsum("mij,mj->mi", damping[:, blades], qd)
                     + np.einsum("mij,mj->mi", stiffness[:, blades], q)
-                    + damper_moment(rotor, lag_rate))
+                    + damper_moment(rotor, lag_rate)
+                    + speed_change_moment(rotor, np.broadcast_to(omega_rate, omega.shape)))
         phi = np.stack([rotor.lag_stiffness * lag_angle, damper_moment(self.slope_only, lag_rate),
                         damper_moment(self.chi_only, lag_rate)], axis=-1)
         return phi, -residual
@@ -253,13 +255,13 @@ class SlidingWindowIdentifier:
         self._start[blades] = float(stamp)
         self._disagree_since[blades] = np.nan
 
-    def update(self, stamps, psi, omega, q, qd, qdd) -> None:
+    def update(self, stamps, psi, omega, q, qd, qdd, omega_rate=0.0) -> None:
         """Add m consecutive samples (stamps (m,) in s, increasing across calls; other arrays as in
         :meth:`BladeEquations.regression`)."""
         stamps = np.asarray(stamps, dtype=float)
         if stamps.size == 0:
             return
-        self.add_regression(stamps, *self.equations.regression(psi, omega, q, qd, qdd))
+        self.add_regression(stamps, *self.equations.regression(psi, omega, q, qd, qdd, omega_rate))
 
     def add_regression(self, stamps, phi, y) -> None:
         """Add m consecutive samples as regression rows: ``stamps`` (m,) s, ``phi`` (m, N, 3) and

@@ -49,7 +49,9 @@ STAGE_CAPACITY = 4096  # samples staged between process() calls before they are 
 @dataclass(frozen=True)
 class SampleBatch:
     """``m`` rotor-state samples as arrays: ``stamps`` (m,) s, ``azimuth`` (m,) rad, ``omega``
-    (m,) rad/s, ``q, qd, qdd`` (m, N+2): ``[x, y, phi_1..phi_N]`` in m and rad and their rates."""
+    (m,) rad/s, ``q, qd, qdd`` (m, N+2): ``[x, y, phi_1..phi_N]`` in m and rad and their rates;
+    ``omega_rate`` (m,) rad/s^2, the speed's rate, which no sensor measures: None in the input,
+    estimated from ``omega`` by :class:`grstab.estimate.ChannelReconstruction`."""
 
     stamps: np.ndarray
     azimuth: np.ndarray
@@ -57,6 +59,7 @@ class SampleBatch:
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
+    omega_rate: np.ndarray | None = None
 
     def __len__(self) -> int:
         return self.stamps.shape[0]
@@ -72,10 +75,20 @@ class SampleBatch:
 
     @classmethod
     def concat(cls, *batches: "SampleBatch") -> "SampleBatch":
-        return cls(*(np.concatenate([getattr(b, f.name) for b in batches]) for f in dataclasses.fields(cls)))
+        """One batch of ``batches`` in turn (``omega_rate`` None unless every batch has it)."""
+        def joined(name):
+            parts = [getattr(b, name) for b in batches]
+            return None if any(p is None for p in parts) else np.concatenate(parts)
+        return cls(*(joined(f.name) for f in dataclasses.fields(cls)))
 
     def take(self, index) -> "SampleBatch":
-        return SampleBatch(*(getattr(self, f.name)[index] for f in dataclasses.fields(self)))
+        return SampleBatch(*(None if getattr(self, f.name) is None else getattr(self, f.name)[index]
+                             for f in dataclasses.fields(self)))
+
+    def with_speed(self, azimuth=None, omega_rate=None) -> "SampleBatch":
+        """This batch with another ``azimuth`` and/or ``omega_rate`` (None keeps the current)."""
+        return dataclasses.replace(self, azimuth=self.azimuth if azimuth is None else azimuth,
+                                   omega_rate=self.omega_rate if omega_rate is None else omega_rate)
 
 
 class ResidualOutlierTest:

@@ -5,11 +5,19 @@ monitor and every analysis. Coordinates ``q = [x, y, phi_1 .. phi_N]`` (hub disp
 inertial frame; blade lag angles in rad, rotating frame), state ``s = [q, q']`` of length
 ``2 (N + 2)``. Blade k sits at azimuth ``psi_k = psi + 2 pi (k - 1) / N``.
 
-Speed changes are treated as quasi-steady: ``Omega`` enters the equations as a parameter and the
-``Omega'`` (inertial lag moment) terms of a run-up are neglected.
+A varying rotor speed (a governor's hunting, a run-up) adds the ``Omega'`` terms of the rotating
+frame (derived in docs/model.md, checked against a computer-algebra Lagrangian in
+tests/test_model_speed_change.py): every blade feels the inertial lag moment
+``(J_k + a S_k) Omega'`` (its inertia about the hinge *and* the tangential acceleration of the
+hinge at offset ``a``), and the hub rows gain ``-Omega' S_k phi_k cos psi_k`` (x) and
+``-Omega' S_k phi_k sin psi_k`` (y), the tangential acceleration of the lagged blades' centres of
+mass. ``Omega`` itself enters as the speed at the instant: the equations hold at every instant,
+not only at a steady speed.
 
-Functions take the blade-1 azimuth ``psi`` (rad) and the rotor speed ``omega`` (rad/s); ``psi``
-may be an array of shape ``(m,)``, in which case matrices come back stacked, shape ``(m, n, n)``.
+Functions take the blade-1 azimuth ``psi`` (rad), the rotor speed ``omega`` (rad/s) and, where a
+speed change matters, its rate ``omega_rate`` (rad/s^2; 0, the default, is a constant speed);
+``psi`` may be an array of shape ``(m,)``, in which case matrices come back stacked, shape
+``(m, n, n)``.
 """
 from __future__ import annotations
 
@@ -188,12 +196,14 @@ def blade_azimuths(rotor: Rotor, psi) -> np.ndarray:
     return np.asarray(psi, dtype=float)[..., None] + 2.0 * np.pi * np.arange(n) / n
 
 
-def ltp_matrices(rotor: Rotor, psi, omega: float):
+def ltp_matrices(rotor: Rotor, psi, omega: float, omega_rate=0.0):
     """Mass, gyroscopic/damping and stiffness matrices ``M(psi), G(psi), K(psi)`` of
-    ``M q'' + G q' + K q = F`` (linear dampers at their zero-rate slope).
+    ``M q'' + G q' + K q = F - [0, 0, (J_k + a S_k) omega_rate]`` (linear dampers at their
+    zero-rate slope; :func:`speed_change_moment` is the blade rows' forcing).
 
-    Returns three arrays of shape ``psi.shape + (N+2, N+2)`` in kg, N s/m, N/m (blade rows in
-    the matching angular units).
+    ``omega_rate`` (rad/s^2, broadcast like ``omega``) enters the hub rows of ``K``. Returns three
+    arrays of shape ``psi.shape + (N+2, N+2)`` in kg, N s/m, N/m (blade rows in the matching
+    angular units).
     """
     psi_k = blade_azimuths(rotor, psi)
     shape = psi_k.shape[:-1]
@@ -222,9 +232,16 @@ def ltp_matrices(rotor: Rotor, psi, omega: float):
     stiffness[..., 0, 0] = rotor.hub_stiffness[0]
     stiffness[..., 1, 1] = rotor.hub_stiffness[1]
     stiffness[..., blades, blades] = rotor.lag_stiffness + rotor.hinge_offset * rotor.static_moment * omega**2
-    stiffness[..., 0, 2:] = omega**2 * s_sin
-    stiffness[..., 1, 2:] = -(omega**2) * s_cos
+    stiffness[..., 0, 2:] = omega**2 * s_sin - omega_rate * s_cos
+    stiffness[..., 1, 2:] = -(omega**2) * s_cos - omega_rate * s_sin
     return mass, damping, stiffness
+
+
+def speed_change_moment(rotor: Rotor, omega_rate) -> np.ndarray:
+    """The inertial lag moment of a speed change, ``(J_k + a S_k) omega_rate`` in N m, shape
+    ``omega_rate.shape + (N,)``: it stands on the left of every blade equation (a speed-up,
+    ``omega_rate > 0`` in rad/s^2, drives the blades to lag back)."""
+    return np.asarray(omega_rate, dtype=float)[..., None] * (rotor.inertia + rotor.hinge_offset * rotor.static_moment)
 
 
 def first_order(mass, damping, stiffness) -> np.ndarray:
@@ -290,34 +307,36 @@ def _split(rotor: Rotor, state):
     return s[..., :n], s[..., n:]
 
 
-def accelerations(rotor: Rotor, state, psi: float, omega: float, force=(0.0, 0.0)) -> np.ndarray:
+def accelerations(rotor: Rotor, state, psi: float, omega: float, force=(0.0, 0.0), omega_rate: float = 0.0) -> np.ndarray:
     """``q''`` of the nonlinear model (nonlinear damper law), shape ``(N+2,)``.
 
-    ``state`` has shape (2n,); ``force`` is the hub force ``[F_x, F_y]`` in N.
+    ``state`` has shape (2n,); ``force`` is the hub force ``[F_x, F_y]`` in N; ``omega_rate``
+    the speed's rate in rad/s^2.
     """
     q, qd = _split(rotor, state)
-    mass, damping, stiffness = ltp_matrices(rotor, psi, omega)
+    mass, damping, stiffness = ltp_matrices(rotor, psi, omega, omega_rate)
     n = rotor.n_dof
     blades = np.arange(2, n)
     damping = damping.copy()
     damping[blades, blades] = 0.0
     rhs = -stiffness @ q - damping @ qd
-    rhs[2:] -= damper_moment(rotor, qd[2:])
+    rhs[2:] -= damper_moment(rotor, qd[2:]) + speed_change_moment(rotor, omega_rate)
     rhs[:2] += np.asarray(force, dtype=float)
     return np.linalg.solve(mass, rhs)
 
 
-def state_derivative(rotor: Rotor, state, psi: float, omega: float, force=(0.0, 0.0)) -> np.ndarray:
+def state_derivative(rotor: Rotor, state, psi: float, omega: float, force=(0.0, 0.0), omega_rate: float = 0.0) -> np.ndarray:
     """``s'`` of the nonlinear model, shape (2n,)."""
     _, qd = _split(rotor, state)
-    return np.concatenate([qd, accelerations(rotor, state, psi, omega, force)])
+    return np.concatenate([qd, accelerations(rotor, state, psi, omega, force, omega_rate)])
 
 
-def jacobian(rotor: Rotor, state, psi, omega: float) -> np.ndarray:
+def jacobian(rotor: Rotor, state, psi, omega: float, omega_rate=0.0) -> np.ndarray:
     """``d s' / d s`` along a trajectory: the LTP ``A`` with each blade's damper replaced by its
-    local slope at the current lag rate. ``state`` (..., 2n), ``psi`` (...) -> (..., 2n, 2n)."""
+    local slope at the current lag rate. ``state`` (..., 2n), ``psi`` (...), ``omega`` (rad/s)
+    and ``omega_rate`` (rad/s^2) broadcast like ``psi[..., None]`` -> (..., 2n, 2n)."""
     _, qd = _split(rotor, state)
-    mass, damping, stiffness = ltp_matrices(rotor, psi, omega)
+    mass, damping, stiffness = ltp_matrices(rotor, psi, omega, omega_rate)
     n = rotor.n_dof
     blades = np.arange(2, n)
     damping[..., blades, blades] = damper_slope(rotor, qd[..., 2:])
@@ -340,8 +359,8 @@ class AgedDynamics:
 
     This is not a second model: every coefficient is read off :func:`ltp_matrices` and
     :func:`damper_moment`, using how they depend on their arguments: the matrices are first
-    harmonics in ``psi`` (``X0 + Xs sin psi + Xc cos psi``), polynomials of degree 2 in ``omega``
-    and linear in the lag stiffnesses and linear damper coefficients; :meth:`Rotor.aged` scales
+    harmonics in ``psi`` (``X0 + Xs sin psi + Xc cos psi``), polynomials of degree 2 in ``omega``,
+    linear in ``omega_rate`` and in the lag stiffnesses and linear damper coefficients; :meth:`Rotor.aged` scales
     each saturated damper's moment by ``1 + dC_k``. The constructor checks the result against
     :func:`accelerations` at a test point and raises ``RuntimeError`` if the model no longer has
     that structure.
@@ -361,16 +380,18 @@ class AgedDynamics:
             const = 0.5 * (x[0] + x[2])
             return np.stack([const, x[1] - const, 0.5 * (x[0] - x[2])])
 
-        def coupling(r, psi, omega):  # [K | G] (n, 2n) without the saturated dampers
-            _, damping, stiffness = ltp_matrices(r, psi, omega)
+        def coupling(r, psi, omega, omega_rate=0.0):  # [K | G] (n, 2n) without the saturated dampers
+            _, damping, stiffness = ltp_matrices(r, psi, omega, omega_rate)
             damping[..., nonlinear, nonlinear] = 0.0
             return np.concatenate([stiffness, damping], axis=-1)
 
         mass, _, _ = ltp_matrices(rotor, psi3, 0.0)
         self._mass = harmonics(mass).reshape(3, n * n)  # [const, sin, cos] x (n n)
         at0, plus, minus = (harmonics(coupling(rotor, psi3, omega)) for omega in (0.0, 1.0, -1.0))
-        powers = np.stack([at0, 0.5 * (plus - minus), 0.5 * (plus + minus) - at0])  # (omega^0..2, 3, n, 2n)
-        self._coupling = powers.reshape(9 * n, 2 * n)
+        per_rate = harmonics(coupling(rotor, psi3, 0.0, 1.0)) - at0
+        powers = np.stack([at0, 0.5 * (plus - minus), 0.5 * (plus + minus) - at0, per_rate])  # (1, omega, omega^2, omega')
+        self._coupling = powers.reshape(12 * n, 2 * n)
+        self._speed_change = speed_change_moment(rotor, 1.0)  # per unit omega_rate, N m
         # Aging: -[dK, dC] @ (self._aging @ state), from the change of [K | G] per unit K_k and C_k
         # times the nominal values (zero for saturated dampers, scaled in accelerations()).
         blank = rotor.replace(lag_stiffness=np.zeros(nb), lag_damping=np.zeros(nb))
@@ -382,17 +403,20 @@ class AgedDynamics:
         self._check()
 
     def accelerations(self, state, psi: float, omega: float, force, stiffness_deviation,
-                      damping_deviation) -> np.ndarray:
+                      damping_deviation, omega_rate: float = 0.0) -> np.ndarray:
         """``q''`` (shape ``(N+2,)``) of ``rotor.aged(stiffness_deviation, damping_deviation)``.
 
-        ``state`` (2n,), ``psi`` (rad) and ``omega`` (rad/s) scalars, ``force`` (2,) in N, the
-        deviations arrays of shape ``(N,)`` (no broadcasting here: this is the hot path).
+        ``state`` (2n,), ``psi`` (rad), ``omega`` (rad/s) and ``omega_rate`` (rad/s^2) scalars,
+        ``force`` (2,) in N, the deviations arrays of shape ``(N,)`` (no broadcasting here: this is
+        the hot path).
         """
         n = self._n
         s, c = math.sin(psi), math.cos(psi)
         trig = np.array([1.0, s, c])
-        weights = np.concatenate([trig, omega * trig, omega * omega * trig, stiffness_deviation, damping_deviation])
-        rhs = -(weights[:9] @ (self._coupling @ state).reshape(9, n) + weights[9:] @ (self._aging @ state))
+        weights = np.concatenate([trig, omega * trig, omega * omega * trig, omega_rate * trig, stiffness_deviation,
+                                  damping_deviation])
+        rhs = -(weights[:12] @ (self._coupling @ state).reshape(12, n) + weights[12:] @ (self._aging @ state))
+        rhs[2:] -= omega_rate * self._speed_change
         if self._saturated.any():
             rhs[2:] -= self._saturated * (1.0 + damping_deviation) * damper_moment(self.rotor, state[n + 2:])
         rhs[:2] += force
@@ -410,8 +434,9 @@ class AgedDynamics:
         state[self._n + 2:] = rotor.damper_v_limit * np.linspace(-2.0, 2.0, nb) * rng.uniform(0.5, 1.0, nb)
         dk, dc = rng.uniform(-0.5, 0.5, nb), rng.uniform(-1.0, 0.5, nb)
         psi, omega, force = 1.234, 1.1 * rotor.omega_nominal + 1.0, np.array([123.0, -45.0])
-        fast = self.accelerations(state, psi, omega, force, dk, dc)
-        reference = accelerations(rotor.aged(dk, dc), state, psi, omega, force)
+        omega_rate = 0.05 * omega + 1.0
+        fast = self.accelerations(state, psi, omega, force, dk, dc, omega_rate)
+        reference = accelerations(rotor.aged(dk, dc), state, psi, omega, force, omega_rate)
         if not np.allclose(fast, reference, rtol=self._TEST_TOLERANCE, atol=self._TEST_TOLERANCE * np.abs(reference).max()):
             raise RuntimeError("AgedDynamics: the model no longer decomposes as assumed; "
                                f"max difference {np.abs(fast - reference).max():.3g}")

@@ -404,7 +404,8 @@ class MonitorPipeline:
         self._margin_future = None
         self._margin_meta = None
         self._generation = 0  # bumped by a time reset: checks started before it are discarded
-        self._last_omega = math.nan
+        self.running_speed = math.nan  # rad/s, the speed the margins are computed at (_update_running_speed)
+        self._running_speed_stamp = math.nan
         self._clear_stream()
 
     # -- state ------------------------------------------------------------------------------
@@ -606,7 +607,8 @@ class MonitorPipeline:
             self._identifiers(lambda identifier: identifier.break_continuity())
         ident = used.identification
         if ident is not None and len(ident):
-            rows = self.identifier.equations.regression(ident.azimuth, ident.omega, ident.q, ident.qd, ident.qdd)
+            rows = self.identifier.equations.regression(ident.azimuth, ident.omega, ident.q, ident.qd, ident.qdd,
+                                                        ident.omega_rate)
             self._identifiers(lambda identifier: identifier.add_regression(ident.stamps, *rows))
         chunk = used.states
         if not np.isnan(chunk.q[:, 2:]).any():
@@ -615,8 +617,8 @@ class MonitorPipeline:
         index = np.arange(len(chunk))
         pushed = index[(self._segment_count + index) % d == 0]
         self._segment_count += len(chunk)
+        self._update_running_speed(chunk.stamps, chunk.omega)
         self._last_stamp = float(chunk.stamps[-1])
-        self._last_omega = float(chunk.omega[-1])
         if pushed.size == 0:
             return
         stamps = chunk.stamps[pushed]
@@ -628,13 +630,29 @@ class MonitorPipeline:
         sel = pushed[use]
         states = np.concatenate([chunk.q[sel], chunk.qd[sel]], axis=1)
         try:
-            jac = jacobian(self.identified.rotor, states, chunk.azimuth[sel], chunk.omega[sel, None])
+            jac = jacobian(self.identified.rotor, states, chunk.azimuth[sel], chunk.omega[sel, None],
+                           chunk.omega_rate[sel, None])
             self.lce.push_many(jac, dts[use])
         except (ValueError, np.linalg.LinAlgError) as exc:
             self._out.append(EventReport(self._last_stamp, "lce_failure", math.nan, str(exc)))
             self._fault(f"LCE failure: {exc}", self._last_stamp)
             self.lce.reset(restart_basis=True)
             self._lce_last_stamp = math.nan
+
+    def _update_running_speed(self, stamps, omega) -> None:
+        """The speed the rotor runs at, :attr:`running_speed` (rad/s): the measured speed averaged
+        over the identification window (an exponential mean of time constant ``id_window_s / 2``
+        in data time), the speed the margins and trajectory checks are computed at. The identified
+        rotor is an average over that window too; and a governor's hunting swings the constant-speed
+        margin of a weak rotor by several per cent per per cent of speed (sanches2013: 2.1 % at
+        -0.75 %, 15 % at +0.75 %), faster than the rotor's motion settles to any one of them."""
+        mean = float(np.mean(omega))
+        if not math.isfinite(self.running_speed):
+            self.running_speed = mean
+        else:
+            keep = math.exp(-max(float(stamps[-1]) - self._running_speed_stamp, 0.0) / (0.5 * self.config.id_window_s))
+            self.running_speed = keep * self.running_speed + (1.0 - keep) * mean
+        self._running_speed_stamp = float(stamps[-1])
 
     def _report(self) -> None:
         stamp = self._last_stamp
@@ -722,7 +740,7 @@ class MonitorPipeline:
         linearisation at rest does not decide their stability (the LCE does)."""
         block = self.rate_identifier.newest_block if self.rate_identifier is not None else self.identifier.newest_block
         if self.rotor.saturated.any() or self.identified.sample_count == 0 or block == self._trajectory_block \
-                or not math.isfinite(self._last_omega):
+                or not math.isfinite(self.running_speed):
             return
         self._trajectory_block = block
         if not has_significant_change(self.identified, self.config.forecast_sigma):
@@ -730,7 +748,7 @@ class MonitorPipeline:
             return
         th = self.config.thresholds
         try:
-            self.trajectory = trajectory_check(self.rotor, self.identified, self._last_omega,
+            self.trajectory = trajectory_check(self.rotor, self.identified, self.running_speed,
                                                (th.forecast_error_s, th.forecast_warn_s), self.config.forecast_sigma)
         except (ValueError, np.linalg.LinAlgError) as exc:
             self.trajectory = None
@@ -752,7 +770,7 @@ class MonitorPipeline:
                       ("damping", self.identified.damping_deviation * (rotor.lag_damping != self.rotor.lag_damping)))
         # around the identified rotor, in fractions of the design values (self.rotor): a blade's
         # margin does not grow as its own property shrinks, and a lost damper keeps its channel
-        request = MarginRequest(rotor, self._last_omega, self.margin_sets(self.rotor), self.config.n_h,
+        request = MarginRequest(rotor, self.running_speed, self.margin_sets(self.rotor), self.config.n_h,
                                 self.config.discretization, deviations, reference=self.rotor)
         self.scheduler.started(stamp, self.identified)
         if not request.sets:

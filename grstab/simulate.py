@@ -7,7 +7,10 @@ local order drops; the error against a tight adaptive reference is measured in t
 """
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -19,26 +22,123 @@ from .sensors import preset as preset_sensors
 
 
 @dataclass(frozen=True)
+class SpeedVariation:
+    """Rotor-speed variation about the governed speed, from ``start_s`` (s) on: a governor's
+    hunting and random speed fluctuations, as fractions of the governed speed.
+
+    - hunting: ``hunting_fraction * sin(2 pi hunting_hz (t - start_s))``;
+    - random: a sum of ``components`` sines of random frequencies, uniform in
+      ``[random_low_hz, random_high_hz]``, and random signs (``seed``), each starting at 0 at
+      ``start_s``, scaled so that the sum's mean square is ``random_fraction^2`` (aperiodic:
+      the frequencies are not commensurate).
+
+    Both start at zero at ``start_s``, so a variation switched on while the rotor runs leaves the
+    speed continuous (only its rate steps). Speed, azimuth and rate are exact (sums of sines
+    and their integrals and derivatives).
+    """
+
+    hunting_fraction: float = 0.0
+    hunting_hz: float = 0.3
+    random_fraction: float = 0.0
+    random_low_hz: float = 0.05
+    random_high_hz: float = 2.0
+    seed: int = 0
+    start_s: float = 0.0
+    components: int = 32
+
+    MAX_FRACTION = 0.1  # beyond +-10 % the rotor is not running at a speed but starting or stopping
+
+    def __post_init__(self):
+        for name in ("hunting_fraction", "random_fraction"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.0 <= value <= self.MAX_FRACTION):
+                raise ValueError(f"{name}: must be in [0, {self.MAX_FRACTION:g}] (a fraction of the speed), got {value!r}")
+        for name in ("hunting_hz", "random_low_hz", "random_high_hz"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.0 < value <= 50.0):
+                raise ValueError(f"{name}: must be in (0, 50] Hz, got {value!r}")
+        if not self.random_low_hz < self.random_high_hz:
+            raise ValueError(f"random_low_hz: must be below random_high_hz ({self.random_high_hz:g}), "
+                             f"got {self.random_low_hz:g}")
+        if not (math.isfinite(self.start_s) and self.start_s >= 0.0):
+            raise ValueError(f"start_s: must be finite and >= 0, got {self.start_s!r}")
+        if int(self.components) != self.components or self.components < 1:
+            raise ValueError(f"components: must be an integer >= 1, got {self.components!r}")
+
+    @cached_property
+    def _sines(self) -> tuple[np.ndarray, np.ndarray]:
+        """Amplitudes (fractions of the speed) and angular frequencies (rad/s) of every sine."""
+        amplitude, frequency = [], []
+        if self.hunting_fraction > 0.0:
+            amplitude.append(self.hunting_fraction)
+            frequency.append(self.hunting_hz)
+        if self.random_fraction > 0.0:
+            rng = np.random.default_rng(self.seed)
+            hz = rng.uniform(self.random_low_hz, self.random_high_hz, self.components)
+            signs = rng.choice([-1.0, 1.0], self.components)
+            amplitude += list(signs * self.random_fraction * math.sqrt(2.0 / self.components))
+            frequency += list(hz)
+        return np.array(amplitude), 2.0 * math.pi * np.array(frequency)
+
+    def _phase(self, t):
+        amplitude, w = self._sines
+        tau = np.maximum(np.asarray(t, dtype=float) - self.start_s, 0.0)[..., None]
+        return amplitude, w, tau * w, tau[..., 0] > 0.0
+
+    def fraction(self, t):
+        """The speed's deviation from the governed speed at ``t`` (s), a fraction."""
+        amplitude, _, phase, _ = self._phase(t)
+        return np.sin(phase) @ amplitude
+
+    def fraction_integral(self, t):
+        """``integral_0^t fraction dt`` in s (the azimuth's share, per rad/s of governed speed)."""
+        amplitude, w, phase, _ = self._phase(t)
+        return (1.0 - np.cos(phase)) @ (amplitude / w) if w.size else np.zeros(np.shape(t))
+
+    def fraction_rate(self, t):
+        """``d fraction / dt`` in 1/s (0 before ``start_s``)."""
+        amplitude, w, phase, running = self._phase(t)
+        return np.where(running, np.cos(phase) @ (amplitude * w), 0.0)
+
+
+@dataclass(frozen=True)
 class SpeedProfile:
     """Rotor speed: ``omega_start`` (rad/s) until ``ramp_start`` (s), then linear to ``omega_end``
-    over ``ramp_duration`` (s), constant after. A constant speed is ``SpeedProfile(omega)``.
-    Speed changes are quasi-steady in the model (no ``Omega'`` terms)."""
+    over ``ramp_duration`` (s), constant after (a run-up, or a run-down to a lower
+    ``omega_end``), plus ``variation`` about the governed speed ``omega_end`` (hunting, random
+    fluctuations; :class:`SpeedVariation`). A constant speed is ``SpeedProfile(omega)``.
+    The model feels the speed's rate (:meth:`omega_rate`, the ``Omega'`` terms of
+    :mod:`grstab.model`)."""
 
     omega_start: float
     omega_end: float | None = None
     ramp_start: float = 0.0
     ramp_duration: float = 0.0
     azimuth_start: float = 0.0
+    variation: SpeedVariation = SpeedVariation()
 
     def _end(self) -> float:
         return self.omega_start if self.omega_end is None else self.omega_end
 
-    def omega(self, t):
-        """Rotor speed in rad/s at time ``t`` (s)."""
+    def governed(self, t):
+        """The governed speed in rad/s at time ``t`` (s): the ramp without the variation."""
         if self.ramp_duration <= 0.0:
             return np.where(np.asarray(t) >= self.ramp_start, self._end(), self.omega_start) * 1.0
         frac = np.clip((np.asarray(t, dtype=float) - self.ramp_start) / self.ramp_duration, 0.0, 1.0)
         return self.omega_start + frac * (self._end() - self.omega_start)
+
+    def omega(self, t):
+        """Rotor speed in rad/s at time ``t`` (s)."""
+        return self.governed(t) + self._end() * self.variation.fraction(t)
+
+    def omega_rate(self, t):
+        """The speed's rate ``Omega'`` in rad/s^2 at time ``t`` (s)."""
+        t = np.asarray(t, dtype=float)
+        ramp = 0.0
+        if self.ramp_duration > 0.0:
+            during = (t >= self.ramp_start) & (t < self.ramp_start + self.ramp_duration)
+            ramp = np.where(during, (self._end() - self.omega_start) / self.ramp_duration, 0.0)
+        return ramp + self._end() * self.variation.fraction_rate(t)
 
     def azimuth(self, t):
         """Blade-1 azimuth ``psi(t) = psi_0 + integral of Omega`` in rad (not wrapped)."""
@@ -49,7 +149,14 @@ class SpeedProfile:
         during = np.clip(t - t0, 0.0, dur)
         after = np.maximum(t - t0 - dur, 0.0)
         ramp = w0 * during + (0.5 * (w1 - w0) * during**2 / dur if dur > 0 else 0.0)
-        return self.azimuth_start + w0 * before + ramp + w1 * after
+        return self.azimuth_start + w0 * before + ramp + w1 * after + w1 * self.variation.fraction_integral(t)
+
+    def continued(self, t: float, **changes) -> "SpeedProfile":
+        """This profile with ``changes`` (fields of :class:`SpeedProfile`) from time ``t`` (s) on,
+        the azimuth continuous at ``t``."""
+        new = dataclasses.replace(self, **changes)
+        shift = float(self.azimuth(t)) - float(new.azimuth(t))
+        return dataclasses.replace(new, azimuth_start=new.azimuth_start + shift)
 
 
 def _rk4(deriv, state: np.ndarray, dt: float, k1: np.ndarray | None = None) -> np.ndarray:
@@ -75,7 +182,8 @@ def rk4_step(rotor: Rotor, state: np.ndarray, t: float, dt: float, speed: SpeedP
 
     def deriv(s, stage):
         tau = taus[stage]
-        return np.concatenate([s[n:], accelerations(rotor, s, speed.azimuth(tau), speed.omega(tau), forces[stage])])
+        return np.concatenate([s[n:], accelerations(rotor, s, speed.azimuth(tau), speed.omega(tau), forces[stage],
+                                                    speed.omega_rate(tau))])
 
     return _rk4(deriv, state, dt)
 
@@ -171,6 +279,7 @@ class SimulatorSamples:
     measured_azimuth: np.ndarray = None  # (m,) rad in [0, 2 pi), as measured (once-per-rev pulse)
     measured_omega: np.ndarray = None  # (m,) rad/s, as measured
     present: tuple = CHANNELS  # the measured channels
+    omega_rate: np.ndarray = None  # (m,) true rad/s^2
 
     def channel(self, name: str) -> np.ndarray:
         """Measured values of one of :data:`CHANNELS`, shape ``(m, 2)`` or ``(m, N)``."""
@@ -195,7 +304,7 @@ class RotorSimulator:
 
     Fixed-step RK4 (``substeps`` steps per sample interval ``dt`` s) of the model of
     :mod:`grstab.model`, evaluated through :class:`grstab.model.AgedDynamics`. Speed from
-    ``speed`` (quasi-steady, see :class:`SpeedProfile`). ``stiffness_aging``/``damping_aging``:
+    ``speed`` (:class:`SpeedProfile`; :meth:`set_speed` changes it while running). ``stiffness_aging``/``damping_aging``:
     one :mod:`grstab.aging` profile per blade (default: none). ``noise_std``: one standard
     deviation per channel name of :data:`CHANNELS` (white noise only; channels not named: none);
     ``sensors``: a :class:`grstab.sensors.SensorModel` or preset name instead (not both; neither:
@@ -250,6 +359,12 @@ class RotorSimulator:
         self.stiffness_aging = self.stiffness_aging if stiffness is None else tuple(stiffness)
         self.damping_aging = self.damping_aging if damping is None else tuple(damping)
 
+    def set_speed(self, **changes) -> None:
+        """Change the speed profile's fields (:class:`SpeedProfile`) from the next sample on, the
+        azimuth continuous; a new ``variation`` should start at :attr:`time` to keep the speed
+        continuous too (:class:`SpeedVariation`)."""
+        self.speed = self.speed.continued(self.time, **changes)
+
     def set_noise_std(self, noise_std: dict[str, float]) -> None:
         """New white-noise standard deviation per channel (channels not named are set to 0)."""
         noise_std_vector(self.rotor.n_blades, noise_std)  # names and values checked
@@ -278,6 +393,7 @@ class RotorSimulator:
         stage_force = (force[:, None, None, :] + stage_fraction[None, :, :, None]
                        * (ahead[1:] - force)[:, None, None, :]).tolist()
         psi, omega = self.speed.azimuth(taus).tolist(), self.speed.omega(taus).tolist()
+        omega_rate = self.speed.omega_rate(taus).tolist()
         states = np.empty((m, 2 * n))
         acc = np.empty((m, n))
         s = self.state
@@ -285,10 +401,11 @@ class RotorSimulator:
         for i in range(m):
             dk_i, dc_i = dk[i], dc[i]
             for j in range(self.substeps):
-                psi_j, omega_j, f_j = psi[i][j], omega[i][j], stage_force[i][j]
+                psi_j, omega_j, rate_j, f_j = psi[i][j], omega[i][j], omega_rate[i][j], stage_force[i][j]
 
                 def deriv(x, stage):
-                    return np.concatenate([x[n:], accelerate(x, psi_j[stage], omega_j[stage], f_j[stage], dk_i, dc_i)])
+                    return np.concatenate([x[n:], accelerate(x, psi_j[stage], omega_j[stage], f_j[stage], dk_i, dc_i,
+                                                             rate_j[stage])])
 
                 k1 = deriv(s, 0)
                 if j == 0:
@@ -299,11 +416,12 @@ class RotorSimulator:
         self.state = s
         self._index += m
         psi0, omega0 = np.array([p[0][0] for p in psi]), np.array([w[0][0] for w in omega])
+        rate0 = np.array([r[0][0] for r in omega_rate])
         measurement = self.sensors.measure(np.concatenate([states, acc], axis=1), psi0, omega0)
         return SimulatorSamples(time=t, azimuth=np.mod(psi0, 2.0 * np.pi), omega=omega0, state=states,
                                 acceleration=acc, measured=measurement.values, force=force, stiffness_deviation=dk,
                                 damping_deviation=dc, measured_azimuth=measurement.azimuth,
-                                measured_omega=measurement.omega, present=measurement.present)
+                                measured_omega=measurement.omega, present=measurement.present, omega_rate=rate0)
 
     def truth(self) -> SimulatorTruth:
         """The rotor's parameters at the time of the next sample."""

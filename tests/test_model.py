@@ -253,8 +253,8 @@ def test_aged_dynamics_equals_model_accelerations(rotor):
 def test_aged_dynamics_refuses_a_model_it_cannot_decompose(monkeypatch):
     original = model.ltp_matrices
 
-    def with_second_harmonic(rotor, psi, omega):
-        mass, damping, stiffness = original(rotor, psi, omega)
+    def with_second_harmonic(rotor, psi, omega, omega_rate=0.0):
+        mass, damping, stiffness = original(rotor, psi, omega, omega_rate)
         stiffness[..., 0, 0] += 1e3 * np.cos(2 * np.asarray(psi))
         return mass, damping, stiffness
 

@@ -35,7 +35,7 @@ def of(reports, kind):
 
 def with_values(batch, index, **fields):
     """A copy of ``batch`` with the given fields overwritten at ``index``."""
-    arrays = {f.name: getattr(batch, f.name).copy() for f in dataclasses.fields(batch)}
+    arrays = {f.name: getattr(batch, f.name).copy() for f in dataclasses.fields(batch) if getattr(batch, f.name) is not None}
     for name, value in fields.items():
         arrays[name][index] = value
     return SampleBatch(**arrays)
@@ -191,8 +191,7 @@ def test_time_jumping_back_for_good_is_a_time_reset(stream):
     """The stream restarts 4 s earlier (a restarted simulator): after reset_after_samples
     rejected samples the pipeline follows the new time line."""
     first, again = stream.take(slice(0, 6000)), stream.take(slice(2000, 8000))
-    restarted = SampleBatch(*(np.concatenate([getattr(first, f.name), getattr(again, f.name)])
-                              for f in dataclasses.fields(SampleBatch)))
+    restarted = SampleBatch.concat(first, again)
     pipe = MonitorPipeline(ROTOR, dataclasses.replace(SMALL, reset_after_samples=50))
     reports = pipe.ingest(restarted)
     assert pipe.time_resets == 1 and pipe.rejected["stamp_not_increasing"] == 49
