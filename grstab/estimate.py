@@ -70,9 +70,14 @@ overstates it by ``(omega T)^2 / 12``, which biased dK by +3e-5); the fusion's b
 After a reset (start, gap, a change of the measured channels) the filters start at rest; the first ``settle_s`` (five of the slowest time constants)
 are not identified from (7 time constants: the start-up transient down to 1e-3).
 
+A varying speed adds ``(J + a S) Omega'`` to each blade equation (:mod:`grstab.model`); its
+prefiltered form is ``F Omega' = s F Omega``, the measured speed through the derivative filter
+(:class:`SpeedRate` gives the unfiltered rate for measured channels and the LCE).
+
 Limits: saturated dampers are nonlinear in ``phi'`` (the prefilter does not commute with them):
-without a measured lag rate they are not identified. Run-ups change ``K_eff`` with Omega^2
-(quasi-steady); the identity then holds to the order of the speed change over the filter memory.
+without a measured lag rate they are not identified. A varying speed changes ``K_eff`` with
+Omega^2, which the prefilter does not commute with either; the identity then holds to the order of
+the speed change over the filter memory.
 
 **LCE states.** The Jacobian of the model depends on the state only through the lag rates (the
 saturated dampers' slopes); an absent lag rate is estimated by a band-limited differentiator of

@@ -9,6 +9,11 @@
     runup_omega_end_rad_s: 0.0
     runup_start_s: 0.0
     runup_duration_s: 0.0
+    speed_hunting_fraction: 0.0
+    speed_hunting_hz: 0.3
+    speed_random_fraction: 0.0
+    speed_random_low_hz: 0.05
+    speed_random_high_hz: 2.0
     damper_law: ''
     cl_ratio: 1.0
     stiffness_aging:

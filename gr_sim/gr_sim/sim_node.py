@@ -58,7 +58,7 @@ from grstab.ros import node_main, params, topics
 from grstab.sensors import PRESETS as SENSOR_PRESETS
 from grstab.sensors import SensorFaults
 from grstab.simulate import (CHANNELS, DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, DEFAULT_SENSORS,
-                             RotorSimulator, SpeedProfile, small_angle_excess)
+                             RotorSimulator, SpeedProfile, SpeedVariation, small_angle_excess)
 
 # Real-time / paced tick, s of wall time.
 TICK_S = 0.01
@@ -78,6 +78,10 @@ EXCITATION_FIELDS = {"force_std_n": "force_std", "force_cutoff_hz": "cutoff_hz",
                      "kick_period_s": "kick_period", "kick_duration_s": "kick_duration",
                      "kick_direction_rad": "kick_direction"}
 AGING_PARAMETERS = ("stiffness_aging", "damping_aging")
+SPEED_VARIATION_FIELDS = {"speed_hunting_fraction": "hunting_fraction", "speed_hunting_hz": "hunting_hz",
+                          "speed_random_fraction": "random_fraction", "speed_random_low_hz": "random_low_hz",
+                          "speed_random_high_hz": "random_high_hz"}
+"""Parameter -> :class:`grstab.simulate.SpeedVariation` field."""
 # Sensor-fault parameter -> SensorFaults.parse argument.
 FAULT_PARAMETERS = {"sensor_stuck": "stuck", "sensor_dropped": "dropped", "sensor_bias_drift": "bias_drift"}
 
@@ -100,10 +104,22 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
           "YAML rotor file."),
     _spec("omega_rad_s", 0.0, "Rotor speed (start speed of a run-up) in rad/s; 0 = the rotor description's "
           "nominal speed.", low=0.0, high=1000.0),
-    _spec("runup_omega_end_rad_s", 0.0, "Run-up: speed in rad/s reached at the end of the ramp; 0 = constant "
-          "speed. Speed changes are quasi-steady (no Omega' terms).", low=0.0, high=1000.0),
+    _spec("runup_omega_end_rad_s", 0.0, "Run-up (or run-down, to a lower speed): speed in rad/s reached at the "
+          "end of the ramp; 0 = constant speed. The model includes the speed change's Omega' terms.",
+          low=0.0, high=1000.0),
     _spec("runup_start_s", 0.0, "Run-up: sim time in s at which the ramp starts.", low=0.0, high=_BIG),
     _spec("runup_duration_s", 0.0, "Run-up: ramp duration in s (0 = a speed step).", low=0.0, high=_BIG),
+    _spec("speed_hunting_fraction", 0.0, "Governor hunting: amplitude of a sinusoidal speed variation as a fraction "
+          "of the governed speed (0.0075 = +-0.75 %; 0 = off). A live change restarts the variation at 0.",
+          live=True, low=0.0, high=0.1),
+    _spec("speed_hunting_hz", 0.3, "Governor hunting: frequency in Hz.", live=True, low=1e-3, high=50.0),
+    _spec("speed_random_fraction", 0.0, "Random speed variation: standard deviation as a fraction of the governed "
+          "speed (a sum of 32 sines of random frequencies in the band below, from seed; 0 = off).", live=True,
+          low=0.0, high=0.1),
+    _spec("speed_random_low_hz", 0.05, "Random speed variation: lowest frequency in Hz.", live=True, low=1e-3,
+          high=50.0),
+    _spec("speed_random_high_hz", 2.0, "Random speed variation: highest frequency in Hz (above speed_random_low_hz).",
+          live=True, low=1e-3, high=50.0),
     _spec("damper_law", "", "Lag damper law of every blade; empty = as in the rotor description.",
           choices=("", *DAMPER_LAWS)),
     _spec("cl_ratio", 1.0, "Saturated damper: zero-rate slope C_L as a fraction of the linear C_d "
@@ -177,10 +193,12 @@ class SimNode(Node):
         if p("damper_law"):
             rotor = rotor.with_damper(p("damper_law"), p("cl_ratio"))
         omega = p("omega_rad_s") or rotor.omega_nominal
+        variation = self._speed_variation({}, start_s=0.0)
         if p("runup_omega_end_rad_s") > 0.0:
-            speed = SpeedProfile(omega, p("runup_omega_end_rad_s"), p("runup_start_s"), p("runup_duration_s"))
+            speed = SpeedProfile(omega, p("runup_omega_end_rad_s"), p("runup_start_s"), p("runup_duration_s"),
+                                 variation=variation)
         else:
-            speed = SpeedProfile(omega)
+            speed = SpeedProfile(omega, variation=variation)
         self.rate_hz, self.truth_rate_hz = p("rate_hz"), p("truth_rate_hz")
         if self.truth_rate_hz > self.rate_hz:
             raise ValueError(f"truth_rate_hz: must not exceed rate_hz = {self.rate_hz:g}, got {self.truth_rate_hz:g}")
@@ -237,6 +255,13 @@ class SimNode(Node):
         return ExcitationSettings(**{field: float(changes.get(name, self._values(name)))
                                      for name, field in EXCITATION_FIELDS.items()})
 
+    def _speed_variation(self, changes: dict, start_s: float) -> SpeedVariation:
+        """The speed variation of the parameters with ``changes`` applied, starting at ``start_s``
+        (sim time, s); ValueError naming the parameter's field when invalid."""
+        return SpeedVariation(**{field: float(changes.get(name, self._values(name)))
+                                 for name, field in SPEED_VARIATION_FIELDS.items()},
+                              seed=self._values("seed"), start_s=start_s)
+
     def _sensor_model(self, changes: dict):
         """The sensor preset with ``changes`` applied (ideal: white noise of the noise_* parameters)."""
         name = changes.get("sensors", self._values("sensors"))
@@ -265,7 +290,9 @@ class SimNode(Node):
             sensing = "sensors" in changes or any(noise_parameter(c) in changes for c in CHANNELS)
             sensors = self._sensor_model(changes) if sensing else None
             faults = self._sensor_faults(changes, n) if any(name in changes for name in FAULT_PARAMETERS) else None
-        except ValueError as exc:  # AgingProfileError, ExcitationError, SensorError
+            variation = (self._speed_variation(changes, start_s=self.sim.time)
+                         if any(name in changes for name in SPEED_VARIATION_FIELDS) else None)
+        except ValueError as exc:  # AgingProfileError, ExcitationError, SensorError, SpeedVariation's
             self.get_logger().warning(f"rejected parameter change: {exc}")
             return SetParametersResult(successful=False, reason=str(exc))
         self.sim.set_aging(aging.get("stiffness_aging"), aging.get("damping_aging"))
@@ -273,6 +300,8 @@ class SimNode(Node):
             self.sim.excitation.configure(excitation)
         if sensors is not None or faults is not None:
             self.sim.set_sensors(sensors, faults)
+        if variation is not None:
+            self.sim.set_speed(variation=variation)
         if aging:
             self._next_truth = self.sim.time  # publish the new truth with the next batch
         return SetParametersResult(successful=True)
