@@ -110,8 +110,29 @@ def test_live_changes_take_effect(realtime_node):
                                           [0, 0, 0, 0.1]), 5.0)
 
 
+def test_live_speed_hunting_varies_the_published_speed_continuously(realtime_node):
+    """A governor's hunting switched on live: the published speed swings by the asked fraction at
+    the asked frequency, the azimuth advances by the published speed (no jump at the change)."""
+    listener, _, _ = realtime_node
+    n = listener.count(listener.states)
+    # frequency first: each change restarts the variation at zero, so the speed never jumps
+    for change in (dict(speed_hunting_hz=2.0), dict(speed_hunting_fraction=0.02)):
+        (result,) = listener.set_parameters(**change)
+        assert result.successful, result.reason
+    assert wait_until(lambda: listener.count(listener.states) > n + 2500, 10.0)
+    states = listener.snapshot(listener.states)[n:]
+    omega = np.array([m.omega for m in states])
+    swing = omega[-1000:] / (10 * math.pi) - 1.0  # the last second: two periods at 2 Hz
+    assert 0.018 < swing.max() < 0.0201 and -0.0201 < swing.min() < -0.018
+    azimuth = np.unwrap([m.azimuth for m in states])
+    np.testing.assert_allclose(np.diff(azimuth), 0.5 * (omega[1:] + omega[:-1]) * 1e-3, atol=1e-5)
+    (result,) = listener.set_parameters(speed_hunting_fraction=0.0)
+    assert result.successful, result.reason
+
+
 @pytest.mark.parametrize("values, reason", [
     (dict(stiffness_aging=["bogus:1"]), "unknown kind 'bogus'"),
+    (dict(speed_random_low_hz=5.0), "speed_random_low_hz: must be below speed_random_high_hz"),
     (dict(damping_aging=["0", "0"]), "expected 1 or 4 profiles"),
     (dict(force_cutoff_hz=600.0), "cutoff_hz"),
     (dict(noise_lag_rate_rad_s=-1.0), "noise_lag_rate_rad_s"),

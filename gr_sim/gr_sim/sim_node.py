@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import array
 import math
+import re
 import time
 
 import numpy as np
@@ -257,10 +258,16 @@ class SimNode(Node):
 
     def _speed_variation(self, changes: dict, start_s: float) -> SpeedVariation:
         """The speed variation of the parameters with ``changes`` applied, starting at ``start_s``
-        (sim time, s); ValueError naming the parameter's field when invalid."""
-        return SpeedVariation(**{field: float(changes.get(name, self._values(name)))
-                                 for name, field in SPEED_VARIATION_FIELDS.items()},
-                              seed=self._values("seed"), start_s=start_s)
+        (sim time, s); ValueError naming the parameter when invalid."""
+        try:
+            return SpeedVariation(**{field: float(changes.get(name, self._values(name)))
+                                     for name, field in SPEED_VARIATION_FIELDS.items()},
+                                  seed=self._values("seed"), start_s=start_s)
+        except ValueError as exc:  # the core names its fields: say the parameters' names
+            message = str(exc)
+            for name, field in SPEED_VARIATION_FIELDS.items():
+                message = re.sub(rf"\b{field}\b", name, message)
+            raise ValueError(message) from None
 
     def _sensor_model(self, changes: dict):
         """The sensor preset with ``changes`` applied (ideal: white noise of the noise_* parameters)."""
