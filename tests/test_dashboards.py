@@ -428,30 +428,31 @@ def aggregator() -> list[GenericAnalyzer]:
 
 def test_aggregator_yaml_is_the_aggregator_parameters():
     analyzers = aggregator()
-    assert {a.path for a in analyzers} == {"/Aggregation/Ground resonance/" + p
-                                          for p in ("rotor", "rotor1", "rotor2", "other rotors")}
+    assert [a.path for a in analyzers] == ["/Aggregation/Ground resonance"]
+    # namespace-agnostic: no rotor (namespace) is named in the file
+    assert "rotor1" not in yaml.dump(yaml.safe_load(AGGREGATOR_YAML.read_text(encoding="utf-8")))
 
 
-@pytest.mark.parametrize("namespace, group, prefix", [
-    ("/", "rotor", "/Aggregation/Ground resonance/rotor/"),
-    ("/rotor1", "rotor1", "/Aggregation/Ground resonance/rotor1/"),
-    ("/rotor2", "rotor2", "/Aggregation/Ground resonance/rotor2/"),
-    ("/rotor7", "other rotors", "/Aggregation/Ground resonance/other rotors/"),
-    ("/fleet/rotor1", "other rotors", "/Aggregation/Ground resonance/other rotors/"),
-])
-def test_each_rotor_lands_in_its_group(namespace, group, prefix):
-    analyzers = aggregator()
+NAMESPACES = ["/", "/rotor1", "/rotor2", "/rotor7", "/fleet/rotor1"]
+
+
+@pytest.mark.parametrize("namespace", NAMESPACES)
+def test_every_monitor_lands_in_the_group_under_its_namespace(namespace):
+    (analyzer,) = aggregator()
     names = published_status_names(namespace)
-    for name in names:
-        matched = [a for a in analyzers if a.match(name)]
-        assert [a.path.rsplit("/", 1)[1] for a in matched] == [group], name
-    reported = [next(a for a in analyzers if a.match(n)).report_name(n) for n in names]
-    assert all(r.startswith(prefix) for r in reported)
-    if group != "other rotors":  # the prefix is stripped: the tree reads rotor1 / stability, blade 1, ...
-        tasks = make_layout.status_tasks(4)
-        assert reported == [prefix + task for task in tasks]
-    else:
-        assert len(set(reported)) == len(names)
+    assert all(analyzer.match(name) for name in names)
+    # the status name with its slashes as spaces and the leading one removed:
+    # ".../Ground resonance/rotor1 gr_monitor: blade 1", ".../Ground resonance/gr_monitor: stability"
+    words = namespace.strip("/").replace("/", " ")
+    tasks = make_layout.status_tasks(4)
+    assert [analyzer.report_name(n) for n in names] == [
+        f"/Aggregation/Ground resonance/{words + ' ' if words else ''}gr_monitor: {task}" for task in tasks]
+
+
+def test_the_monitors_of_different_namespaces_stay_apart():
+    (analyzer,) = aggregator()
+    reported = [analyzer.report_name(n) for ns in NAMESPACES for n in published_status_names(ns)]
+    assert len(set(reported)) == len(reported)
 
 
 def test_other_nodes_statuses_are_not_taken():

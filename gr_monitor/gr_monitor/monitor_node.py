@@ -56,6 +56,7 @@ from grstab.pipeline import EventReport, MarginReport, MonitorConfig, MonitorPip
 from grstab.presets import load_rotor
 from grstab.rotor_state_input import stage_serialized
 from grstab.ros import node_main, params, topics
+from grstab.ros.waiting import WAIT_LOG_PERIOD_S, WaitLog, node_names
 
 DIAGNOSTICS_PERIOD_S = 1.0  # REP-107: about 1 Hz
 MAX_SAMPLES_PER_WAKEUP = 250  # a quarter of a second of 1 kHz input per executor wake-up
@@ -206,6 +207,7 @@ class MonitorNode(Node):
         self._logged_rejections = 0
         self._accepted = 0  # pipeline.accepted when last looked at
         self._undecodable = ""  # why the last undecodable message did not decode
+        self._input_wait = WaitLog(self.get_logger(), grace_s=WAIT_LOG_PERIOD_S)  # None once input and clock came
         self._publish_config()
         self.add_post_set_parameters_callback(lambda _changed: self._publish_config())
         self.get_logger().info(
@@ -287,7 +289,26 @@ class MonitorNode(Node):
         text = json.dumps(params.configuration(self, self.PARAMETERS))
         self.publishers_by_topic[outputs.MONITOR_CONFIG].publish(String(data=text))
 
+    def _log_waiting(self) -> None:
+        """Until the first rotor state (and, with use_sim_time, the first /clock) arrives: what is
+        missing and who publishes it, every few seconds (grstab.ros.waiting)."""
+        missing = [self.state_sub.topic_name] if self._last_message == -math.inf else []
+        if self.get_parameter("use_sim_time").value and self.get_clock().now().nanoseconds == 0:
+            missing.append(outputs.CLOCK)
+        if not missing:
+            self._input_wait.done(f"input on {self.state_sub.topic_name}")
+            self._input_wait = None
+            return
+        publishers = tuple((topic, tuple(node_names(self.get_publishers_info_by_topic(topic)))) for topic in missing)
+        hint = ("start gr_sim_node (real_time:=false publishes /clock) or gr_player_node (publish_clock:=true)"
+                if not all(names for _, names in publishers) else
+                "nothing sent yet (a publisher that waits for subscribers logs what it waits for)")
+        self._input_wait.waiting(publishers, lambda: "waiting for the first message on " + " and on ".join(
+            f"{topic} (publishers: {', '.join(names) or 'none'})" for topic, names in publishers) + f"; {hint}")
+
     def _publish_diagnostics(self) -> None:
+        if self._input_wait is not None:
+            self._log_waiting()
         now = time.monotonic()
         timeout_s = self.get_parameter("margin_timeout_s").value
         if self.worker.abandon_if_older_than(timeout_s):

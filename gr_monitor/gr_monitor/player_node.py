@@ -34,6 +34,7 @@ from grstab.bag.errors import BagError
 from grstab.pipeline import ParameterSpec
 from grstab.ros import node_main, params, topics
 from grstab.ros.topics import message_class
+from grstab.ros.waiting import SubscriberWait
 
 TICK_S = 0.001
 ACK_TIMEOUT_S = 5.0
@@ -102,7 +103,8 @@ class PlayerNode(Node):
             self.publishers_by_topic[name] = self.create_publisher(
                 cls, name, playback_profile(info.offered_qos_profiles, p("queue_depth")))
         self.clock_pub = topics.publisher(self, outputs.CLOCK) if p("publish_clock") else None
-        self._wait_for_subscribers = p("wait_for_subscribers")
+        want = p("wait_for_subscribers")
+        self._subscriber_wait = SubscriberWait(self, self.publishers_by_topic.values(), want) if want else None
         self.finished = Future()
         self.published = 0
         self._start_playback()
@@ -120,11 +122,10 @@ class PlayerNode(Node):
         self._wall_start = time.monotonic()
 
     def _ready(self) -> bool:
-        if self._wait_for_subscribers and any(pub.get_subscription_count() < self._wait_for_subscribers
-                                              for pub in self.publishers_by_topic.values()):
-            return False
-        if self._wait_for_subscribers:
-            self._wait_for_subscribers = 0
+        if self._subscriber_wait is not None:
+            if not self._subscriber_wait.ready():  # logs what it waits for, every few seconds
+                return False
+            self._subscriber_wait = None
             self._wall_start = time.monotonic()
         return True
 

@@ -8,8 +8,9 @@ Topics: every name in ``topics`` is resolved in the node's namespace (the defaul
 topics from :data:`grstab.outputs.RECORDED_TOPICS`, are relative: a recorder in ``/rotor1``
 records ``/rotor1/gr/rotor_state`` ...; ``/diagnostics`` and any absolute name stay as they are;
 remapping applies) and subscribed as soon as a publisher of it shows up in the graph (polled every
-``discovery_period_s``), so topics that appear later are recorded too. The bag holds the fully
-qualified names. Messages are
+``discovery_period_s`` on the steady clock, also with ``use_sim_time``), so topics that appear later
+are recorded too; topics still without a publisher are logged after 5 s, and then every 30 s while
+any is missing (:mod:`grstab.ros.waiting`). The bag holds the fully qualified names. Messages are
 taken **raw** (the CDR bytes as received, exactly what rosbag2 stores) and logged at the node
 clock's time of receipt (sim time with ``use_sim_time:=true``); the publisher's source timestamp is
 kept as the publish time.
@@ -39,6 +40,7 @@ import pathlib
 
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -48,6 +50,7 @@ from grstab.bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INT
 from grstab.pipeline import ParameterSpec
 from grstab.ros import node_main, params
 from grstab.ros.topics import message_class
+from grstab.ros.waiting import WAIT_LOG_PERIOD_S, WaitLog
 
 DEFAULT_TOPICS = tuple(outputs.TOPICS[key].name for key in outputs.RECORDED_TOPICS)
 FLUSH_CHECK_PERIOD_S = 0.1
@@ -124,7 +127,10 @@ class RecorderNode(Node):
         self._recording: dict[str, object] = {}
         self._skipped: set[str] = set()
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.create_timer(p("discovery_period_s"), self._discover)
+        # discovery on the steady clock: with use_sim_time a ROS-time timer would not fire before
+        # /clock, which a simulator waiting for this recorder's subscription never publishes
+        self._publisher_wait = WaitLog(self.get_logger(), grace_s=WAIT_LOG_PERIOD_S, period_s=6 * WAIT_LOG_PERIOD_S)
+        self.create_timer(p("discovery_period_s"), self._discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(FLUSH_CHECK_PERIOD_S, self._flush_if_due)
         self.get_logger().info(f"recording {', '.join(self.wanted)} into {self.writer.path}")
         self._discover()
@@ -156,6 +162,12 @@ class RecorderNode(Node):
                 self._skip(topic, f"it has more than one type ({', '.join(types[topic])})")
                 continue
             self._subscribe(topic, types[topic][0], publishers)
+        missing = tuple(t for t in self.wanted if t not in self._recording and t not in self._skipped)
+        if missing:
+            self._publisher_wait.waiting(missing, lambda: f"no publisher yet of {', '.join(missing)} (recording "
+                                                          f"{len(self._recording)} of {len(self.wanted)} topics)")
+        else:
+            self._publisher_wait.done(f"recording every topic ({len(self._recording)})")
 
     def _subscribe(self, topic, type_name, publishers):
         try:

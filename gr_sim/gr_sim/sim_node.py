@@ -56,6 +56,7 @@ from grstab.model import DAMPER_LAWS
 from grstab.pipeline import ParameterSpec
 from grstab.presets import load_rotor
 from grstab.ros import node_main, params, topics
+from grstab.ros.waiting import SubscriberWait
 from grstab.sensors import PRESETS as SENSOR_PRESETS
 from grstab.sensors import SensorFaults
 from grstab.simulate import (CHANNELS, DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, DEFAULT_SENSORS,
@@ -229,7 +230,8 @@ class SimNode(Node):
         self.state_pub = topics.publisher(self, outputs.ROTOR_STATE)
         self.truth_pub = topics.publisher(self, outputs.SIM_TRUTH)
         self.clock_pub = None if self.real_time else topics.publisher(self, outputs.CLOCK)
-        self._wait_for_subscribers = p("wait_for_subscribers")
+        want = p("wait_for_subscribers")
+        self._subscriber_wait = SubscriberWait(self, [self.state_pub], want) if want else None
         self._wall_start = time.monotonic()
         paced = self.time_scale > 0.0
         self.timer = self.create_timer(TICK_S if paced else 0.0, self._tick)
@@ -318,10 +320,10 @@ class SimNode(Node):
     def _tick(self):
         if self.finished.done():
             return
-        if self._wait_for_subscribers:
-            if self.state_pub.get_subscription_count() < self._wait_for_subscribers:
+        if self._subscriber_wait is not None:
+            if not self._subscriber_wait.ready():  # logs what it waits for, every few seconds
                 return
-            self._wait_for_subscribers = 0
+            self._subscriber_wait = None
             self._wall_start = time.monotonic()
             if self.real_time:
                 self._epoch_ns = self.get_clock().now().nanoseconds

@@ -9,4 +9,6 @@ The core (everything else in ``grstab``) never imports it, and neither does this
   (:data:`grstab.outputs.TOPICS`: name, type and QoS in one place);
 - :mod:`grstab.ros.node_main`: the one ``main()`` of every node (``--help``, one-line start-up
   errors, clean SIGINT/SIGTERM).
+- :mod:`grstab.ros.waiting`: what a node that waits (for subscribers, a first message, /clock)
+  logs, every few seconds.
 """
