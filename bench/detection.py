@@ -33,8 +33,13 @@ default noise) and the monitor at its defaults plus the settings that preset's i
 asks for (:func:`grstab.sensors.monitor_settings`: on ``typical`` and ``minimal`` identification
 from the lag angles, the anti-alias filter's delay compensated).
 
-Writes ``docs/detection.md`` (``docs/detection-<preset>.md`` for another preset; tables, the
-machine noted) and ``out/bench/detection.json`` (``detection-<preset>.json``).
+``--speed-hunting``, ``--speed-random``: every scenario's rotor speed varies (a governor's hunting,
+a random variation: :class:`grstab.simulate.SpeedVariation`, docs/model.md); the true onsets stay
+the constant-speed ones at the nominal speed, the variation's mean.
+
+Writes ``docs/detection.md`` (``docs/detection-<preset>.md`` for another preset, with ``-speed``
+under a speed variation; tables, the machine noted) and ``out/bench/detection.json`` (the same
+suffixes).
 """
 from __future__ import annotations
 
@@ -62,7 +67,8 @@ from grstab.pipeline import MonitorConfig, MonitorPipeline, SampleBatch  # noqa:
 from grstab.presets import preset  # noqa: E402
 from grstab.scheduling import DataTimeExecutor  # noqa: E402
 from grstab.sensors import PRESETS, monitor_settings  # noqa: E402
-from grstab.simulate import DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, RotorSimulator  # noqa: E402
+from grstab.simulate import (DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, RotorSimulator,  # noqa: E402
+                             SpeedProfile, SpeedVariation)
 
 RATES = (0.0005, 0.001, 0.0025, 0.005, 0.01, 0.02)  # relative per s: 0.05 to 2 %/s
 QUICK_RATES = (0.0005, 0.0025, 0.01, 0.02)
@@ -89,6 +95,15 @@ class Scenario:
     damper_law: str = "linear"
     cl_ratio: float = 1.0
     sensors: str = "ideal"  # sensor preset (grstab.sensors)
+    speed_hunting: float = 0.0  # governor hunting, fraction of the speed (grstab.simulate.SpeedVariation)
+    speed_hunting_hz: float = 0.3
+    speed_random: float = 0.0  # random speed variation, RMS fraction (0.05-2 Hz)
+
+    def speed(self, omega_nominal: float) -> SpeedProfile:
+        """The scenario's rotor speed: the nominal, with its variation (seeded like the noise)."""
+        return SpeedProfile(omega_nominal, variation=SpeedVariation(
+            hunting_fraction=self.speed_hunting, hunting_hz=self.speed_hunting_hz, random_fraction=self.speed_random,
+            seed=self.seed))
 
     @property
     def label(self) -> str:
@@ -257,8 +272,8 @@ def simulate(scn: Scenario) -> dict:
     state0 = np.zeros(rotor.n_states)
     state0[2] = DEFAULT_INITIAL_LAG_RAD
     noise = {"noise_std": DEFAULT_NOISE_STD} if scn.sensors == "ideal" else {"sensors": scn.sensors}
-    sim = RotorSimulator(rotor, 1e-3, stiffness_aging=stiffness, damping_aging=damping, excitation=DEFAULT_EXCITATION,
-                         seed=scn.seed, initial_state=state0, **noise)
+    sim = RotorSimulator(rotor, 1e-3, speed=scn.speed(rotor.omega_nominal), stiffness_aging=stiffness,
+                         damping_aging=damping, excitation=DEFAULT_EXCITATION, seed=scn.seed, initial_state=state0, **noise)
     pipeline = None
     executor = DataTimeExecutor(lambda: pipeline.data_time)
     pipeline = MonitorPipeline(rotor, MonitorConfig(**monitor_settings(scn.sensors)), margin_executor=executor)
@@ -343,16 +358,28 @@ def marginal(r: dict) -> bool:
     return abs(drift_rate(r)) * (r["onset_s"] - DRIFT_START_S) >= 0.99
 
 
-def setting_text(sensors: str) -> str:
-    """What the monitor and the simulator ran with, for a summary's header."""
+def speed_text(hunting: float, hunting_hz: float, random: float) -> str:
+    """The rotor-speed variation in words ('' for a constant speed)."""
+    parts = ([f"+-{hunting * 100:g} % hunting at {hunting_hz:g} Hz"] if hunting else []) + \
+        ([f"a random variation of {random * 100:g} % RMS (0.05-2 Hz)"] if random else [])
+    if not parts:
+        return ""
+    return (f"; the rotor speed varying ({' and '.join(parts)}, [model.md](model.md); the true onsets are the "
+            "constant-speed Floquet onsets at the nominal speed, the variation's mean)")
+
+
+def setting_text(sensors: str, speed: str = "") -> str:
+    """What the monitor and the simulator ran with, for a summary's header (``speed``: :func:`speed_text`)."""
     if sensors == "ideal":
-        return "`MonitorConfig()` defaults (what `ros2 run` gets) on the simulator's default excitation and noise"
+        return "`MonitorConfig()` defaults (what `ros2 run` gets) on the simulator's default excitation and noise" + speed
     extra = ", ".join(f"`{k}: {v:g}`" if isinstance(v, float) else f"`{k}: {v}`" for k, v in monitor_settings(sensors).items())
     return (f"`MonitorConfig()` defaults with what the `{sensors}` sensors ask for ({extra}: "
-            f"[sensors.md](sensors.md)) on the simulator's default excitation, measured by the `{sensors}` sensor preset")
+            f"[sensors.md](sensors.md)) on the simulator's default excitation, measured by the `{sensors}` sensor preset"
+            + speed)
 
 
-def summarise(results: list[dict], left_out: list[str], args, wall_s: float, sensors: str = "ideal") -> str:
+def summarise(results: list[dict], left_out: list[str], args, wall_s: float, sensors: str = "ideal",
+              speed: str = "") -> str:
     all_drifts = [r for r in results if r["kind"] == "drift"]
     drifts = [r for r in all_drifts if not marginal(r)]
     left_out = left_out + [f"{r['label']} seed {r['seed']}: marginal (onset only with the property gone; "
@@ -375,7 +402,7 @@ def summarise(results: list[dict], left_out: list[str], args, wall_s: float, sen
         "Generated by `python bench/detection.py " + " ".join(args) + "`"
         + (" (part of `make bench`)" if sensors == "ideal" else "") + "; "
         f"{machine_info()}; {fmt(wall_s / 60)} min of wall time. Every scenario runs the monitor pipeline at "
-        + setting_text(sensors) + ", with the "
+        + setting_text(sensors, speed) + ", with the "
         "μ checks' latency modelled in data time (a check's CPU time: the node's μ worker on a core of its own); levels are read once per second of data, as the node publishes "
         "them. The onset is the accurate Floquet onset of the true aged rotor. How the level is decided: "
         "[gr_monitor.md](gr_monitor.md#how-the-stability-level-is-decided).",
@@ -555,8 +582,16 @@ def main(argv=None) -> int:
                         help="only the drifts of these of the family's rates (relative per s, e.g. 0.01 0.02)")
     parser.add_argument("--nominal-seeds", nargs="+", type=int, default=list(SEEDS),
                         help="noise seeds of the nominal runs (new seeds add hours of nominal data)")
+    parser.add_argument("--speed-hunting", type=float, default=0.0, metavar="FRACTION",
+                        help="the rotor speed hunts by this fraction (0.0075: +-0.75 %%) in every scenario")
+    parser.add_argument("--speed-hunting-hz", type=float, default=0.3, help="the hunting's frequency, Hz")
+    parser.add_argument("--speed-random", type=float, default=0.0, metavar="FRACTION",
+                        help="random speed variation of this RMS fraction (0.05-2 Hz) in every scenario")
     args = parser.parse_args(argv)
-    suffix = "" if args.sensors == "ideal" else f"-{args.sensors}"
+    speed_args = dict(speed_hunting=args.speed_hunting, speed_hunting_hz=args.speed_hunting_hz,
+                      speed_random=args.speed_random)
+    speed = speed_text(args.speed_hunting, args.speed_hunting_hz, args.speed_random)
+    suffix = ("" if args.sensors == "ideal" else f"-{args.sensors}") + ("-speed" if speed else "")
     args.output = args.output or str(ROOT / "docs" / f"detection{suffix}.md")
     start = time.perf_counter()
     if args.from_log:
@@ -583,7 +618,7 @@ def main(argv=None) -> int:
         drifts = [s for s in drifts if s.seed == SEEDS[0]]
     scenarios = drifts + step_family() + limit_cycle_family() + nominal_family(args.nominal_minutes, args.nominal_seeds)
     done = finished_in(pathlib.Path(log).read_text() for log in args.skip_done)
-    scenarios = [replace(s, sensors=args.sensors) for s in scenarios
+    scenarios = [replace(s, sensors=args.sensors, **speed_args) for s in scenarios
                  if (args.only is None or s.kind in args.only) and (s.label, s.seed) not in done]
     scenarios.sort(key=lambda s: -s.duration_s)  # longest first: the pool finishes together
     print(f"{len(scenarios)} scenarios, {sum(s.duration_s for s in scenarios) / 3600:.2f} h of data", flush=True)
@@ -599,13 +634,15 @@ def main(argv=None) -> int:
     flags += ["--only", *args.only] if args.only else []
     flags += ["--rates", *map(str, args.rates)] if args.rates else []
     flags += ["--nominal-seeds", *map(str, args.nominal_seeds)] if tuple(args.nominal_seeds) != SEEDS else []
+    flags += [f"--{name.replace('_', '-')}={value:g}" for name, value in speed_args.items()
+              if value != Scenario.__dataclass_fields__[name].default]
     wall_s = time.perf_counter() - start
     out = ROOT / "out" / "bench"
     out.mkdir(parents=True, exist_ok=True)
     (out / f"detection{suffix}.json").write_text(json.dumps(
         {"family": args.family, "nominal_minutes": args.nominal_minutes, "sensors": args.sensors, "wall_s": wall_s,
-         "left_out": left_out, "results": results}, indent=1, default=str))
-    text = summarise(results, left_out, flags, wall_s, args.sensors)
+         "speed": speed_args, "left_out": left_out, "results": results}, indent=1, default=str))
+    text = summarise(results, left_out, flags, wall_s, args.sensors, speed)
     pathlib.Path(args.output).write_text(text)
     print(text)
     return 0
