@@ -15,7 +15,6 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
   <exec_depend>gr_stability_msgs</exec_depend>
   <exec_depend>grstab</exec_depend>
   <!-- launch/grstab.launch.py (launch, launch_ros; ament_index_python to look for diagnostic_aggregator),

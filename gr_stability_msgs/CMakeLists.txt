@@ -5,6 +5,7 @@ find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(builtin_interfaces REQUIRED)
+find_package(diagnostic_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RotorState.msg"
@@ -12,7 +13,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/LyapunovSpectrum.msg"
   "msg/StabilityMargin.msg"
   "msg/BladeHealth.msg"
-  DEPENDENCIES std_msgs builtin_interfaces
+  "srv/CheckMargin.srv"
+  DEPENDENCIES std_msgs builtin_interfaces diagnostic_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -3,7 +3,7 @@
 <package format="3">
   <name>gr_stability_msgs</name>
   <version>0.1.0</version>
-  <description>Messages of the grstab ground-resonance monitoring suite: measured rotor state, simulator truth, Lyapunov spectrum, mu robustness margin, blade health.</description>
+  <description>Messages of the grstab ground-resonance monitoring suite: measured rotor state, simulator truth, Lyapunov spectrum, mu robustness margin, blade health; the monitor's CheckMargin service.</description>
   <maintainer email="grstab@example.com">grstab maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,6 +12,7 @@
 
   <depend>std_msgs</depend>
   <depend>builtin_interfaces</depend>
+  <depend>diagnostic_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>

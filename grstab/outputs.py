@@ -17,14 +17,18 @@ the root namespace: what a bag recorded there holds (the sample bags in ``bags/`
 used (s).
 
 Diagnostics status names are ``"<fully qualified node name>: <task>"`` (:func:`status_name`).
+
+:data:`SERVICES` is the service table likewise (key -> :class:`Service`: name, type, what it does),
+and :func:`margin_check_fields` the ``~/check_margin`` response.
 """
 from __future__ import annotations
 
 import importlib
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from . import diagnostics
 from .bag import QosProfile
 from .diagnostics import Status
 from .pipeline import HealthReport, LceReport, MarginReport
@@ -105,6 +109,43 @@ SIM_OUTPUTS = (ROTOR_STATE, SIM_TRUTH, CLOCK)
 """What ``gr_sim_node`` publishes (``/clock`` only in sim time)."""
 
 
+@dataclass(frozen=True)
+class Service:
+    """One service of the suite: ``name`` as the node creates it (``~/...``, private: under the
+    node's fully qualified name, ``/rotor1/gr_monitor/check_margin`` for the monitor in
+    ``/rotor1``), the ``node`` that offers it (its default name), ``type_name`` (``pkg/srv/Type``)
+    and what it does."""
+
+    name: str
+    node: str
+    type_name: str
+    description: str
+
+    @property
+    def key(self) -> str:
+        """The name for the node under its default name in the root namespace (the :data:`SERVICES` key)."""
+        return self.resolved("/" + self.node)
+
+    def resolved(self, node_name: str) -> str:
+        """The fully qualified name for the node whose fully qualified name is ``node_name``."""
+        return f"{node_name.rstrip('/')}/{self.name.removeprefix('~/')}"
+
+
+CHECK_MARGIN = "/gr_monitor/check_margin"
+RESET_IDENTIFICATION = "/gr_monitor/reset_identification"
+SERVICES: dict[str, Service] = {s.key: s for s in (
+    Service("~/check_margin", "gr_monitor", "gr_stability_msgs/srv/CheckMargin",
+            "run a full mu check now on the identified rotor (as the periodic ones, in the worker, at most "
+            "margin_timeout_s) and return its margins, mu bounds, data time and the stability status"),
+    Service("~/reset_identification", "gr_monitor", "std_srvs/srv/Trigger",
+            "after maintenance: forget the identification (windows, margins, forecasts, schedule) and start over "
+            "from the design rotor on the samples that follow"),
+)}
+"""The suite's services, the one place that names them (keys: :attr:`Service.key`)."""
+MONITOR_SERVICES = (CHECK_MARGIN, RESET_IDENTIFICATION)
+"""What ``gr_monitor_node`` offers (besides the parameter services every node has)."""
+
+
 def status_name(node_name: str, name: str) -> str:
     """A pipeline status name (``"gr_monitor: stability"``, :mod:`grstab.diagnostics`) as the node
     publishes it: ``"<fully qualified node name>: <task>"`` (``"/rotor1/gr_monitor: stability"``)."""
@@ -182,17 +223,37 @@ def margin_fields(report: MarginReport) -> dict:
             "time_to_instability_std_s": float(report.time_to_instability_std_s)}
 
 
+def status_fields(status: Status, hardware_id: str, node_name: str | None = None) -> dict:
+    """``diagnostic_msgs/DiagnosticStatus`` of a :class:`grstab.diagnostics.Status` (``level`` as
+    an int; :func:`fill_message` makes it the ``byte`` rclpy wants). With ``node_name`` (fully
+    qualified) the status name is its :func:`status_name`."""
+    name = status.name if node_name is None else status_name(node_name, status.name)
+    return {"level": int(status.level), "name": name, "message": status.message, "hardware_id": hardware_id,
+            "values": [{"key": k, "value": v} for k, v in status.values]}
+
+
 def diagnostics_fields(statuses: Iterable[Status], stamp_s: float, hardware_id: str,
                        node_name: str | None = None) -> dict:
     """``diagnostic_msgs/DiagnosticArray`` of :class:`grstab.diagnostics.Status` es stamped
-    ``stamp_s`` (``level`` as an int; :func:`fill_message` makes it the ``byte`` rclpy wants).
-    With ``node_name`` (fully qualified) the status names are :func:`status_name` s."""
-    def name(s):
-        return s.name if node_name is None else status_name(node_name, s.name)
-
+    ``stamp_s`` (each as :func:`status_fields`)."""
     return {"header": header_fields(stamp_s, ""),
-            "status": [{"level": int(s.level), "name": name(s), "message": s.message, "hardware_id": hardware_id,
-                        "values": [{"key": k, "value": v} for k, v in s.values]} for s in statuses]}
+            "status": [status_fields(s, hardware_id, node_name) for s in statuses]}
+
+
+def margin_check_fields(reports: Sequence[MarginReport], stability: dict, failure: str = "") -> dict:
+    """``gr_stability_msgs/srv/CheckMargin`` response: the margin reports of one check (one per
+    uncertain set), or none and the one-line ``failure`` (why there is no result); ``stability``
+    the stability status' fields (:func:`status_fields`) when the response is made."""
+    if failure:
+        return {"success": False, "message": failure, "margins": [], "stability": stability}
+    sets = ", ".join(f"{r.uncertain} {r.result.margin:.2%} (mu in [{r.result.mu_lower:.4g}, {r.result.mu_upper:.4g}])"
+                     for r in reports)
+    first = reports[0]
+    level = diagnostics.LEVEL_NAMES[stability["level"]]
+    message = (f"margins {sets} on the data at t = {first.stamp:.3f} s, computed in {first.result.seconds:.2f} s; "
+               f"stability {level}: {stability['message']}")
+    return {"success": True, "message": message, "margins": [margin_fields(r) for r in reports],
+            "stability": stability}
 
 
 _REPORT_TOPICS = ((LceReport, LCE, lce_fields), (HealthReport, BLADE_HEALTH, health_fields),

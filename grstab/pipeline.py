@@ -30,8 +30,9 @@ Flow per accepted sample (see ``docs/gr_monitor.md``):
 5. **μ margin** every ``margin_period_s`` s of data time: the identified rotor and the current
    Omega go to ``margin_executor`` (stiffness and damping deviations of every blade whose nominal
    value is nonzero, one job); a check that comes due while the previous one still runs is
-   skipped and counted. The executor is injected: a single-worker process pool in the node, a
-   :class:`SynchronousExecutor` offline (deterministic: the check runs at the data time it is due).
+   skipped and counted; :meth:`MonitorPipeline.request_margin_check` asks for one at the next
+   report (the node's ``~/check_margin``). The executor is injected: a single-worker process pool
+   in the node, a :class:`SynchronousExecutor` offline (deterministic: the check runs at the data time it is due).
 """
 from __future__ import annotations
 
@@ -339,8 +340,9 @@ class MarginView:
 class EventReport:
     """A stream event: ``kind`` ``"gap"`` (``value``: its length in s), ``"time_reset"``
     (``value``: the backwards jump in s), ``"lce_failure"``, ``"trajectory_failure"`` or
-    ``"change_detection_failure"`` (``detail``: the error) or ``"change"`` (an abrupt change: ``value`` its time in s,
-    ``detail`` the blades)."""
+    ``"change_detection_failure"`` (``detail``: the error), ``"change"`` (an abrupt change: ``value`` its time in s,
+    ``detail`` the blades) or ``"identification_reset"`` (:meth:`MonitorPipeline.reset_identification`;
+    ``value`` NaN, ``detail`` who asked)."""
 
     stamp: float
     kind: str
@@ -361,6 +363,11 @@ class InputStats:
     rate_hz: float
     fault_age_s: float
     last_fault: str
+
+
+class MarginCheckUnavailable(RuntimeError):
+    """A μ check asked for (:meth:`MonitorPipeline.request_margin_check`) cannot run now; the
+    message says why, on one line."""
 
 
 # --- the pipeline ----------------------------------------------------------------------------
@@ -394,6 +401,7 @@ class MonitorPipeline:
         self.margin_checks = 0
         self.margin_reasons = {reason: 0 for reason in SCHEDULE_REASONS}
         self.changes = 0
+        self.identification_resets = 0
         self.scheduler = MarginScheduler(config.margin_period_s, config.margin_min_spacing_s, config.margin_event_sigma,
                                          first_check_after_s=min(2.0, 0.5 * config.id_window_s))
         self.last_margin_error = ""
@@ -445,6 +453,22 @@ class MonitorPipeline:
         self._segment_count = 0  # accepted samples since the last gap/reset
         self._lce_last_stamp = math.nan
         self._next_report = -math.inf
+
+    def reset_identification(self, requested_by: str = "") -> None:
+        """Forget what was identified and start over from the design rotor on the samples that
+        follow (after maintenance: a damper or a blade replaced, whose old identification would
+        otherwise take a window to wash out): the identification and rate windows, the LCE window,
+        the margins, their forecasts and the schedule (the first check comes as at the start), the
+        change detector, the blade WARN holds; a running μ check is discarded. Samples staged
+        before the call are processed first. The stream goes on: the last stamp (no gap, no time
+        reset) and the input counters stay. An :class:`EventReport` ``"identification_reset"``
+        (``detail``: ``requested_by``) marks the data time; ``identification_resets`` counts them."""
+        self._flush()
+        stamp = self._last_stamp
+        self._clear_stream()
+        self._last_stamp = stamp  # the next sample continues the stream (gap and order checks as before)
+        self.identification_resets += 1
+        self._out.append(EventReport(stamp, "identification_reset", math.nan, requested_by))
 
     def reconfigure(self, config: MonitorConfig) -> None:
         """Apply new run-time settings; the read-only ones (buffer shapes) must not change."""
@@ -716,6 +740,23 @@ class MonitorPipeline:
 
     # -- margin -----------------------------------------------------------------------------
 
+    def request_margin_check(self) -> None:
+        """Ask for a full μ check now: it starts at the next report (within ``1 / lce_rate_hz`` s
+        of data), on the rotor identified there, as the scheduled checks do (reason
+        ``"request"``, :class:`grstab.scheduling.MarginScheduler`; also with margin_period_s 0),
+        and its :class:`MarginReport` s come out of :meth:`poll` / :meth:`process` like theirs.
+        :class:`MarginCheckUnavailable` when it cannot: nothing identified yet, no uncertain set,
+        or a check already running (never two at once)."""
+        if self.identified.sample_count == 0:
+            raise MarginCheckUnavailable("no rotor identified yet (no samples since the start or the last "
+                                         "identification reset)")
+        if not self.margin_sets(self.rotor):
+            raise MarginCheckUnavailable(f"{self.rotor.name} has no nonzero lag stiffness or damping to check")
+        if self.margin_busy:
+            raise MarginCheckUnavailable(f"a mu check is running (on the data at t = {self._margin_meta[0]:.3f} s); "
+                                         "ask again when it is done")
+        self.scheduler.request()
+
     def margin_sets(self, rotor: Rotor) -> tuple[tuple[str, tuple[int, ...]], ...]:
         """Uncertain sets of a check: every blade whose nominal value is nonzero (a zero
         stiffness or damper slope cannot deviate relatively)."""
@@ -866,7 +907,8 @@ class MonitorPipeline:
         extra = (("data_stamp_s", f"{self._last_stamp:.3f}"),  # the newest data behind these levels
                  ("margin_checks", str(self.margin_checks)), ("margin_skipped", str(self.margin_skipped)),
                  ("margin_failures", str(self.margin_failures)), ("margin_busy", str(self.margin_busy)),
-                 ("changes_detected", str(self.changes)))
+                 ("changes_detected", str(self.changes)),
+                 ("identification_resets", str(self.identification_resets)))
         if self.last_margin_error:
             extra += (("last_margin_error", self.last_margin_error),)
         for name, report in sorted(self.latest_margins.items()):

@@ -11,9 +11,12 @@ takes about half a second; between checks the monitor reads the margin to first 
 - ``moved``: a deviation the last check was made around has moved by more than
   ``event_sigma`` combined standard deviations, and by at least ``min_move`` (1 %), since;
 - ``low_margin``: the first-order margin is below the WARN threshold (the linearisation is least
-  trustworthy where it matters most).
+  trustworthy where it matters most);
+- ``request``: asked for (the node's ``~/check_margin``,
+  :meth:`grstab.pipeline.MonitorPipeline.request_margin_check`): at the next report, before any
+  other reason, also with ``period_s`` 0.
 
-Event checks (all but ``period`` and ``change``) keep ``min_spacing_s`` of data time between
+Event checks (all but ``period``, ``change`` and ``request``) keep ``min_spacing_s`` of data time between
 check starts. At most one check runs at a time: one that comes due meanwhile waits (events) or
 is skipped and counted (period), see :class:`grstab.pipeline.MonitorPipeline`.
 
@@ -34,7 +37,7 @@ import numpy as np
 
 from .model import Rotor
 
-SCHEDULE_REASONS = ("first", "period", "change", "moved", "low_margin")
+SCHEDULE_REASONS = ("first", "period", "change", "moved", "low_margin", "request")
 
 
 @dataclass(frozen=True)
@@ -199,13 +202,20 @@ class MarginScheduler:
         self._first_stamp = math.nan
         self._checked = None  # IdentificationResult the last check was made around
         self._change_pending = False
+        self.request_pending = False
 
     def change_detected(self) -> None:
         """An abrupt change: the next :meth:`due` asks for a check regardless of spacing."""
         self._change_pending = True
 
+    def request(self) -> None:
+        """A check asked for: the next :meth:`due` says ``"request"`` (whatever the period and spacing)."""
+        self.request_pending = True
+
     def due(self, stamp: float, identified, low_margin: bool) -> str | None:
         """The reason a check is due at ``stamp`` for the rotor ``identified`` now, or None."""
+        if self.request_pending:
+            return "request"
         if self.period_s <= 0.0:
             return None
         if math.isnan(self._first_stamp):
@@ -226,7 +236,7 @@ class MarginScheduler:
         """A check started at ``stamp`` around ``identified``."""
         self.last_start = float(stamp)
         self._checked = identified
-        self._change_pending = False
+        self._change_pending = self.request_pending = False
 
     def skipped(self, stamp: float) -> None:
         """A regular check came due while one ran: the period restarts, the rotor the running

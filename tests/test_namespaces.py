@@ -35,6 +35,7 @@ class Watcher(DdsPeer):
         self.node.create_subscription(LyapunovSpectrum, "/rotor1/gr/stability/lce", self.keeper(self.plain_lce),
                                       RELIABLE)
         self.node.create_subscription(BladeHealth, "/gr/blade_health", self.keeper(self.root_health), LATCHED)
+        self.services = {}  # service name -> types in the graph, taken by the fixture while the nodes run
         self.start()
 
     def statuses(self) -> dict:
@@ -79,6 +80,7 @@ def two_rotors(tmp_path_factory):
         # both monitors have reported on the last second of their data
         assert wait_until(lambda: all(len(watcher.snapshot(h)) >= 60 for h in watcher.health.values()), 30.0)
         wait_until(lambda: False, 2.0)  # the last reports reach the recorders
+        watcher.services = dict(watcher.node.get_service_names_and_types())  # while the nodes run
         codes = {name: stop_node(proc, 20.0) for name, proc in procs.items()}
         logs = {name: (tmp / f"{name}.log").read_text() for name in procs}
         assert all(code == 0 for code in codes.values()), (codes, logs)
@@ -135,3 +137,15 @@ def test_a_root_recorder_records_both_rotors_and_a_namespaced_one_its_own(two_ro
         assert bag.topics["/rotor1/gr/rotor_state"].message_count == SAMPLES
         truth = next(iter(bag.messages("/rotor1/gr/sim/truth"))).message
         assert list(truth.damping_deviation) == [0.0] * 4  # rotor1's own simulator, not rotor2's
+
+
+def test_each_monitor_offers_its_services_under_its_name(two_rotors):
+    watcher, _, _ = two_rotors
+    offered = watcher.services
+    for rotor in ("rotor1", "rotor2"):
+        for key in outputs.MONITOR_SERVICES:
+            service = outputs.SERVICES[key]
+            name = service.resolved(f"/{rotor}/gr_monitor")
+            assert name == f"/{rotor}/gr_monitor/{key.rsplit('/', 1)[1]}"
+            assert offered.get(name) == [service.type_name], (name, sorted(offered))
+    assert not [name for name in offered if name.startswith("/gr_monitor/")]  # none in the root namespace

@@ -123,9 +123,11 @@ def used(package_dir: pathlib.Path) -> dict[str, str]:
                 use(element.attrib["pkg"], where)
         for package in XML_PACKAGE_REFERENCE.findall(text):
             use(package, where)
-    if name == "grstab":  # the nodes import the topic table's message types by name (grstab.ros.topics)
+    if name == "grstab":  # the nodes import the topic and service tables' types by name (grstab.ros.topics)
         for topic in outputs.TOPICS.values():
             use(topic.type_name.split("/")[0], "grstab/outputs.py TOPICS")
+        for service in outputs.SERVICES.values():
+            use(service.type_name.split("/")[0], "grstab/outputs.py SERVICES")
     for path in sorted(package_dir.glob("msg/*.msg")) + sorted(package_dir.glob("srv/*.srv")):
         for line in path.read_text(encoding="utf-8").splitlines():
             field = line.split("#", 1)[0].split()

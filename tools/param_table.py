@@ -11,7 +11,7 @@ Sources, so that the tables say what the nodes declare: each node's ``PARAMETERS
 ``grstab.pipeline.PARAMETERS`` entry), ``gr_sim.sim_node.PARAMETERS``,
 ``gr_monitor.recorder_node.PARAMETERS``, ``gr_monitor.player_node.PARAMETERS`` (the modules are
 imported from the source tree; no ``rclpy.init``, no node, no DDS). The topic tables come from
-``grstab.outputs.TOPICS``.
+``grstab.outputs.TOPICS``, the service table from ``grstab.outputs.SERVICES``.
 
 The installed default params files (``gr_monitor/config/monitor.yaml``, ``gr_sim/config/sim.yaml``)
 are generated whole (:data:`GENERATED_FILES`). A generated block sits in a document between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``
@@ -177,6 +177,19 @@ def sim_topics() -> str:
     return topic_rows(outputs.SIM_OUTPUTS, "simulator")
 
 
+def monitor_services() -> str:
+    """The monitor's services, from ``grstab.outputs.SERVICES`` (names as the node creates them:
+    ``~/`` is under the node's fully qualified name)."""
+    from grstab import outputs
+
+    rows = ["| service | type | what |", "|---|---|---|"]
+    for key in outputs.MONITOR_SERVICES:
+        service = outputs.SERVICES[key]
+        type_name = service.type_name.replace("/srv/", "/")
+        rows.append(f"| `{service.name}` | `{type_name}` | {_cell(service.description)} |")
+    return "\n".join(rows)
+
+
 def defaults_file(module_name: str, node: str, doc: str, launch_argument: str) -> str:
     """An installed params file with every parameter of ``module_name.PARAMETERS`` at its default."""
     from rclpy.parameter import Parameter
@@ -207,7 +220,7 @@ BLOCKS: dict[str, dict[str, callable]] = {
     "docs/gr_monitor.md": {"params": lambda: markdown(monitor_parameters()),
                            "params-recorder": lambda: markdown(recorder_parameters()),
                            "params-player": lambda: markdown(player_parameters()),
-                           "topics-monitor": monitor_topics},
+                           "topics-monitor": monitor_topics, "services-monitor": monitor_services},
     "README.md": {"topics-sim": sim_topics, "topics-monitor": monitor_topics},
 }
 """Document (relative to the repository) -> block name -> generator of the block's text."""

@@ -28,6 +28,19 @@ defines it, and the status names say which monitor: ``"<fully qualified node nam
   the same array latched on ``gr/monitor/diagnostics``: **reliable, transient_local, depth 1**
   (a dashboard that starts late sees the last levels at once).
 
+Services (names and types from :data:`grstab.outputs.SERVICES`; ``~/`` is under the node's fully
+qualified name, ``/rotor1/gr_monitor/check_margin`` for the monitor in ``/rotor1``):
+
+- ``~/check_margin`` (gr_stability_msgs/CheckMargin): a full μ check now, on the rotor identified
+  at the next report, in the worker like the periodic ones; the callback is a coroutine that
+  awaits the check's result, in a reentrant callback group of its own, so the single-threaded
+  executor goes on taking samples meanwhile (rclpy runs an awaiting callback as a task, resumed
+  at each executor wake-up; one in the default group would hold that group until done). Answered
+  ``success = false`` with the reason when no check can run (nothing identified yet, one already
+  running, no input) or none comes back (failed, time reset, input stopped, ``margin_timeout_s``).
+- ``~/reset_identification`` (std_srvs/Trigger): forget the identification and start over
+  (:meth:`grstab.pipeline.MonitorPipeline.reset_identification`), logged.
+
 The 1 Hz diagnostics timer runs on the steady clock, so that STALE is reported when input (and
 with it a simulator's ``/clock``) stops. Report stamps are the stamps of the data used.
 """
@@ -44,15 +57,19 @@ from concurrent.futures.process import BrokenProcessPool
 from diagnostic_msgs.msg import DiagnosticArray
 from gr_stability_msgs.msg import RotorState
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from rclpy.task import Future
 from std_msgs.msg import String
 
 from grstab import outputs, pipeline
 from grstab.model import DAMPER_LAWS, RotorDescriptionError
-from grstab.pipeline import EventReport, MarginReport, MonitorConfig, MonitorPipeline, ParameterSpec, margin_worker_init
+from grstab.diagnostics import STABILITY
+from grstab.pipeline import (EventReport, MarginCheckUnavailable, MarginReport, MonitorConfig, MonitorPipeline,
+                             ParameterSpec, margin_worker_init)
 from grstab.presets import load_rotor
 from grstab.rotor_state_input import stage_serialized
 from grstab.ros import node_main, params, topics
@@ -145,6 +162,18 @@ PARAMETERS = NODE_PARAMETERS + pipeline.PARAMETERS
 """Everything the node declares: its own parameters and the pipeline's (:data:`grstab.pipeline.PARAMETERS`)."""
 
 
+@dataclasses.dataclass(frozen=True)
+class PendingCheck:
+    """A ``~/check_margin`` call being answered: the future its callbacks await (the response's
+    fields) and the pipeline's counters when it was asked, which tell what became of its check."""
+
+    answer: Future
+    asked_s: float  # time.monotonic()
+    started: int  # pipeline.margin_reasons["request"]
+    failures: int  # pipeline.margin_failures
+    time_resets: int  # pipeline.time_resets
+
+
 def check_input_period(input_period_s: float, config: MonitorConfig) -> None:
     """ValueError unless ``input_period_s`` is at most half of ``stale_timeout_s``: the input is
     taken once per period, so the age of the newest message reaches a period between two takes."""
@@ -202,6 +231,13 @@ class MonitorNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=steady)
         self.create_timer(POLL_PERIOD_S, self._process, clock=steady)
+        self._margin_request: PendingCheck | None = None
+        # Not in the default (mutually exclusive) group, which stays taken while a callback awaits:
+        # the samples and timers that bring the check's result must run meanwhile. Under rclpy.spin
+        # (node_main.run) the awaiting task is resumed once per executor wake-up; a loop of
+        # rclpy.spin_once(node) would busy-wait on it (ros2/rclpy#1405).
+        topics.service(self, outputs.CHECK_MARGIN, self._on_check_margin, callback_group=ReentrantCallbackGroup())
+        self.reset_service = topics.service(self, outputs.RESET_IDENTIFICATION, self._on_reset_identification)
         self._last_message = -math.inf  # time.monotonic() of the last message / accepted sample
         self._last_valid = -math.inf
         self._logged_rejections = 0
@@ -280,14 +316,23 @@ class MonitorNode(Node):
             if isinstance(report, MarginReport):
                 self.get_logger().info(f"{report.uncertain} margin {report.result.margin:.2%} at t = {report.stamp:.2f} s "
                                        f"(computed in {report.result.seconds:.2f} s)")
+            elif isinstance(report, EventReport) and report.kind == "identification_reset":
+                self.get_logger().info(f"identification reset at t = {report.stamp:.3f} s ({report.detail}): "
+                                       "starting over from the design rotor")
             elif isinstance(report, EventReport):
                 self.get_logger().warning(f"input {report.kind.replace('_', ' ')} at t = {report.stamp:.3f} s: "
                                           f"{report.detail or f'{report.value:.3f} s'}")
+        self._answer_margin_request(reports)
 
     def _publish_config(self) -> None:
         """What the node runs on, latched on gr/monitor/config (at start and after each accepted change)."""
         text = json.dumps(params.configuration(self, self.PARAMETERS))
         self.publishers_by_topic[outputs.MONITOR_CONFIG].publish(String(data=text))
+
+    def _statuses(self) -> list:
+        """The pipeline's diagnostics statuses now (input ages on the steady clock)."""
+        now = time.monotonic()
+        return self.pipeline.statuses(message_age_s=now - self._last_message, valid_age_s=now - self._last_valid)
 
     def _log_waiting(self) -> None:
         """Until the first rotor state (and, with use_sim_time, the first /clock) arrives: what is
@@ -309,13 +354,12 @@ class MonitorNode(Node):
     def _publish_diagnostics(self) -> None:
         if self._input_wait is not None:
             self._log_waiting()
-        now = time.monotonic()
         timeout_s = self.get_parameter("margin_timeout_s").value
         if self.worker.abandon_if_older_than(timeout_s):
             self.get_logger().error(f"a mu check ran longer than margin_timeout_s = {timeout_s:g} s: abandoned, "
                                     "its worker restarts with the next check")
         self._publish(self.pipeline.poll())
-        statuses = self.pipeline.statuses(message_age_s=now - self._last_message, valid_age_s=now - self._last_valid)
+        statuses = self._statuses()
         stamp = self.get_clock().now().nanoseconds * 1e-9
         msg = outputs.fill_message(DiagnosticArray(), outputs.diagnostics_fields(statuses, stamp, self.hardware_id,
                                                                                   self.node_name))
@@ -328,6 +372,87 @@ class MonitorNode(Node):
             self.get_logger().warning(f"rejected {rejected - self._logged_rejections} samples in the last second "
                                       f"(in total: {counts}){why}")
             self._logged_rejections, self._undecodable = rejected, ""
+
+    # --- services ---------------------------------------------------------------------------
+
+    async def _on_check_margin(self, _request, response):
+        """``~/check_margin``: ask the pipeline for a check, then await its result. A coroutine:
+        rclpy's executor runs it as a task and goes on with the other callbacks (samples, timers)
+        while it waits; :meth:`_answer_margin_request` completes the future from them. A call
+        while another is being answered waits for the same check."""
+        if self._margin_request is None:
+            refusal = self._ask_for_margin_check()
+            if refusal:
+                self.get_logger().info(f"check_margin: no check: {refusal}")
+                return outputs.fill_message(response, outputs.margin_check_fields((), self._stability_fields(),
+                                                                                   refusal))
+        fields = await self._margin_request.answer
+        return outputs.fill_message(response, fields)
+
+    def _ask_for_margin_check(self) -> str:
+        """Ask the pipeline for a check (a check that has finished is taken first, its result
+        published as usual); '' when asked, else why not."""
+        self._publish(self.pipeline.poll())
+        try:
+            self.pipeline.request_margin_check()
+        except MarginCheckUnavailable as exc:
+            return str(exc)
+        p = self.pipeline
+        self._margin_request = PendingCheck(Future(), time.monotonic(), p.margin_reasons["request"],
+                                            p.margin_failures, p.time_resets)
+        self.get_logger().info("check_margin: a mu check starts at the next report")
+        return ""
+
+    def _answer_margin_request(self, reports) -> None:
+        """Complete a pending ``~/check_margin`` call: with its check's margin reports (reason
+        ``request``) when they are among ``reports``, or with why none will come (at the latest
+        at the next 1 Hz diagnostics, so a call never waits much longer than margin_timeout_s)."""
+        pending = self._margin_request
+        if pending is None:
+            return
+        checked = [r for r in reports if isinstance(r, MarginReport) and r.reason == "request"]
+        failure = "" if checked else self._margin_request_failure(pending)
+        if checked or failure:
+            self._finish_margin_request(checked, failure)
+
+    def _finish_margin_request(self, checked, failure: str) -> None:
+        if failure:
+            self.get_logger().warning(f"check_margin: no result: {failure}")
+        answer, self._margin_request = self._margin_request.answer, None
+        answer.set_result(outputs.margin_check_fields(checked, self._stability_fields(), failure))
+
+    def _margin_request_failure(self, pending: PendingCheck) -> str:
+        """Why the pending call's check will give no result ('' while it still may)."""
+        p, now = self.pipeline, time.monotonic()
+        if p.margin_failures > pending.failures:
+            return f"the mu check failed: {p.last_margin_error}"
+        if p.time_resets > pending.time_resets:
+            return "a time reset (the stream restarted): the check's data were discarded"
+        stale_s = p.config.thresholds.stale_timeout_s
+        if p.margin_reasons["request"] == pending.started and now - self._last_valid > stale_s:
+            return f"no valid input for more than stale_timeout_s = {stale_s:g} s: the check starts at a report, " \
+                   "which needs samples"
+        timeout_s = self.get_parameter("margin_timeout_s").value
+        if now - pending.asked_s > timeout_s:
+            return f"no result within margin_timeout_s = {timeout_s:g} s"
+        return ""
+
+    def _stability_fields(self) -> dict:
+        """The stability status now, as /diagnostics carries it."""
+        stability = next(s for s in self._statuses() if s.name == STABILITY)
+        return outputs.status_fields(stability, self.hardware_id, self.node_name)
+
+    def _on_reset_identification(self, _request, response):
+        """``~/reset_identification``: the pipeline starts over from the design rotor (an event, logged)."""
+        self.pipeline.reset_identification(requested_by=self.reset_service.service_name)
+        if self._margin_request is not None:
+            self._finish_margin_request([], "the identification was reset before the check came back")
+        self._publish(self.pipeline.poll())
+        stamp = self.pipeline.data_time
+        at = f"at t = {stamp:.3f} s of data" if math.isfinite(stamp) else "before any sample"
+        response.success = True
+        response.message = f"identification reset {at}: starting over from the design rotor on the samples that follow"
+        return response
 
     def close(self, code: int) -> int:
         self.worker.close()

@@ -1,4 +1,5 @@
-"""Publishers and subscriptions by the suite's topic table (:data:`grstab.outputs.TOPICS`).
+"""Publishers and subscriptions by the suite's topic table (:data:`grstab.outputs.TOPICS`), services
+by its service table (:data:`grstab.outputs.SERVICES`).
 
 Every node creates its topics here, by the table's key (``outputs.ROTOR_STATE``, ...): the name it
 uses (relative, so resolved in the node's namespace and remappable; ``/diagnostics`` and
@@ -38,3 +39,10 @@ def subscription(node, key: str, callback, **kwargs):
     topic = outputs.TOPICS[key]
     return node.create_subscription(message_class(topic.type_name), topic.name, callback, rclpy_qos(topic.qos),
                                     **kwargs)
+
+
+def service(node, key: str, callback, **kwargs):
+    """``node.create_service`` for the suite's service ``key`` (:data:`grstab.outputs.SERVICES`: its
+    name, ``~/...`` under the node's name, and type)."""
+    entry = outputs.SERVICES[key]
+    return node.create_service(message_class(entry.type_name), entry.name, callback, **kwargs)

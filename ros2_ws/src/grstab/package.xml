@@ -10,7 +10,8 @@
   <!-- Every import of grstab/ by its rosdep key (tests/test_package_deps.py checks both ways; the keys
        were looked up in ros/rosdistro, tests/rosdep_keys.txt). grstab.ros (the nodes' helpers) and
        grstab.bag.schemas use rclpy, rcl_interfaces and ament_index_python; the message packages are
-       those of the topic table (grstab.outputs.TOPICS), whose types grstab.ros.topics imports by name. -->
+       those of the topic and service tables (grstab.outputs.TOPICS, SERVICES), whose types grstab.ros.topics
+       imports by name. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
@@ -18,6 +19,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
