@@ -4,7 +4,6 @@ project(gr_stability_msgs)
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
-find_package(builtin_interfaces REQUIRED)
 find_package(diagnostic_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
@@ -14,7 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/StabilityMargin.msg"
   "msg/BladeHealth.msg"
   "srv/CheckMargin.srv"
-  DEPENDENCIES std_msgs builtin_interfaces diagnostic_msgs
+  DEPENDENCIES std_msgs diagnostic_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

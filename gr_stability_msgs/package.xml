@@ -10,8 +10,8 @@
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
+  <!-- the packages the fields' types name (std_msgs/Header; builtin_interfaces comes with it) -->
   <depend>std_msgs</depend>
-  <depend>builtin_interfaces</depend>
   <depend>diagnostic_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
