@@ -215,19 +215,25 @@ def test_a_launch_file_without_its_dependencies_is_found(workspace, tmp_path):
                                                                          "launch_xml"}
 
 
+APT_INSTALL_HEADING = re.compile(r"^#+ On an apt-installed ROS 2 Jazzy$", re.M)
+
+
 def pip_step() -> dict[str, str]:
-    """The README's pip step of the apt install: requirement -> pinned version."""
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = readme.split("### On an apt-installed ROS 2 Jazzy", 1)[1].replace("\\\n", " ")
+    """The pip step of the apt install (README.md's section, or a docs page's if it moved there):
+    requirement -> pinned version."""
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    text = next(page.read_text(encoding="utf-8") for page in pages
+                if APT_INSTALL_HEADING.search(page.read_text(encoding="utf-8")))
+    section = text[APT_INSTALL_HEADING.search(text).end():].replace("\\\n", " ")
     line = next(line for line in section.splitlines() if line.startswith("pip install"))
     return dict(re.findall(r'"([A-Za-z0-9_.-]+)==([^"]+)"', line))
 
 
-def test_the_readme_pip_step_installs_what_has_no_key_at_the_locked_versions(workspace):
+def test_the_apt_install_pip_step_installs_what_has_no_key_at_the_locked_versions(workspace):
     lock = dict(re.findall(r"^([A-Za-z0-9_.-]+)==(\S+)", (ROOT / "requirements.lock").read_text(), re.M))
     lock = {name.lower(): version for name, version in lock.items()}
     needed = {key[4:] for directory in workspace.values() for key in used(directory)
               if key.startswith("pip:")}
     step = pip_step()
-    assert needed <= set(step), f"the README's pip step lacks {sorted(needed - set(step))}"
+    assert needed <= set(step), f"the apt install's pip step lacks {sorted(needed - set(step))}"
     assert {name: version for name, version in step.items() if lock.get(name.lower()) != version} == {}
