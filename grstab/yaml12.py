@@ -17,8 +17,10 @@ the scalar stays a string, so a field that wants a number names it instead of gu
 integer with a leading zero (``010``: 10 in YAML 1.2, octal 8 in rcl, which parses integers with
 ``strtoll(..., 0)``) and ``0o17`` (YAML 1.2 octal; a string to rcl). Strings also stay: quoted
 scalars (``'4e4'``), ``1e``, ``e4``, ``1_000``, ``1:30``, ``1.2.3``, and ``inf``/``nan`` without
-the dot (strtod reads those; YAML 1.2 does not). Booleans, null and the rest are PyYAML's safe
-schema as before. libyaml parses when the PyYAML wheel has it (the same documents, ~10x faster).
+the dot (strtod reads those; YAML 1.2 does not). Beyond the normal doubles (``1e400``, ``5e-324``)
+strtod reports a range error and rcl keeps the text; here they are inf and the subnormal (a rotor
+refuses inf). Booleans, null and the rest are PyYAML's safe schema as before (rcl also reads ``y``
+and ``n`` as booleans). libyaml parses when the PyYAML wheel has it (the same documents, ~10x faster).
 
 :func:`dump` writes with PyYAML's safe representer; a string that YAML 1.1, YAML 1.2 or rcl would
 read as something else is quoted, so what the suite writes (bag metadata, the installed params
