@@ -9,7 +9,8 @@ arguments given. grstab.launch.xml includes the Python file (the same graph by c
 every executable exists; every parameter named is declared by that node with a compatible type;
 every installed params file parses and loads with --params-file into the real node; a copy of
 the installed monitor.yaml given as params_file is what the monitor runs on (its header says
-so); and no launch example in the README or docs/launch.md can wait forever for subscribers."""
+so); and no launch example in the README, docs/launch.md or docs/install.md can wait forever for
+subscribers."""
 import importlib.util
 import os
 import pathlib
@@ -437,10 +438,11 @@ def test_a_copy_of_the_installed_monitor_yaml_is_what_the_monitor_runs_on(launch
 # --- the launch examples in the docs --------------------------------------------------------
 
 def launch_examples() -> list[tuple[str, dict]]:
-    """Every `ros2 launch gr_monitor grstab.launch.*` command of README.md and docs/launch.md:
+    """Every `ros2 launch gr_monitor grstab.launch.*` command of README.md, docs/launch.md and
+    docs/install.md (the apt install's):
     (where, its name:=value arguments; a value may hold a shell ``$(...)``)."""
     found = []
-    for doc in ("README.md", "docs/launch.md"):
+    for doc in ("README.md", "docs/launch.md", "docs/install.md"):
         text = (ROOT / doc).read_text().replace("\\\n", " ")
         for number, line in enumerate(text.splitlines(), 1):  # numbers of the joined lines
             for command in re.findall(r"ros2 launch gr_monitor grstab\.launch\.(?:py|xml)([^#`]*)", line):

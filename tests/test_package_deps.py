@@ -6,8 +6,8 @@ import by name), what its launch files start and find (``Node(package=...)``,
 ``FindPackageShare``, ``<node pkg=...>``, ``$(find-pkg-share ...)``, the launch front-ends), and
 for the message package the packages its field types name. Every such import maps to a key by the
 explicit tables below; every key must be in ``tests/rosdep_keys.txt``, the list checked in the
-ros/rosdistro rosdep database (no network here). What has no key is installed by the README's pip
-step, pinned to requirements.lock.
+ros/rosdistro rosdep database (no network here). What has no key is installed by the apt install's
+pip step (docs/install.md), pinned to requirements.lock.
 """
 import ast
 import os
@@ -32,7 +32,7 @@ IMPORT_KEYS = {  # import name -> rosdep key, where the two differ (a ROS packag
     "yaml": "python3-yaml",
     "mcap_ros2": "mcap-ros2-support",
 }
-PIP_ONLY = {  # import name -> the PyPI requirement that installs it: no rosdep key (README's pip step)
+PIP_ONLY = {  # import name -> the PyPI requirement that installs it: no rosdep key (the apt install's pip step)
     "mcap": "mcap",
     "lz4": "mcap",  # mcap's own requirements
     "zstandard": "mcap",

@@ -221,7 +221,6 @@ BLOCKS: dict[str, dict[str, callable]] = {
                            "params-recorder": lambda: markdown(recorder_parameters()),
                            "params-player": lambda: markdown(player_parameters()),
                            "topics-monitor": monitor_topics, "services-monitor": monitor_services},
-    "README.md": {"topics-sim": sim_topics, "topics-monitor": monitor_topics},
 }
 """Document (relative to the repository) -> block name -> generator of the block's text."""
 
