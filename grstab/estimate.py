@@ -72,7 +72,8 @@ are not identified from (7 time constants: the start-up transient down to 1e-3).
 
 A varying speed adds ``(J + a S) Omega'`` to each blade equation (:mod:`grstab.model`); its
 prefiltered form is ``F Omega' = s F Omega``, the measured speed through the derivative filter
-(:class:`SpeedRate` gives the unfiltered rate for measured channels and the LCE).
+(:class:`SpeedRate` gives the unfiltered rate for measured channels and the LCE; a speed measured
+once per revolution is smoothed first, :class:`SpeedForRate`).
 
 Limits: saturated dampers are nonlinear in ``phi'`` (the prefilter does not commute with them):
 without a measured lag rate they are not identified. A varying speed changes ``K_eff`` with
@@ -104,6 +105,8 @@ DIFFERENTIATOR_HZ = 20.0  # LCE lag-rate estimate: bandwidth of the differentiat
 NOISE_BAND_HZ = 80.0  # channel noise densities from the variance above this (far above the rotor's motion)
 FUSION_GATE = 10.0  # a derivative channel whose disagreement with the angle exceeds its predicted variance this much is not fused
 VARIANCE_FACTOR_POINTS = 20000  # frequency grid of the prefilter's variance factor (0.014 rad/s steps at 1 kHz)
+STEPPED_SPEED_HZ = 0.2  # a speed held between updates (once per rev) is low-passed here before its rate is taken
+STEPPED_FRACTION = 0.1  # a speed that changes in fewer than this share of the samples is held between updates
 FUSION_MEMORY_S = 10.0  # time constant of the fusion's noise and agreement statistics, s (one identification window)
 
 
@@ -149,6 +152,45 @@ class _StreamingFilter:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         y, self._zi = signal.sosfilt(self.sos, x, axis=0, zi=self._zi)
         return y
+
+
+class SpeedForRate:
+    """The measured speed as its rate is taken of (rad/s), sample by sample: as measured where it
+    changes from sample to sample (an encoder, a simulator's truth); low-passed at
+    :data:`STEPPED_SPEED_HZ` (2nd-order Butterworth) where it is held between updates (a
+    once-per-rev pulse: it changes in fewer than :data:`STEPPED_FRACTION` of the samples, over the
+    last two seconds of samples). A held speed's steps hold the pulse timing's jitter more than any
+    speed change: 2e-5 s of jitter at 5 Hz, differentiated, made an 8 s window of the ``minimal``
+    sensors read dK from -16 % to +20 % on a rotor at a constant speed. The low-pass delays it by
+    about 1.1 s: such a speed follows run-ups, not a governor's hunting (docs/model.md). ``fs``:
+    the sample rate (Hz). Kept between calls; :meth:`reset` after a gap (the low-pass then starts
+    again in the steady state of the next speed)."""
+
+    def __init__(self, fs: float):
+        self._smooth = _StreamingFilter(signal.butter(2, STEPPED_SPEED_HZ, fs=fs, output="sos"), 1)
+        self._memory_samples = 2.0 * fs
+        self._changes = self._steps = 0.0
+        self.stepped = False  # the speed is held between updates
+        self.reset()
+
+    def reset(self) -> None:
+        self._last = math.nan
+        self._restart = True
+
+    def __call__(self, omega) -> np.ndarray:
+        """``omega`` (m,) rad/s as measured -> (m,) rad/s to take the rate of."""
+        omega = np.asarray(omega, dtype=float)
+        steps = np.diff(np.r_[self._last, omega])
+        known = np.isfinite(steps)
+        keep = math.exp(-omega.size / self._memory_samples)
+        self._changes = keep * self._changes + np.count_nonzero(steps[known])
+        self._steps = keep * self._steps + np.count_nonzero(known)
+        self._last = float(omega[-1]) if omega.size else self._last
+        stepped = 0.0 < self._changes < STEPPED_FRACTION * self._steps
+        if stepped and (self._restart or not self.stepped) and omega.size:
+            self._smooth.start_steady(omega[:1])
+        self.stepped, self._restart = stepped, self._restart and not omega.size
+        return self._smooth(omega[:, None])[:, 0] if stepped else omega
 
 
 class SpeedRate:
@@ -446,6 +488,7 @@ class ChannelReconstruction:
         # first speed: from rest, the step to the running speed would ring through the settling)
         self._speed = _StreamingFilter(self.design.sections(1), 1)
         self._speed_rate = SpeedRate()
+        self._speed_for_rate = SpeedForRate(fs)
         wd = 2 * math.pi * DIFFERENTIATOR_HZ
         self._rate = _StreamingFilter(_bilinear_sos([0.0], np.roots([1.0, math.sqrt(2) * wd, wd * wd]), wd * wd, fs), n)
         self.fusion = LagAngleFusion(omega_f, zeta_f, fs, n, int(math.ceil(self.design.settle_s * fs)))
@@ -462,6 +505,7 @@ class ChannelReconstruction:
         for f in (*self._lag, self._hub, self._rate, self._speed):
             f.reset()
         self._speed_rate.reset()
+        self._speed_for_rate.reset()
         self._speed_started = False
         self.fusion.reset()
         self._hub_noise.reset()
@@ -501,13 +545,14 @@ class ChannelReconstruction:
         if restart:
             self.reset()
         self.mode, self.presence = mode, presence.copy()
-        chunk = chunk.with_speed(omega_rate=self._speed_rate(chunk.stamps, chunk.omega))
+        speed = self._speed_for_rate(chunk.omega)
+        chunk = chunk.with_speed(omega_rate=self._speed_rate(chunk.stamps, speed))
         states = self._states(chunk, presence)
         if mode == "measured":
             return Reconstructed(chunk, states, restart)
         if mode == "none":
             return Reconstructed(None, states, restart)
-        return Reconstructed(self._prefiltered(chunk), states, restart)
+        return Reconstructed(self._prefiltered(chunk, speed), states, restart)
 
     def _states(self, chunk, presence):
         """The chunk with an absent lag rate estimated from the lag angle (LCE states)."""
@@ -518,8 +563,9 @@ class ChannelReconstruction:
         qd[:, 2:] = self._rate(chunk.q[:, 2:])
         return dataclasses.replace(chunk, qd=qd)
 
-    def _prefiltered(self, chunk):
-        """Prefiltered, decimated samples for the identifier (settling samples left out)."""
+    def _prefiltered(self, chunk, speed):
+        """Prefiltered, decimated samples for the identifier (settling samples left out); ``speed``
+        (m,) rad/s the speed to take the rate of (:class:`SpeedForRate`)."""
         m = len(chunk)
         named = dict(zip(CHANNEL_NAMES, self.presence))
         measured = {name: values[:, 2:] for name, values in (("lag_rate", chunk.qd), ("lag_acceleration", chunk.qdd))
@@ -533,9 +579,9 @@ class ChannelReconstruction:
         frame = self._hub(np.column_stack([x * c + y * s, -x * s + y * c]))  # [a_r, a_t] of blade 1, filtered
         hub = np.column_stack([frame[:, 0] * c - frame[:, 1] * s, frame[:, 0] * s + frame[:, 1] * c])
         if not self._speed_started:
-            self._speed.start_steady(chunk.omega[:1])
+            self._speed.start_steady(speed[:1])
             self._speed_started = True
-        speed_rate = self._speed(chunk.omega[:, None])[:, 0]
+        speed_rate = self._speed(speed[:, None])[:, 0]
         index = self._phase + np.arange(m)
         settle = int(math.ceil(self.design.settle_s * self.design.fs))
         keep = (index % self.design.decimation == 0) & (self._since_reset + np.arange(m) >= settle)

@@ -8,6 +8,7 @@ import warnings
 
 import cvxpy as cp
 import numpy as np
+import scipy.linalg
 import pytest
 import scipy.optimize
 
@@ -96,7 +97,10 @@ def test_upper_bound_agrees_with_the_lmi_oracle(blocks, seed):
 def test_returned_scalings_certify_beta(blocks, seed):
     m = random_matrix(seed, sum(blocks))
     result = mu_upper_bound(m, blocks)
-    assert certify_scalings(m, blocks, result.d, result.g) == pytest.approx(result.beta, rel=1e-8)
+    # reproduced to the round-off of an eigensolve with cond(D) (mu_upper_bound's docstring): this
+    # case's D has cond 4e6, and the certificate moved by 1.3e-8 between two CPUs' LAPACK builds
+    round_off = 1e-14 * np.linalg.cond(scipy.linalg.block_diag(*result.d))
+    assert certify_scalings(m, blocks, result.d, result.g) == pytest.approx(result.beta, rel=max(1e-8, round_off))
     for d, g, size in zip(result.d, result.g, blocks):
         assert d.shape == g.shape == (size, size)
         np.testing.assert_allclose(d, d.conj().T, atol=1e-12)

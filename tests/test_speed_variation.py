@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from grstab import diagnostics
-from grstab.estimate import SpeedRate
+from grstab.estimate import SpeedForRate, SpeedRate
 from grstab.identify import SlidingWindowIdentifier
 from grstab.pipeline import MonitorConfig, MonitorPipeline, SampleBatch
 from grstab.presets import sanches2013
@@ -115,3 +115,23 @@ def test_without_the_speed_rate_the_same_data_would_read_a_lost_stiffness():
     without.update(*args)
     assert np.abs(with_rate.estimate().stiffness_deviation).max() < 0.01
     assert without.estimate().stiffness_deviation.max() < -0.5
+
+
+def test_a_speed_held_between_pulses_is_smoothed_before_its_rate_is_taken():
+    """A once-per-rev speed (held for 200 samples, its steps the pulse timing's jitter) gives a
+    rate near zero at a constant speed, and follows a run-up's rate once the low-pass settles; a
+    speed that changes every sample is passed as measured."""
+    rng = np.random.default_rng(1)
+    fs, n = 1000.0, 20000
+    t = np.arange(n) / fs
+    held = np.repeat(31.4 + 0.004 * rng.standard_normal(n // 200), 200)
+    speed = SpeedForRate(fs)
+    rate = SpeedRate()(t, np.concatenate([speed(part) for part in np.split(held, 40)]))
+    assert speed.stepped and np.abs(rate[5000:]).max() < 0.01  # rad/s^2; the raw steps' rate is ~4
+    ramp = np.repeat(20.0 + 1.5 * t[::200], 200)  # a run-up at 1.5 rad/s^2, held once per rev
+    speed = SpeedForRate(fs)
+    np.testing.assert_allclose(SpeedRate()(t, speed(ramp))[8000:], 1.5, atol=0.05)
+    smooth = 31.4 * (1.0 + 0.01 * np.sin(2.0 * np.pi * 0.3 * t))
+    speed = SpeedForRate(fs)
+    np.testing.assert_array_equal(speed(smooth), smooth)
+    assert not speed.stepped
