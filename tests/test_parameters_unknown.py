@@ -174,8 +174,9 @@ def test_the_monitor_publishes_its_configuration_and_a_param_dump_starts_the_sam
         assert list(first["parameters"]) == [spec.name for spec in MONITOR_PARAMETERS] + ["use_sim_time"]
         assert first["parameters"]["preset"] == "hammond1974" and first["parameters"]["margin_period_s"] == 4.0
         assert first["non_default"] == ["preset", "hardware_id", "margin_period_s"]
-        assert ('parameters not at their defaults: preset="hammond1974", hardware_id="rig5", margin_period_s=4.0'
-                in logs[0].read_text())
+        # the line is logged once the node runs, which can come after the latched topic reached us
+        line = 'parameters not at their defaults: preset="hammond1974", hardware_id="rig5", margin_period_s=4.0'
+        assert wait_until(lambda: line in logs[0].read_text(), 20.0), logs[0].read_text()
 
         # republished after each accepted change, not after a rejected one
         name = fqn.lstrip("/")
