@@ -106,7 +106,6 @@ NOISE_BAND_HZ = 80.0  # channel noise densities from the variance above this (fa
 FUSION_GATE = 10.0  # a derivative channel whose disagreement with the angle exceeds its predicted variance this much is not fused
 VARIANCE_FACTOR_POINTS = 20000  # frequency grid of the prefilter's variance factor (0.014 rad/s steps at 1 kHz)
 STEPPED_SPEED_HZ = 0.2  # a speed held between updates (once per rev) is low-passed here before its rate is taken
-STEPPED_FRACTION = 0.1  # a speed that changes in fewer than this share of the samples is held between updates
 FUSION_MEMORY_S = 10.0  # time constant of the fusion's noise and agreement statistics, s (one identification window)
 
 
@@ -158,38 +157,44 @@ class SpeedForRate:
     """The measured speed as its rate is taken of (rad/s), sample by sample: as measured where it
     changes from sample to sample (an encoder, a simulator's truth); low-passed at
     :data:`STEPPED_SPEED_HZ` (2nd-order Butterworth) where it is held between updates (a
-    once-per-rev pulse: it changes in fewer than :data:`STEPPED_FRACTION` of the samples, over the
-    last two seconds of samples). A held speed's steps hold the pulse timing's jitter more than any
-    speed change: 2e-5 s of jitter at 5 Hz, differentiated, made an 8 s window of the ``minimal``
-    sensors read dK from -16 % to +20 % on a rotor at a constant speed. The low-pass delays it by
-    about 1.1 s: such a speed follows run-ups, not a governor's hunting (docs/model.md). ``fs``:
-    the sample rate (Hz). Kept between calls; :meth:`reset` after a gap (the low-pass then starts
-    again in the steady state of the next speed)."""
+    once-per-rev pulse: over the last two seconds of samples it changed, but never at two
+    consecutive samples). A held speed's steps hold the pulse timing's jitter more than any speed
+    change: 2e-5 s of jitter at 5 Hz, differentiated, made an 8 s window of the ``minimal`` sensors
+    read dK from -16 % to +20 % on a rotor at a constant speed. The low-pass delays it by about
+    1.1 s: such a speed follows run-ups, not a governor's hunting (docs/model.md). A constant speed
+    that starts to change (a run-up) is not held: it changes at consecutive samples at once.
+    ``fs``: the sample rate (Hz). Kept between calls; :meth:`reset` after a gap (the low-pass then
+    starts again in the steady state of the next speed)."""
 
     def __init__(self, fs: float):
         self._smooth = _StreamingFilter(signal.butter(2, STEPPED_SPEED_HZ, fs=fs, output="sos"), 1)
         self._memory_samples = 2.0 * fs
-        self._changes = self._steps = 0.0
+        self._since_change = self._since_consecutive = math.inf  # samples since the last (consecutive) change
         self.stepped = False  # the speed is held between updates
         self.reset()
 
     def reset(self) -> None:
-        self._last = math.nan
+        self._last = np.full(2, math.nan)
         self._restart = True
 
     def __call__(self, omega) -> np.ndarray:
         """``omega`` (m,) rad/s as measured -> (m,) rad/s to take the rate of."""
         omega = np.asarray(omega, dtype=float)
-        steps = np.diff(np.r_[self._last, omega])
-        known = np.isfinite(steps)
-        keep = math.exp(-omega.size / self._memory_samples)
-        self._changes = keep * self._changes + np.count_nonzero(steps[known])
-        self._steps = keep * self._steps + np.count_nonzero(known)
-        self._last = float(omega[-1]) if omega.size else self._last
-        stepped = 0.0 < self._changes < STEPPED_FRACTION * self._steps
-        if stepped and (self._restart or not self.stepped) and omega.size:
+        if omega.size == 0:
+            return omega
+        history = np.concatenate([self._last, omega])
+        changed = np.diff(history) != 0.0  # NaN before the first samples: not a change
+        changed &= np.isfinite(history[:-1])
+        consecutive = changed[1:] & changed[:-1]
+        m = omega.size
+        self._since_change = m - 1 - np.flatnonzero(changed[1:])[-1] if changed[1:].any() else self._since_change + m
+        self._since_consecutive = (m - 1 - np.flatnonzero(consecutive)[-1] if consecutive.any()
+                                   else self._since_consecutive + m)
+        self._last = history[-2:]
+        stepped = self._since_change < self._memory_samples <= self._since_consecutive
+        if stepped and (self._restart or not self.stepped):
             self._smooth.start_steady(omega[:1])
-        self.stepped, self._restart = stepped, self._restart and not omega.size
+        self.stepped, self._restart = stepped, False
         return self._smooth(omega[:, None])[:, 0] if stepped else omega
 
 

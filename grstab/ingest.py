@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .estimate import checkable_values
+from .estimate import SpeedForRate, SpeedRate, checkable_values
 from .identify import BladeEquations
 from .model import Rotor
 
@@ -100,12 +100,16 @@ class ResidualOutlierTest:
     """
 
     def __init__(self, rotor: Rotor, factor: float = 50.0, history: int = 1000, min_history: int = 50,
-                 accept_after: int = 200):
+                 accept_after: int = 200, sample_rate_hz: float = 1000.0):
         self.equations = BladeEquations.of(rotor)
         self.factor = float(factor)
         self.history = int(history)
         self.min_history = int(min_history)
         self.accept_after = int(accept_after)
+        # the residual holds the speed change's moment: its rate as the reconstruction takes it (a
+        # run-up's start steps the residual by (J + a S) Omega', hundreds of N m, not an outlier)
+        self._speed = SpeedForRate(sample_rate_hz)
+        self._speed_rate = SpeedRate()
         self.reset()
 
     def reset(self) -> None:
@@ -113,19 +117,31 @@ class ResidualOutlierTest:
         self._recent = np.zeros((0, self.equations.rotor.n_blades))
         self._run = 0
 
-    def outliers(self, psi, omega, q, qd, qdd) -> np.ndarray:
+    def restart(self) -> None:
+        """A time reset: the recent signal and the speed's history are forgotten."""
+        self.reset()
+        self._speed.reset()
+        self._speed_rate.reset()
+
+    def outliers(self, psi, omega, q, qd, qdd, stamps=None) -> np.ndarray:
         """Mask (m,) of the outliers among m consecutive samples (arrays as in
-        :meth:`grstab.identify.BladeEquations.regression`); the others join the history. Judged
-        in runs of ``CHUNK`` samples, each against the history before it."""
+        :meth:`grstab.identify.BladeEquations.regression`; ``stamps`` (m,) s, for the speed's rate,
+        None: a constant speed); the others join the history. Judged in runs of ``CHUNK`` samples,
+        each against the history before it."""
         q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
         judged = ~(np.isnan(q[:, 2:]).all(axis=1) | np.isnan(qd[:, 2:]).all(axis=1) | np.isnan(qdd[:, 2:]).all(axis=1)
                    | np.isnan(qdd[:, :2]).all(axis=1))
         out = np.zeros(len(judged), dtype=bool)
         if not judged.all():
-            out[judged] = self.outliers(psi[judged], omega[judged], q[judged], qd[judged], qdd[judged]) \
-                if judged.any() else out[judged]
+            out[judged] = self.outliers(psi[judged], omega[judged], q[judged], qd[judged], qdd[judged],
+                                        None if stamps is None else stamps[judged]) if judged.any() else out[judged]
             return out
-        _, y = self.equations.regression(psi, omega, q, qd, qdd)
+        omega_rate = 0.0
+        if stamps is not None and len(stamps):
+            with np.errstate(divide="ignore", invalid="ignore"):  # repeated stamps: judged at a constant speed
+                omega_rate = self._speed_rate(stamps, self._speed(omega))
+            omega_rate = np.where(np.isfinite(omega_rate), omega_rate, 0.0)
+        _, y = self.equations.regression(psi, omega, q, qd, qdd, omega_rate)
         size = np.abs(y)
         for lo in range(0, size.shape[0], CHUNK):
             part = size[lo:lo + CHUNK]
@@ -204,7 +220,8 @@ class SampleValidator:
     def __init__(self, rotor: Rotor, config):
         self.rotor = rotor
         self.config = config
-        self.outliers = ResidualOutlierTest(rotor, accept_after=config.reset_after_samples)
+        self.outliers = ResidualOutlierTest(rotor, accept_after=config.reset_after_samples,
+                                            sample_rate_hz=config.sample_rate_hz)
         self._back_run = 0
         self._back_last = -math.inf
         self._held: SampleBatch | None = None  # a sample whose stamp jumped ahead, waiting for the next one
@@ -215,7 +232,7 @@ class SampleValidator:
 
     def reset_stream(self) -> None:
         """Forget the recent signal (a time reset): the outlier test starts over."""
-        self.outliers.reset()
+        self.outliers.restart()
 
     @property
     def held(self) -> int:
@@ -252,7 +269,7 @@ class SampleValidator:
         candidates = np.flatnonzero(valid)
         if candidates.size:
             outlier = self.outliers.outliers(batch.azimuth[candidates], batch.omega[candidates], batch.q[candidates],
-                                             batch.qd[candidates], batch.qdd[candidates])
+                                             batch.qd[candidates], batch.qdd[candidates], batch.stamps[candidates])
             if outlier.any():
                 faults.append(("outlier", int(outlier.sum()), float(seen[candidates[np.flatnonzero(outlier)[-1]]])))
                 candidates = candidates[~outlier]

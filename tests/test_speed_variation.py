@@ -135,3 +135,9 @@ def test_a_speed_held_between_pulses_is_smoothed_before_its_rate_is_taken():
     speed = SpeedForRate(fs)
     np.testing.assert_array_equal(speed(smooth), smooth)
     assert not speed.stepped
+    # a constant speed that starts a run-up is not held: a lagging low-pass there would put a step
+    # of hundreds of rad/s^2 into the rate when it lets go
+    runup = np.where(t < 5.0, 22.0, 22.0 + 0.63 * (t - 5.0))
+    speed = SpeedForRate(fs)
+    passed = np.concatenate([speed(part) for part in np.split(runup, 200)])
+    np.testing.assert_array_equal(passed, runup)
