@@ -220,13 +220,12 @@ class SpeedRate:
         kept = len(self._t)
         self._t, self._w = t[-2:], w[-2:]
         rate = np.zeros(len(t))
-        if len(t) >= 2:
-            rate[1:] = np.diff(w) / np.diff(t)
-        if len(t) >= 3:
-            t0, t1, t2 = t[:-2], t[1:-1], t[2:]
-            w0, w1, w2 = w[:-2], w[1:-1], w[2:]
-            rate[2:] = (w0 * (t2 - t1) / ((t0 - t1) * (t0 - t2)) + w1 * (t2 - t0) / ((t1 - t0) * (t1 - t2))
-                        + w2 * (2.0 * t2 - t0 - t1) / ((t2 - t0) * (t2 - t1)))
+        if len(t) >= 2:  # in differences: a speed that does not change has a rate of exactly 0
+            slope = np.diff(w) / np.diff(t)
+            rate[1:] = slope
+            if len(t) >= 3:
+                h1, h2 = np.diff(t)[:-1], np.diff(t)[1:]
+                rate[2:] = slope[1:] + h2 / (h1 + h2) * (slope[1:] - slope[:-1])
         return rate[kept:]
 
 

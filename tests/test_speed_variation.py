@@ -72,6 +72,9 @@ def test_speed_rate_is_exact_on_a_parabola_across_chunks_and_uneven_stamps():
     assert got[0] == 0.0 and got[1] == pytest.approx((omega[1] - omega[0]) / (t[1] - t[0]))
     rate.reset()
     assert rate(t[:1], omega[:1])[0] == 0.0
+    # a constant speed's rate is exactly 0, not round-off: the outlier test compares residuals
+    # with their recent median, which is round-off itself on noise-free data
+    assert not SpeedRate()(t, np.full(t.size, 10 * math.pi)).any()
 
 
 def hunting_stream(seconds, seed=2, variation=HUNTING):
