@@ -412,8 +412,6 @@ class MonitorPipeline:
         self._margin_future = None
         self._margin_meta = None
         self._generation = 0  # bumped by a time reset: checks started before it are discarded
-        self.running_speed = math.nan  # rad/s, the speed the margins are computed at (_update_running_speed)
-        self._running_speed_stamp = math.nan
         self._clear_stream()
 
     # -- state ------------------------------------------------------------------------------
@@ -431,6 +429,8 @@ class MonitorPipeline:
             if cfg.id_rate_window_s > cfg.id_window_s else None
         self._rate_hint, self._rate_hint_block = None, -1
         self.trajectory, self._trajectory_block = None, -1
+        self.running_speed = math.nan  # rad/s, the speed the margins are computed at (_update_running_speed)
+        self._running_speed_stamp = math.nan
         self.blade_hold = diagnostics.BladeWarnHold(self.rotor.n_blades)
         self.detector = ChangeDetector(threshold=cfg.change_threshold, prior_std=cfg.id_prior_std)
         self.growth = GrowthMonitor(min_rate=cfg.thresholds.lce_error)

@@ -144,3 +144,19 @@ def test_a_speed_held_between_pulses_is_smoothed_before_its_rate_is_taken():
     speed = SpeedForRate(fs)
     passed = np.concatenate([speed(part) for part in np.split(runup, 200)])
     np.testing.assert_array_equal(passed, runup)
+
+
+def test_the_running_speed_follows_the_stream_after_a_time_reset():
+    """The running speed (the margins' speed) is the stream's: after the stamps jump back for good
+    (a time reset) it starts again from the new samples, instead of waiting for their stamps to
+    pass the old ones."""
+    from grstab.pipeline import EventReport
+    pipe = MonitorPipeline(ROTOR, MonitorConfig(margin_period_s=0.0, reset_after_samples=50))
+    first = hunting_stream(3.0, variation=SpeedVariation())
+    pipe.ingest(first)
+    assert pipe.running_speed == pytest.approx(ROTOR.omega_nominal)
+    slower = hunting_stream(3.0, variation=SpeedVariation())
+    slower = SampleBatch(slower.stamps, slower.azimuth, 0.9 * slower.omega, slower.q, slower.qd, slower.qdd)
+    reports = pipe.ingest(slower)  # stamps from 0 again: a time reset after 50 samples
+    assert any(isinstance(r, EventReport) and r.kind == "time_reset" for r in reports)
+    assert pipe.running_speed == pytest.approx(0.9 * ROTOR.omega_nominal, rel=1e-3)
