@@ -248,6 +248,10 @@ def merged_runs(runs: list, args) -> dict:
         if out is None:
             out = dict(saved)
             continue
+        for setting in ("sensors", "speed"):
+            if saved.get(setting) != out.get(setting):
+                raise SystemExit(f"--from-json: the runs differ in {setting} ({out.get(setting)} against "
+                                 f"{saved.get(setting)}): summarise runs of one setting together")
         kinds = {r["kind"] for r in saved["results"]}
         out["results"] = [r for r in out["results"] if r["kind"] not in kinds] + saved["results"]
         out["wall_s"] = out["wall_s"] + saved["wall_s"]
@@ -366,6 +370,12 @@ def speed_text(hunting: float, hunting_hz: float, random: float) -> str:
         return ""
     return (f"; the rotor speed varying ({' and '.join(parts)}, [model.md](model.md); the true onsets are the "
             "constant-speed Floquet onsets at the nominal speed, the variation's mean)")
+
+
+def speed_flags(speed_args: dict) -> list[str]:
+    """The command-line flags of a run's speed variation (those not at their defaults)."""
+    return [f"--{name.replace('_', '-')}={value:g}" for name, value in speed_args.items()
+            if value != Scenario.__dataclass_fields__[name].default]
 
 
 def setting_text(sensors: str, speed: str = "") -> str:
@@ -604,7 +614,11 @@ def main(argv=None) -> int:
         sensors = saved.get("sensors", "ideal")
         flags = ["--family", saved["family"], "--nominal-minutes", f"{saved['nominal_minutes']:g}"]
         flags += ["--sensors", sensors] if sensors != "ideal" else []
-        text = summarise(saved["results"], saved["left_out"], flags, saved["wall_s"], sensors)
+        speed_args = saved.get("speed", {})
+        flags += speed_flags(speed_args)
+        speed = speed_text(speed_args.get("speed_hunting", 0.0), speed_args.get("speed_hunting_hz", 0.3),
+                           speed_args.get("speed_random", 0.0))
+        text = summarise(saved["results"], saved["left_out"], flags, saved["wall_s"], sensors, speed)
         pathlib.Path(args.output).write_text(text)
         print(text)
         return 0
@@ -634,8 +648,7 @@ def main(argv=None) -> int:
     flags += ["--only", *args.only] if args.only else []
     flags += ["--rates", *map(str, args.rates)] if args.rates else []
     flags += ["--nominal-seeds", *map(str, args.nominal_seeds)] if tuple(args.nominal_seeds) != SEEDS else []
-    flags += [f"--{name.replace('_', '-')}={value:g}" for name, value in speed_args.items()
-              if value != Scenario.__dataclass_fields__[name].default]
+    flags += speed_flags(speed_args)
     wall_s = time.perf_counter() - start
     out = ROOT / "out" / "bench"
     out.mkdir(parents=True, exist_ok=True)
