@@ -391,6 +391,7 @@ class AgedDynamics:
         per_rate = harmonics(coupling(rotor, psi3, 0.0, 1.0)) - at0
         powers = np.stack([at0, 0.5 * (plus - minus), 0.5 * (plus + minus) - at0, per_rate])  # (1, omega, omega^2, omega')
         self._coupling = powers.reshape(12 * n, 2 * n)
+        self._coupling_constant_speed = self._coupling[:9 * n]  # without the omega' rows
         self._speed_change = speed_change_moment(rotor, 1.0)  # per unit omega_rate, N m
         # Aging: -[dK, dC] @ (self._aging @ state), from the change of [K | G] per unit K_k and C_k
         # times the nominal values (zero for saturated dampers, scaled in accelerations()).
@@ -413,10 +414,14 @@ class AgedDynamics:
         n = self._n
         s, c = math.sin(psi), math.cos(psi)
         trig = np.array([1.0, s, c])
-        weights = np.concatenate([trig, omega * trig, omega * omega * trig, omega_rate * trig, stiffness_deviation,
-                                  damping_deviation])
-        rhs = -(weights[:12] @ (self._coupling @ state).reshape(12, n) + weights[12:] @ (self._aging @ state))
-        rhs[2:] -= omega_rate * self._speed_change
+        aging = np.concatenate([stiffness_deviation, damping_deviation]) @ (self._aging @ state)
+        if omega_rate == 0.0:  # a constant speed: the rate's rows and forcing cost nothing
+            weights = np.concatenate([trig, omega * trig, omega * omega * trig])
+            rhs = -(weights @ (self._coupling_constant_speed @ state).reshape(9, n) + aging)
+        else:
+            weights = np.concatenate([trig, omega * trig, omega * omega * trig, omega_rate * trig])
+            rhs = -(weights @ (self._coupling @ state).reshape(12, n) + aging)
+            rhs[2:] -= omega_rate * self._speed_change
         if self._saturated.any():
             rhs[2:] -= self._saturated * (1.0 + damping_deviation) * damper_moment(self.rotor, state[n + 2:])
         rhs[:2] += force

@@ -245,8 +245,9 @@ def test_aged_dynamics_equals_model_accelerations(rotor):
         state = RNG.standard_normal(12) * RNG.choice([1e-4, 1e-2, 1.0])
         psi, omega = RNG.uniform(-50, 50), RNG.uniform(0, 2 * rotor.omega_nominal)
         force, dk, dc = RNG.standard_normal(2) * 1e3, RNG.uniform(-1, 1, 4), RNG.uniform(-1, 1, 4)
-        reference = accelerations(rotor.aged(dk, dc), state, psi, omega, force)
-        assert np.allclose(fast.accelerations(state, psi, omega, force, dk, dc), reference,
+        omega_rate = RNG.choice([0.0, RNG.uniform(-5, 5)])  # a constant speed and a changing one
+        reference = accelerations(rotor.aged(dk, dc), state, psi, omega, force, omega_rate)
+        assert np.allclose(fast.accelerations(state, psi, omega, force, dk, dc, omega_rate), reference,
                            rtol=1e-10, atol=1e-12 * np.abs(reference).max())
 
 
