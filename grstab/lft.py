@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import floquet
-from .model import Rotor, first_order, ltp_matrices
+from .model import Airframe, Rotor, coupled_ltp_matrices, coupled_state_matrix, first_order
 
 UNCERTAIN_SETS = ("stiffness", "damping", "both")
 
@@ -45,7 +45,10 @@ UNCERTAIN_SETS = ("stiffness", "damping", "both")
 class UncertainLTP:
     """The rotor's LTP model at speed ``omega`` (rad/s) with uncertain ``blades`` (0-based tuple,
     ``None``: every blade). ``uncertain="both"`` gives ``2 len(blades)`` channels, the stiffnesses
-    first. Channel ``j`` is ``channels[j] = (parameter, blade)``.
+    first. Channel ``j`` is ``channels[j] = (parameter, blade)``. ``airframe``
+    (:class:`grstab.model.Airframe`; None: ``Airframe()``, the rotor alone) puts the rotor on its
+    airframe: the state is then ``[q, z, q', z']`` of length ``2 (N + 2 + M)``
+    (:func:`grstab.model.coupled_ltp_matrices`), the uncertain parameters still the blades'.
     """
 
     rotor: Rotor
@@ -53,12 +56,15 @@ class UncertainLTP:
     uncertain: str = "stiffness"
     blades: tuple[int, ...] | None = None
     reference: Rotor | None = None  # whose values scale the channels; None: ``rotor``'s
+    airframe: Airframe | None = None  # what the hub sits on; None: Airframe() (the rotor model alone)
 
     def __post_init__(self):
         if self.uncertain not in UNCERTAIN_SETS:
             raise ValueError(f"uncertain: {self.uncertain!r} is not one of {UNCERTAIN_SETS}")
         floquet.rotor_period(self.omega)  # validates omega
         object.__setattr__(self, "omega", float(self.omega))
+        if self.airframe is not None and not isinstance(self.airframe, Airframe):
+            raise ValueError(f"airframe: expected a grstab.model.Airframe or None, got {type(self.airframe).__name__}")
         n = self.rotor.n_blades
         blades = tuple(range(n)) if self.blades is None else tuple(int(b) for b in np.atleast_1d(self.blades))
         if not blades or len(set(blades)) != len(blades) or min(blades) < 0 or max(blades) >= n:
@@ -93,9 +99,18 @@ class UncertainLTP:
         return tuple((parameter, k) for parameter in self._parameters() for k in self.blades)
 
     @property
+    def _airframe(self) -> Airframe:
+        return Airframe() if self.airframe is None else self.airframe
+
+    @property
+    def n_coordinates(self) -> int:
+        """Generalised coordinates ``N + 2 + M`` (M airframe modes)."""
+        return self.rotor.n_dof + self._airframe.n_modes
+
+    @property
     def n(self) -> int:
-        """State dimension ``2 (N + 2)``."""
-        return self.rotor.n_states
+        """State dimension ``2 (N + 2 + M)`` (``2 (N + 2)`` for the rotor alone)."""
+        return 2 * self.n_coordinates
 
     @property
     def p(self) -> int:
@@ -108,7 +123,7 @@ class UncertainLTP:
         return floquet.rotor_period(self.omega)
 
     def _output_and_input_selectors(self):
-        rotor, n_dof = self.rotor, self.rotor.n_dof
+        rotor, n_dof = self.rotor, self.n_coordinates
         c = np.zeros((self.p, self.n))
         moment = np.zeros((n_dof, self.p))  # E J: blade moment per unit w
         for j, (parameter, k) in enumerate(self.channels):
@@ -123,10 +138,10 @@ class UncertainLTP:
         Shapes ``psi.shape + (n, n)``, ``+ (n, p)``, ``+ (p, n)``, ``+ (p, p)``.
         """
         psi = np.asarray(psi, dtype=float)
-        mass, damping, stiffness = ltp_matrices(self.rotor, psi, self.omega)
+        mass, damping, stiffness = coupled_ltp_matrices(self.rotor, self._airframe, psi, self.omega)
         a = first_order(mass, damping, stiffness)
         c, moment = self._output_and_input_selectors()
-        n_dof, shape = self.rotor.n_dof, psi.shape
+        n_dof, shape = self.n_coordinates, psi.shape
         b = np.zeros(shape + (self.n, self.p))
         b[..., n_dof:, :] = -np.linalg.solve(mass, np.broadcast_to(moment, shape + moment.shape))
         c = np.broadcast_to(c, shape + c.shape).copy()
@@ -162,6 +177,24 @@ class UncertainLTP:
         return {"lag_stiffness": rotor.lag_stiffness + step["stiffness"] * reference.lag_stiffness,
                 "lag_damping": rotor.lag_damping + step["damping"] * reference.lag_damping,
                 "damper_chi_bar": rotor.damper_chi_bar + step["damping"] * reference.damper_chi_bar}
+
+    def rotor_monodromy(self, delta=None, rtol: float = 1e-10) -> np.ndarray:
+        """The accurate monodromy (shape ``(n, n)``) of the rotor, perturbed by ``delta`` (p,)
+        when given (:meth:`perturbed_rotor`: a physical ``delta``), on its airframe:
+        :func:`grstab.floquet.monodromy` for the rotor alone, else the same Magnus integration
+        (DOP853 when it does not converge) of the coupled state matrix."""
+        rotor = self.rotor if delta is None else self.perturbed_rotor(delta)
+        airframe, omega = self._airframe, self.omega
+        if airframe.is_rigid_gear_only:
+            return floquet.monodromy(rotor, omega, rtol)
+
+        def a_of_t(t):  # one time or an array of them
+            return coupled_state_matrix(rotor, airframe, omega * np.asarray(t), omega)
+
+        try:
+            return floquet.magnus_monodromy(a_of_t, self.period, rtol)
+        except RuntimeError:
+            return floquet.ltp_monodromy(a_of_t, self.period, self.n, rtol)
 
     def is_physical(self, delta) -> bool:
         """Whether ``delta`` (p,) leaves every perturbed property >= 0 (:meth:`perturbed_rotor` builds it)."""

@@ -41,7 +41,7 @@ from . import floquet
 from .floquet import ordered_product
 from .lft import PeriodicLFT, UncertainLTP
 from .lifting import DiscreteLTP, LiftedLFT, closed_loop_product, discretize_ltp, lifted_lft, omega_c_from_theta
-from .model import Rotor
+from .model import Airframe, Rotor
 from .mu import MuUpperBound, minimize_inf_norm, mu_upper_bound, singularity_residual
 
 # Floquet confirmation: |max multiplier at Delta_worst - 1| <= FLOQUET_TOLERANCE (1 - nominal),
@@ -267,13 +267,13 @@ def _accurate_max_multiplier(ltp: UncertainLTP, delta) -> float:
     """Largest multiplier modulus of the original model perturbed by ``delta``: the rotor rebuilt
     with the perturbed parameters, or (a property pushed below zero) the LFT closed loop."""
     if ltp.is_physical(delta):
-        return float(floquet.max_multiplier(floquet.monodromy(ltp.perturbed_rotor(delta), ltp.omega)))
+        return float(floquet.max_multiplier(ltp.rotor_monodromy(delta)))
     return float(floquet.max_multiplier(ltp.monodromy(delta)))
 
 
 def mu_margin(rotor: Rotor, omega: float, uncertain: str = "stiffness", blades=None, n_h: int = 30,
               method: str = "foh", grid_points: int = 64, search_limit: float = 2.0,
-              reference: Rotor | None = None) -> MarginResult:
+              reference: Rotor | None = None, airframe: Airframe | None = None) -> MarginResult:
     """The mu margin of ``rotor`` at speed ``omega`` (rad/s) for relative deviations of the
     ``uncertain`` parameter (``"stiffness"``, ``"damping"`` or ``"both"``) of ``blades``
     (0-based tuple, ``None``: all), each an independent real scalar, around the given (possibly
@@ -283,15 +283,17 @@ def mu_margin(rotor: Rotor, omega: float, uncertain: str = "stiffness", blades=N
     largest ``||delta||_inf`` searched for a destabilising perturbation. ``reference``: a rotor
     whose values are the unit of each deviation (``K_k -> K_k + delta K_k^ref``; the monitor
     passes the design rotor, so the margin of an aged rotor is a fraction of the design values);
-    None: ``rotor``'s own (relative deviations). Raises ValueError for
+    None: ``rotor``'s own (relative deviations). ``airframe`` (:class:`grstab.model.Airframe`;
+    None: the rotor alone): the margin of the rotor on that airframe (the coupled model of
+    :class:`grstab.lft.UncertainLTP`, its Floquet check on the coupled monodromy). Raises ValueError for
     bad arguments or an unstable nominal rotor (the margin is defined around a stable one).
     Deterministic; prints nothing. See :class:`MarginResult` and the module docstring.
     """
     start = time.perf_counter()
     _check_search(grid_points, search_limit)
-    ltp = UncertainLTP(rotor, omega, uncertain, blades, reference)
+    ltp = UncertainLTP(rotor, omega, uncertain, blades, reference, airframe)
     return _margin(ltp, n_h, method, grid_points, search_limit, start,
-                   lambda: float(floquet.max_multiplier(floquet.monodromy(rotor, ltp.omega))),
+                   lambda: float(floquet.max_multiplier(ltp.rotor_monodromy())),
                    lambda delta: _accurate_max_multiplier(ltp, delta),
                    f"rotor: the nominal rotor is not stable at omega = {ltp.omega:g} rad/s")
 

@@ -445,3 +445,225 @@ class AgedDynamics:
         if not np.allclose(fast, reference, rtol=self._TEST_TOLERANCE, atol=self._TEST_TOLERANCE * np.abs(reference).max()):
             raise RuntimeError("AgedDynamics: the model no longer decomposes as assumed; "
                                f"max difference {np.abs(fast - reference).max():.3g}")
+
+
+# --- the airframe: what the hub sits on beyond the two linear gear springs ---------------------
+
+@dataclass(frozen=True)
+class AirframeMode:
+    """An airframe mode coupled to the hub (a fuselage roll or pitch mode seen at the hub): a modal
+    mass on a spring and damper attached to the hub along a horizontal direction.
+
+    With ``k = mass (2 pi frequency_hz)^2`` (N/m), ``c = 2 damping_ratio mass (2 pi frequency_hz)``
+    (N s/m) and ``d = (cos direction, sin direction)``, the force between hub and mode is
+    ``k (d . r - z) + c (d . r' - z')`` (N, ``r`` the hub displacement, ``z`` the mode's
+    displacement along ``d``, m); the hub feels ``-d`` times it, the mode ``+`` it.
+    """
+
+    frequency_hz: float  # natural frequency with the hub held fixed, Hz (> 0)
+    damping_ratio: float  # dimensionless (>= 0)
+    mass: float  # modal mass, kg (> 0)
+    direction: float = 0.0  # rad, the hub direction it couples to, from x towards y
+
+    def __post_init__(self):
+        for name, ok, word in (("frequency_hz", lambda v: v > 0.0, "positive"),
+                               ("damping_ratio", lambda v: v >= 0.0, "non-negative"),
+                               ("mass", lambda v: v > 0.0, "positive"),
+                               ("direction", lambda v: True, "a number")):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value) and ok(value)):
+                raise RotorDescriptionError(f"airframe mode {name}: must be finite and {word}, got {value!r}")
+            object.__setattr__(self, name, float(value))
+
+    @property
+    def stiffness(self) -> float:
+        """``k = m (2 pi f)^2``, N/m."""
+        return self.mass * (2.0 * math.pi * self.frequency_hz) ** 2
+
+    @property
+    def damping(self) -> float:
+        """``c = 2 zeta m (2 pi f)``, N s/m."""
+        return 2.0 * self.damping_ratio * self.mass * 2.0 * math.pi * self.frequency_hz
+
+    @property
+    def unit_direction(self) -> np.ndarray:
+        """``d = (cos a, sin a)``, shape (2,)."""
+        return np.array([math.cos(self.direction), math.sin(self.direction)])
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """What the hub sits on beyond the rotor model's two orthogonal linear gear springs.
+
+    - ``gear_axis_angle`` (rad): the gear's principal axes, from x towards y; ``Rotor.hub_stiffness[i]``
+      and ``Rotor.hub_damping[i]`` act along axis ``i``, so the hub's gear matrices are
+      ``R diag(K) R^T`` and ``R diag(C) R^T`` (``R`` the rotation by the angle);
+    - ``gear_hardening`` (1/m^2, shape (2,)): per principal axis ``i``, the gear force is
+      ``K_i (r_i + h_i r_i^3)`` with ``r_i`` the hub displacement along that axis (a tyre or oleo
+      that stiffens with deflection; the damping stays linear). It vanishes in the linearisation
+      at rest, so only the nonlinear simulation feels it;
+    - ``modes``: :class:`AirframeMode` s, each one more coordinate ``z_j`` (m) after the rotor's.
+
+    ``Airframe()`` is exactly the rotor model (no change at all).
+    """
+
+    gear_axis_angle: float = 0.0
+    gear_hardening: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    modes: tuple[AirframeMode, ...] = ()
+
+    def __post_init__(self):
+        if not (isinstance(self.gear_axis_angle, (int, float, np.floating, np.integer))
+                and math.isfinite(self.gear_axis_angle)):
+            raise RotorDescriptionError(f"gear_axis_angle: must be a finite number (rad), got {self.gear_axis_angle!r}")
+        object.__setattr__(self, "gear_axis_angle", float(self.gear_axis_angle))
+        hardening = _per_blade(self.gear_hardening, 2, "gear_hardening")  # one per principal axis
+        if not np.all(np.isfinite(hardening)) or np.any(hardening < 0.0):
+            raise RotorDescriptionError(f"gear_hardening: must be finite and non-negative (1/m^2), got {hardening.tolist()}")
+        object.__setattr__(self, "gear_hardening", hardening)
+        modes = tuple(self.modes)
+        if not all(isinstance(mode, AirframeMode) for mode in modes):
+            raise RotorDescriptionError(f"modes: expected AirframeMode entries, got {[type(m).__name__ for m in modes]}")
+        object.__setattr__(self, "modes", modes)
+
+    @property
+    def n_modes(self) -> int:
+        """Number of airframe modes M (extra coordinates)."""
+        return len(self.modes)
+
+    @property
+    def is_rigid_gear_only(self) -> bool:
+        """True when this airframe changes nothing: gear axes along x/y, no hardening, no mode."""
+        return self.gear_axis_angle == 0.0 and not self.gear_hardening.any() and not self.modes
+
+    def replace(self, **changes) -> "Airframe":
+        return dataclasses.replace(self, **changes)
+
+    def gear_rotation(self) -> np.ndarray:
+        """``R`` (2, 2): columns are the gear's principal axes in the x/y frame."""
+        c, s = math.cos(self.gear_axis_angle), math.sin(self.gear_axis_angle)
+        return np.array([[c, -s], [s, c]])
+
+
+def coupled_ltp_matrices(rotor: Rotor, airframe: Airframe, psi, omega: float, omega_rate=0.0):
+    """Mass, damping and stiffness matrices of the rotor on ``airframe``, linearised at rest
+    (the gear hardening drops out), for coordinates ``[x, y, phi_1 .. phi_N, z_1 .. z_M]``
+    (hub m, lag rad, mode displacements m): :func:`ltp_matrices` with the hub's gear block
+    replaced by ``R diag(K) R^T`` / ``R diag(C) R^T`` and each mode's spring and damper between
+    the hub (along ``d_j``) and its mass ``m_j``. The blade rows' forcing is
+    :func:`speed_change_moment` as for the rotor alone.
+
+    Shapes ``psi.shape + (N+2+M, N+2+M)``; ``Airframe()`` returns :func:`ltp_matrices` itself.
+    """
+    matrices = ltp_matrices(rotor, psi, omega, omega_rate)
+    if airframe.is_rigid_gear_only:
+        return matrices
+    n, n_modes = rotor.n_dof, airframe.n_modes
+    rotation = airframe.gear_rotation()
+    mass, damping, stiffness = (np.zeros(m.shape[:-2] + (n + n_modes, n + n_modes)) for m in matrices)
+    for big, small, gear in ((mass, matrices[0], None), (damping, matrices[1], rotor.hub_damping),
+                             (stiffness, matrices[2], rotor.hub_stiffness)):
+        big[..., :n, :n] = small
+        if gear is not None:
+            big[..., :2, :2] = rotation @ np.diag(gear) @ rotation.T
+    for j, mode in enumerate(airframe.modes):
+        z, d = n + j, mode.unit_direction
+        mass[..., z, z] = mode.mass
+        for big, coefficient in ((damping, mode.damping), (stiffness, mode.stiffness)):
+            big[..., :2, :2] += coefficient * np.outer(d, d)
+            big[..., :2, z] = big[..., z, :2] = -coefficient * d
+            big[..., z, z] = coefficient
+    return mass, damping, stiffness
+
+
+def coupled_state_matrix(rotor: Rotor, airframe: Airframe, psi, omega: float) -> np.ndarray:
+    """The LTP state matrix of the rotor on ``airframe`` linearised at rest, state
+    ``[q, z, q', z']``, shape ``psi.shape + (2(N+2+M), 2(N+2+M))``."""
+    return first_order(*coupled_ltp_matrices(rotor, airframe, psi, omega))
+
+
+class AirframeCoupling:
+    """What ``airframe`` adds to the rotor model's equations, as a force on the hub and the
+    modes' accelerations: the coupled equations are the rotor's (:func:`accelerations`) with the
+    hub force ``F + hub_force`` and ``z'' = mode_acceleration``.
+
+    The linear part is read off :func:`coupled_ltp_matrices` (its difference from
+    :func:`ltp_matrices`, which does not depend on azimuth or speed); the gear hardening adds
+    ``-R (K_i h_i r_i^3)_i`` with ``r_i = (R^T r)_i``. Fast (the simulator's inner loop): the
+    input is the sub-vector ``[r, z, r', z']`` of shape ``(2 (2 + M),)``.
+    """
+
+    def __init__(self, rotor: Rotor, airframe: Airframe):
+        self.rotor, self.airframe = rotor, airframe
+        n, n_modes = rotor.n_dof, airframe.n_modes
+        rows = np.concatenate([[0, 1], n + np.arange(n_modes)]).astype(int)
+        coupled = coupled_ltp_matrices(rotor, airframe, 0.0, 0.0)
+        alone = [np.zeros_like(coupled[0]) for _ in range(3)]
+        for big, small in zip(alone, ltp_matrices(rotor, 0.0, 0.0)):
+            big[:n, :n] = small
+        # generalised force on [r, z] per unit [r, z, r', z'] (N/m, N s/m)
+        self._linear = -np.concatenate([(coupled[2] - alone[2])[np.ix_(rows, rows)],
+                                        (coupled[1] - alone[1])[np.ix_(rows, rows)]], axis=1)
+        self._inverse_mass = 1.0 / np.array([mode.mass for mode in airframe.modes])
+        self._rotation = airframe.gear_rotation()
+        self._hardening = rotor.hub_stiffness * airframe.gear_hardening  # K_i h_i, N/m^3
+        self._hardened = bool(self._hardening.any())
+        self.n_modes = n_modes
+
+    def forces(self, hub_and_modes) -> tuple[np.ndarray, np.ndarray]:
+        """``(hub_force (2,) in N, mode_acceleration (M,) in m/s^2)`` at ``[r, z, r', z']``."""
+        generalised = self._linear @ hub_and_modes
+        hub_force = generalised[:2]
+        if self._hardened:
+            along = self._rotation.T @ hub_and_modes[:2]
+            hub_force = hub_force - self._rotation @ (self._hardening * along**3)
+        return hub_force, generalised[2:] * self._inverse_mass
+
+    def hardening_stiffness(self, hub) -> np.ndarray:
+        """The gear hardening's tangent stiffness at hub displacement ``hub`` (..., 2): shape
+        (..., 2, 2), N/m, ``R diag(3 K_i h_i r_i^2) R^T``."""
+        along = np.asarray(hub, dtype=float) @ self._rotation  # (R^T r)_i
+        tangent = 3.0 * self._hardening * along**2
+        return np.einsum("ij,...j,kj->...ik", self._rotation, tangent, self._rotation)
+
+
+def _split_coupled(rotor: Rotor, airframe: Airframe, state):
+    """``[q, z, q', z']`` -> rotor state ``[q, q']`` and ``[r, z, r', z']``."""
+    s = np.asarray(state, dtype=float)
+    n, m = rotor.n_dof, airframe.n_modes
+    rotor_state = np.concatenate([s[..., :n], s[..., n + m:2 * n + m]], axis=-1)
+    hub_and_modes = np.concatenate([s[..., :2], s[..., n:n + m], s[..., n + m:n + m + 2], s[..., 2 * n + m:]], axis=-1)
+    return rotor_state, hub_and_modes
+
+
+def coupled_accelerations(rotor: Rotor, airframe: Airframe, state, psi: float, omega: float, force=(0.0, 0.0),
+                          omega_rate: float = 0.0) -> np.ndarray:
+    """``[q'', z'']`` (shape ``(N+2+M,)``) of the nonlinear rotor (nonlinear damper law) on
+    ``airframe`` (gear hardening included); ``state`` is ``[q, z, q', z']`` (2(N+2+M),), ``force``
+    the hub excitation ``[F_x, F_y]`` in N, ``omega_rate`` rad/s^2."""
+    rotor_state, hub_and_modes = _split_coupled(rotor, airframe, state)
+    hub_force, mode_acceleration = AirframeCoupling(rotor, airframe).forces(hub_and_modes)
+    q_ddot = accelerations(rotor, rotor_state, psi, omega, np.asarray(force, dtype=float) + hub_force, omega_rate)
+    return np.concatenate([q_ddot, mode_acceleration])
+
+
+def coupled_state_derivative(rotor: Rotor, airframe: Airframe, state, psi: float, omega: float,
+                             force=(0.0, 0.0), omega_rate: float = 0.0) -> np.ndarray:
+    """``s'`` of the nonlinear coupled model, state ``[q, z, q', z']``, shape (2(N+2+M),)."""
+    n_coordinates = rotor.n_dof + airframe.n_modes
+    rates = np.asarray(state, dtype=float)[n_coordinates:]
+    return np.concatenate([rates, coupled_accelerations(rotor, airframe, state, psi, omega, force, omega_rate)])
+
+
+def coupled_jacobian(rotor: Rotor, airframe: Airframe, state, psi, omega: float, omega_rate=0.0) -> np.ndarray:
+    """``d s' / d s`` of the coupled model along a trajectory (state ``[q, z, q', z']``, shape
+    (..., 2(N+2+M))): :func:`coupled_state_matrix` with each blade's damper at its local slope
+    and the gear hardening's tangent stiffness; ``psi`` (...) -> (..., 2(N+2+M), 2(N+2+M))."""
+    s = np.asarray(state, dtype=float)
+    n, m = rotor.n_dof, airframe.n_modes
+    mass, damping, stiffness = coupled_ltp_matrices(rotor, airframe, psi, omega, omega_rate)
+    shape = np.broadcast_shapes(np.shape(psi), s.shape[:-1])
+    mass, damping, stiffness = (np.broadcast_to(x, shape + x.shape[-2:]).copy() for x in (mass, damping, stiffness))
+    blades = np.arange(2, n)
+    damping[..., blades, blades] = damper_slope(rotor, s[..., n + m + 2:2 * n + m])
+    stiffness[..., :2, :2] += AirframeCoupling(rotor, airframe).hardening_stiffness(s[..., :2])
+    return first_order(mass, damping, stiffness)

@@ -16,7 +16,7 @@ import numpy as np
 
 from .aging import AgingProfile, AgingProfileError, Constant, blade_deviations
 from .excitation import ExcitationSettings, HubExcitation
-from .model import AgedDynamics, Rotor, accelerations
+from .model import AgedDynamics, Airframe, AirframeCoupling, Rotor, accelerations
 from .sensors import CHANNELS, IDEAL_NOISE_STD, PRESETS, SensorFaults, SensorModel, SensorStage, channel_slices
 from .sensors import preset as preset_sensors
 
@@ -280,6 +280,7 @@ class SimulatorSamples:
     measured_omega: np.ndarray = None  # (m,) rad/s, as measured
     present: tuple = CHANNELS  # the measured channels
     omega_rate: np.ndarray = None  # (m,) true rad/s^2
+    airframe_state: np.ndarray = None  # (m, 2M) true [z, z'] of the airframe modes (m, m/s; not measured)
 
     def channel(self, name: str) -> np.ndarray:
         """Measured values of one of :data:`CHANNELS`, shape ``(m, 2)`` or ``(m, N)``."""
@@ -310,6 +311,10 @@ class RotorSimulator:
     ``sensors``: a :class:`grstab.sensors.SensorModel` or preset name instead (not both; neither:
     white noise as ``noise_std``), ``sensor_faults`` its faults. ``seed`` seeds the random force
     and the sensors (independent streams). ``initial_state`` (2n,), default at rest.
+    ``airframe`` (:class:`grstab.model.Airframe`): the hub's rotated, hardening gear and airframe
+    modes; the modes' coordinates are integrated with the rotor's (:attr:`airframe_state`, from
+    rest) but not measured: samples and sensors see the rotor's N + 2 coordinates only.
+    :meth:`set_airframe` changes it while running.
 
     ``step(m)`` returns the next ``m`` samples; aging, excitation and noise settings may be
     changed between calls and apply from the next sample.
@@ -318,7 +323,8 @@ class RotorSimulator:
     def __init__(self, rotor: Rotor, dt: float, speed: SpeedProfile | None = None, substeps: int = 1,
                  stiffness_aging=None, damping_aging=None, excitation: ExcitationSettings = ExcitationSettings(),
                  noise_std: dict[str, float] | None = None, seed: int = 0, initial_state=None,
-                 sensors: SensorModel | str | None = None, sensor_faults: SensorFaults = SensorFaults()):
+                 sensors: SensorModel | str | None = None, sensor_faults: SensorFaults = SensorFaults(),
+                 airframe: Airframe = Airframe()):
         if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
             raise ValueError(f"substeps: must be an integer >= 1, got {substeps!r}")
         self.rotor = rotor
@@ -343,6 +349,8 @@ class RotorSimulator:
         if state.shape != (rotor.n_states,):
             raise ValueError(f"initial_state: expected shape ({rotor.n_states},), got {state.shape}")
         self.state = state
+        self.airframe, self.airframe_state, self._coupling = Airframe(), np.zeros(0), None
+        self.set_airframe(airframe)
         self._index = 0
         self._force_ahead = None  # (1, 2) hub force at the next sample, N (drawn one sample ahead)
 
@@ -364,6 +372,21 @@ class RotorSimulator:
         azimuth continuous; a new ``variation`` should start at :attr:`time` to keep the speed
         continuous too (:class:`SpeedVariation`)."""
         self.speed = self.speed.continued(self.time, **changes)
+
+    def set_airframe(self, airframe: Airframe) -> None:
+        """A new airframe from the next sample on: the rotor's state goes on unchanged; mode ``j``
+        of the new airframe keeps the state of mode ``j`` of the old one when there was one (a
+        changed mode keeps its displacement and rate), a new mode starts at rest, and a removed
+        mode's state is dropped."""
+        if not isinstance(airframe, Airframe):
+            raise ValueError(f"airframe: expected a grstab.model.Airframe, got {type(airframe).__name__}")
+        old, new = self.airframe.n_modes, airframe.n_modes
+        kept = min(old, new)
+        state = np.zeros(2 * new)
+        state[:kept], state[new:new + kept] = self.airframe_state[:kept], self.airframe_state[old:old + kept]
+        self.airframe, self.airframe_state = airframe, state
+        # Airframe() changes nothing: the rotor's own equations, at their speed
+        self._coupling = None if airframe.is_rigid_gear_only else AirframeCoupling(self.rotor, airframe)
 
     def set_noise_std(self, noise_std: dict[str, float]) -> None:
         """New white-noise standard deviation per channel (channels not named are set to 0)."""
@@ -394,26 +417,24 @@ class RotorSimulator:
                        * (ahead[1:] - force)[:, None, None, :]).tolist()
         psi, omega = self.speed.azimuth(taus).tolist(), self.speed.omega(taus).tolist()
         omega_rate = self.speed.omega_rate(taus).tolist()
+        n_modes = self.airframe.n_modes
         states = np.empty((m, 2 * n))
         acc = np.empty((m, n))
-        s = self.state
-        accelerate = self._dynamics.accelerations
+        airframe_states = np.empty((m, 2 * n_modes))
+        # integrated state: the rotor's [q, q'], then the airframe modes' [z, z']
+        s = np.concatenate([self.state, self.airframe_state])
+        deriv_at = self._derivative_factory(n)
         for i in range(m):
             dk_i, dc_i = dk[i], dc[i]
             for j in range(self.substeps):
-                psi_j, omega_j, rate_j, f_j = psi[i][j], omega[i][j], omega_rate[i][j], stage_force[i][j]
-
-                def deriv(x, stage):
-                    return np.concatenate([x[n:], accelerate(x, psi_j[stage], omega_j[stage], f_j[stage], dk_i, dc_i,
-                                                             rate_j[stage])])
-
+                deriv = deriv_at(psi[i][j], omega[i][j], omega_rate[i][j], stage_force[i][j], dk_i, dc_i)
                 k1 = deriv(s, 0)
                 if j == 0:
-                    states[i], acc[i] = s, k1[n:]
+                    states[i], acc[i], airframe_states[i] = s[:2 * n], k1[n:2 * n], s[2 * n:]
                 s = _rk4(deriv, s, h, k1)
         if not np.all(np.isfinite(s)):
             raise FloatingPointError(f"RotorSimulator: the state diverged (non-finite) before t = {t[-1] + dt:g} s")
-        self.state = s
+        self.state, self.airframe_state = s[:2 * n], s[2 * n:]
         self._index += m
         psi0, omega0 = np.array([p[0][0] for p in psi]), np.array([w[0][0] for w in omega])
         rate0 = np.array([r[0][0] for r in omega_rate])
@@ -421,7 +442,37 @@ class RotorSimulator:
         return SimulatorSamples(time=t, azimuth=np.mod(psi0, 2.0 * np.pi), omega=omega0, state=states,
                                 acceleration=acc, measured=measurement.values, force=force, stiffness_deviation=dk,
                                 damping_deviation=dc, measured_azimuth=measurement.azimuth,
-                                measured_omega=measurement.omega, present=measurement.present, omega_rate=rate0)
+                                measured_omega=measurement.omega, present=measurement.present, omega_rate=rate0,
+                                airframe_state=airframe_states)
+
+    def _derivative_factory(self, n: int):
+        """``deriv_at(psi, omega, omega_rate, force, dk, dc)`` -> ``deriv(x, stage)`` of one RK4
+        step (the stage values of ``psi``, ``omega``, ``omega_rate`` and ``force``; the integrated
+        ``x`` is ``[q, q']`` then the modes' ``[z, z']``)."""
+        accelerate = self._dynamics.accelerations
+        coupling = self._coupling
+        if coupling is None:
+            def deriv_at(psi_j, omega_j, rate_j, f_j, dk_i, dc_i):
+                def deriv(x, stage):
+                    return np.concatenate([x[n:], accelerate(x, psi_j[stage], omega_j[stage], f_j[stage], dk_i, dc_i,
+                                                             rate_j[stage])])
+                return deriv
+            return deriv_at
+        n_modes = coupling.n_modes
+        # [r, z, r', z'] out of [q, q', z, z'] (what AirframeCoupling.forces takes)
+        hub_and_modes = np.concatenate([[0, 1], 2 * n + np.arange(n_modes), [n, n + 1],
+                                        2 * n + n_modes + np.arange(n_modes)]).astype(int)
+        forces = coupling.forces
+
+        def deriv_at(psi_j, omega_j, rate_j, f_j, dk_i, dc_i):
+            def deriv(x, stage):
+                hub_force, mode_acceleration = forces(x[hub_and_modes])
+                rotor_state = x[:2 * n]
+                q_ddot = accelerate(rotor_state, psi_j[stage], omega_j[stage], np.add(f_j[stage], hub_force),
+                                    dk_i, dc_i, rate_j[stage])
+                return np.concatenate([rotor_state[n:], q_ddot, x[2 * n + n_modes:], mode_acceleration])
+            return deriv
+        return deriv_at
 
     def truth(self) -> SimulatorTruth:
         """The rotor's parameters at the time of the next sample."""
