@@ -32,6 +32,12 @@ Levels are the ``diagnostic_msgs/DiagnosticStatus`` bytes: ``OK = 0``, ``WARN = 
     nominal run; an aging blade's deviation stays). The default hold is one identification window:
     estimates less than a window apart share most of their data, so a finding that lasts a window
     rests on data no estimate before it saw. OK otherwise; STALE before any identification data.
+``gr_monitor: landing gear``
+    The identified gear (:mod:`grstab.gear_identify`): WARN for a significant (beyond
+    ``gear_sigma`` standard deviations) stiffness or damping deviation of an axis of at least
+    ``gear_deviation_warn``; OK otherwise, naming an airframe mode the last margin check's order
+    test found (its frequency, damping ratio, mass and direction: the margins then include it);
+    STALE before any gear data (and while the hub rows cannot be formed: a channel absent).
 ``gr_monitor: input``
     STALE  no message at all for ``stale_timeout_s``;
     ERROR  messages arrive but none was accepted for ``stale_timeout_s``;
@@ -53,6 +59,7 @@ _SEVERITY = {OK: 0, STALE: 1, WARN: 2, ERROR: 3}  # how levels combine: the most
 
 STABILITY = "gr_monitor: stability"
 INPUT = "gr_monitor: input"
+GEAR = "gr_monitor: landing gear"
 
 
 def blade_status_name(blade: int) -> str:
@@ -77,6 +84,8 @@ class Thresholds:
     forecast_warn_s: float = 30.0
     forecast_error_s: float = 10.0
     margin_max_age_s: float = 30.0
+    gear_deviation_warn: float = 0.15  # a tyre's or oleo's change the margin feels (docs/gr_monitor.md#the-landing-gear)
+    gear_sigma: float = 4.0  # the gear's windows are long and overlap: 4 sigma keeps noise out for hours
 
     def __post_init__(self):
         for f in fields(self):
@@ -333,6 +342,48 @@ def blade_statuses(health, n_blades: int, th: Thresholds, held_s=None) -> list[S
                   ("sample_count", str(health.sample_count)))
         statuses.append(Status(blade_status_name(k), level, message, values))
     return statuses
+
+
+def gear_status(gear, mode_fit, paused: str, th: Thresholds) -> Status:
+    """The landing-gear status from the latest :class:`grstab.gear_identify.GearResult` ``gear``,
+    the latest order test ``mode_fit`` (:class:`grstab.gear_identify.ModeFit`; None: none yet) and
+    why the gear identification is paused (``paused``; empty: it runs)."""
+    values = []
+    for label, deviation, std in (("dK", gear.stiffness_deviation, gear.stiffness_std),
+                                  ("dC", gear.damping_deviation, gear.damping_std)):
+        for axis, name in enumerate("xy"):
+            values += [(f"{label}_{name}", _fmt(deviation[axis])), (f"{label}_{name}_std", _fmt(std[axis]))]
+    values += [("window_s", _fmt(gear.window_s, ".3f")), ("sample_count", str(gear.sample_count))]
+    if mode_fit is not None:
+        values += [("mode_found", str(mode_fit.found)), ("mode_statistic", _fmt(mode_fit.statistic, ".4g")),
+                   ("mode_threshold", _fmt(mode_fit.threshold, ".4g"))]
+        if mode_fit.found:
+            values += [("mode_frequency_hz", _fmt(mode_fit.frequency_hz)), ("mode_frequency_std_hz", _fmt(mode_fit.frequency_std)),
+                       ("mode_damping_ratio", _fmt(mode_fit.damping_ratio)),
+                       ("mode_damping_ratio_std", _fmt(mode_fit.damping_ratio_std)),
+                       ("mode_mass_kg", _fmt(mode_fit.mass)), ("mode_mass_std_kg", _fmt(mode_fit.mass_std)),
+                       ("mode_direction_deg", _fmt(math.degrees(mode_fit.direction))),
+                       ("mode_direction_std_deg", _fmt(math.degrees(mode_fit.direction_std)))]
+        elif mode_fit.reason:
+            values.append(("mode_not_found", mode_fit.reason))
+    if gear.sample_count == 0:
+        why = f" ({paused})" if paused else ""
+        return Status(GEAR, STALE, f"no landing-gear identification data yet{why}", tuple(values))
+    findings = []
+    for label, deviation, std in (("stiffness", gear.stiffness_deviation, gear.stiffness_std),
+                                  ("damping", gear.damping_deviation, gear.damping_std)):
+        for axis, name in enumerate("xy"):
+            if abs(deviation[axis]) > th.gear_sigma * std[axis] and abs(deviation[axis]) >= th.gear_deviation_warn:
+                findings.append(f"{label} {name} {deviation[axis]:+.1%} (±{std[axis]:.1%})")
+    level = WARN if findings else OK
+    message = ("landing gear changed: " + ", ".join(findings)) if findings else \
+        f"landing gear nominal within {th.gear_sigma:g} sigma or {th.gear_deviation_warn:.0%}"
+    if mode_fit is not None and mode_fit.found:
+        message += (f"; airframe mode found: {mode_fit.frequency_hz:.3g} Hz, damping ratio {mode_fit.damping_ratio:.2g}, "
+                    f"{mode_fit.mass:.3g} kg along {math.degrees(mode_fit.direction):.0f} deg (in the margins)")
+    if paused:
+        message += f" (paused: {paused})"
+    return Status(GEAR, level, message, tuple(values))
 
 
 def input_status(stats, message_age_s: float, valid_age_s: float, th: Thresholds) -> Status:

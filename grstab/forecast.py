@@ -114,11 +114,12 @@ def forecast(plane: BoundaryPlane, identified, margin_error: float, rate_sigma: 
 
 
 def boundary_plane(rotor, omega: float, uncertain: str, blades, n_h: int, method: str, result,
-                   deviation, reference=None) -> BoundaryPlane | None:
+                   deviation, reference=None, airframe=None) -> BoundaryPlane | None:
     """The :class:`BoundaryPlane` of a finished :func:`grstab.margin.mu_margin` ``result`` for
     ``rotor`` (the identified rotor it was made around; ``deviation`` (N,) its identified
     deviations of ``uncertain``; ``reference``: the rotor the check's deviations are fractions
-    of, as given to ``mu_margin``), or None when the check found no destabilising deviation."""
+    of, and ``airframe`` the airframe it sits on, as given to ``mu_margin``), or None when the
+    check found no destabilising deviation."""
     from .lft import UncertainLTP  # heavy; in the worker
     from .lifting import discretize_ltp
     from .margin import spectral_radius_gradient
@@ -126,7 +127,7 @@ def boundary_plane(rotor, omega: float, uncertain: str, blades, n_h: int, method
     worst = np.asarray(result.worst_delta, dtype=float)
     if worst.size == 0 or not np.all(np.isfinite(worst)):
         return None
-    disc = discretize_ltp(UncertainLTP(rotor, omega, uncertain, list(blades), reference), n_h, method)
+    disc = discretize_ltp(UncertainLTP(rotor, omega, uncertain, list(blades), reference, airframe), n_h, method)
     _, gradient = spectral_radius_gradient(disc, worst)
     if not np.all(np.isfinite(gradient)) or not np.any(gradient != 0.0):
         return None

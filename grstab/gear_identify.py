@@ -53,14 +53,22 @@ filtered response to the hub acceleration along ``d``. The two models of the sta
 
 both fitted by GMM on the decimated buffer of the window's newest continuous stretch, with the
 instruments ``Z`` = the hub displacements and velocities ``delay_s``, ``1.5 delay_s`` and ``2 delay_s``
-earlier (12 instruments, 24 moments ``sum Z (x) e``), and one weight ``W = S^-1`` (the block-robust
-covariance of the moments at the H0 fit) for both. For fixed ``(a, f, zeta)`` H1 is linear in
+earlier, and the displacements through a bank of 10 band-passes from 1.5 to 11 Hz, ``delay_s``
+earlier (32 instruments, 64 moments ``sum Z (x) e``; the band-passes give the test its power at a
+sharp mode: at 300 kg the statistic below rose from 28 to 41 with them), and one weight
+``W = S^-1`` for both (the robust covariance of the moments at the H0 fit, clusters of
+``TEST_BLOCK_S``). For fixed ``(a, f, zeta)`` H1 is linear in
 ``(beta, m)``: its criterion ``J1`` is concentrated in closed form, minimised over a grid (12
 directions in [0, pi), 40 frequencies from ``MODE_BAND_HZ``, 4 damping ratios) and refined
-(Nelder-Mead). The statistic is the GMM distance ``D = J0 - min J1``, and a mode is found when
-``D`` exceeds the chi-square(4) quantile at ``1 - false_rate`` (the 4 parameters ``m, a, f,
-zeta``; under H0 ``a, f, zeta`` are not identified, for which the chi-square(4) is the usual
-approximation), the mass is positive and the frequency is inside the band, not at its edge. The mode's parameters and the gear refitted with it come with the GMM
+(Nelder-Mead). The statistic is the GMM distance ``D = J0 - min J1`` over the grid: at one grid
+point (``a, f, zeta`` fixed) it is chi-square(1) under H0 (one more parameter, ``m``); over the grid
+of :data:`GRID_POINTS` such tests the false-detection probability is at most ``false_rate`` when
+each is held to ``false_rate / GRID_POINTS`` (Bonferroni: a mode is found when ``D`` exceeds the
+chi-square(1) quantile there, 29.6 at the default 1e-4), the mass is positive and the frequency is
+inside the band, not at its edge. (The chi-square(4) of the four extra parameters ``m, a, f, zeta``
+is not the null distribution: ``a, f, zeta`` are not identified under H0, and on model data the
+grid's largest ``D`` reached 14-20 on 30 s, 5-17 on 60 s, where chi-square(4) puts its 1e-3 quantile
+at 18.5.) The refinement moves the estimate, not the decision. The mode's parameters and the gear refitted with it come with the GMM
 covariance ``(Gamma^T W Gamma)^-1`` (``Gamma`` the moments' Jacobian, numerical in ``a, f, zeta``).
 
 What it cannot see: a mode whose force on the hub is small against the unmeasured force's share of
@@ -70,8 +78,8 @@ a second one biases the first), and a mode outside :data:`MODE_BAND_HZ`.
 """
 from __future__ import annotations
 
-import math
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,7 +95,8 @@ MODE_SETTLE_S = 3.0  # the mode filter's start-up, left out of the moments (a 1.
 INSTRUMENT_DELAYS = (1.0, 1.5, 2.0)  # the order test's instruments, in units of delay_s
 INSTRUMENT_BANK_HZ = tuple(np.geomspace(1.5, 11.0, 10))  # band-passed delayed hub displacements, Hz
 INSTRUMENT_BANK_DAMPING = 0.1  # of each band-pass (its half-power width is 20 % of its frequency)
-TEST_BLOCK_S = 0.25  # clusters of the order test's moment covariance (much longer than the force's correlation)
+TEST_BLOCK_S = 0.1  # clusters of the order test's moment covariance (the force's correlation is 1e-2 at 0.1 s)
+GRID_POINTS = MODE_DIRECTIONS * MODE_FREQUENCIES * len(MODE_DAMPING_GRID)  # the Bonferroni count of the test
 MIN_BLOCKS = 8  # blocks of data before the robust covariance means anything (P = 2 per axis)
 
 
@@ -305,6 +314,11 @@ class GearIdentifier:
     def _live(self) -> np.ndarray:
         return (self._index >= 0) & (self._t_last > self._newest - self.window_s)
 
+    @property
+    def newest_block(self) -> int:
+        """Index ``floor(stamp / block_s)`` of the block holding the newest row (-1: none)."""
+        return int(math.floor(self._newest / self.block_s)) if math.isfinite(self._newest) else -1
+
     def estimate(self) -> GearResult:
         """The posterior mean and 1-sigma of the gear deviations over the window."""
         live = self._live()
@@ -336,10 +350,10 @@ class GearIdentifier:
         rows = rows[(rows[:, 1] == rows[-1, 1]) & (rows[:, 0] > rows[-1, 0] - self.window_s)]
         return rows
 
-    def mode_test_input(self, false_rate: float = 1e-3, min_s: float = 20.0) -> "ModeTestInput":
+    def mode_test_input(self, false_rate: float = 1e-4, min_s: float = 20.0) -> "ModeTestInput":
         """What the order test needs (a copy of the newest continuous stretch of the window:
         picklable, for the margin worker); ``false_rate``: the test's false-detection probability
-        on data without a mode (chi-square(4) approximation); ``min_s`` (s): the least continuous
+        on data without a mode (Bonferroni over the grid); ``min_s`` (s): the least continuous
         data it runs on."""
         rows = self._stretch()
         return ModeTestInput(np.zeros((0, 10)) if rows is None else rows, self.rate_hz, self.delay, float(false_rate),
@@ -365,7 +379,7 @@ class ModeTestInput:
 
     def run(self) -> ModeFit:
         """The order test (see the module docstring)."""
-        threshold = float(stats.chi2.isf(self.false_rate, 4))
+        threshold = float(stats.chi2.isf(self.false_rate / GRID_POINTS, 1))
         span = float(self.rows[-1, 0] - self.rows[0, 0]) if self.rows.shape[0] else 0.0
         if span < self.min_s + MODE_SETTLE_S:
             return ModeFit(False, math.nan, threshold, window_s=span,
@@ -457,8 +471,8 @@ class ModeTest:
         direction, log_f, zeta = refined.x if refined.fun <= best_j else best
         frequency = math.exp(log_f)
         columns = self._columns(direction, frequency, zeta)
-        theta, j1 = self._gmm(columns, self.weight)
-        statistic = self.j0 - j1
+        theta, _ = self._gmm(columns, self.weight)
+        statistic = self.j0 - best_j  # the decision is the grid's (the Bonferroni bound holds for it)
         cov = self._covariance(np.array([direction, frequency, zeta]), theta)
         std = np.sqrt(np.maximum(np.diag(cov), 0.0))
         edge = not (fs_grid[1] <= frequency <= fs_grid[-2])

@@ -48,6 +48,7 @@ from .diagnostics import Status, Thresholds
 from .divergence import GrowthMonitor
 from .estimate import ChannelReconstruction
 from .forecast import MarginForecast, forecast, has_significant_change, trajectory_check
+from .gear_identify import GearIdentifier
 from .identify import IdentificationResult, SlidingWindowIdentifier
 from .ingest import (MAX_ABS_VALUE, MAX_STAMP_S, REJECT_REASONS, STAGE_CAPACITY, SampleBatch,  # noqa: F401 (re-exported)
                      SampleStage, SampleValidator)
@@ -148,6 +149,13 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("change_threshold", 60.0, "-",
                   "GLR statistic of an abrupt change of a blade's parameters (the blade's identification "
                   "window then restarts at the change)", 1.0, 1e6, read_only=True),
+    ParameterSpec("gear_window_s", 60.0, "s",
+                  "landing-gear identification window (data time; grstab.gear_identify): the hub stiffness and damping "
+                  "per axis, and the order test for an airframe mode on its newest continuous part", 10.0, 3600.0,
+                  read_only=True),
+    ParameterSpec("gear_mode_false_rate", 1e-4, "-",
+                  "false-detection probability of the airframe-mode order test (run before every mu check) on "
+                  "data without a mode", 1e-9, 0.1),
     ParameterSpec("margin_period_s", 10.0, "s", "data time between regular mu margin checks (0: no checks)",
                   0.0, 3600.0),
     ParameterSpec("margin_min_spacing_s", 2.0, "s",
@@ -192,6 +200,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "ERROR when the forecast puts a margin at 0 within this much time", 0.0, 1e6),
     ParameterSpec("margin_max_age_s", _TH.margin_max_age_s, "s",
                   "WARN when the newest margin is older than this (data time): checks failing", 0.0, 1e6),
+    ParameterSpec("gear_deviation_warn", _TH.gear_deviation_warn, "-",
+                  "landing-gear WARN at a significant relative stiffness or damping deviation of an axis of at least this",
+                  0.0, 10.0),
+    ParameterSpec("gear_sigma", _TH.gear_sigma, "-",
+                  "a landing-gear deviation is significant beyond this many standard deviations", 0.0, 100.0),
 )
 PARAMETER_SPECS = {spec.name: spec for spec in PARAMETERS}
 THRESHOLD_NAMES = tuple(f.name for f in dataclasses.fields(Thresholds))
@@ -224,6 +237,8 @@ class MonitorConfig:
     sensor_delay_s: float = _default("sensor_delay_s")
     forecast_sigma: float = _default("forecast_sigma")
     change_threshold: float = _default("change_threshold")
+    gear_window_s: float = _default("gear_window_s")
+    gear_mode_false_rate: float = _default("gear_mode_false_rate")
     margin_period_s: float = _default("margin_period_s")
     margin_min_spacing_s: float = _default("margin_min_spacing_s")
     margin_event_sigma: float = _default("margin_event_sigma")
@@ -445,6 +460,11 @@ class MonitorPipeline:
                                     convergence_tol=cfg.lce_convergence_tol, gap_factor=1e12,
                                     state_scale=rotor_state_scale(self.rotor) if cfg.lce_coordinates == "energy" else None)
         self.identified: IdentificationResult = self._estimate()
+        # the landing gear from the hub rows, and the order test's latest outcome (run with each mu check)
+        self.gear = GearIdentifier(self.rotor, cfg.sample_rate_hz, cfg.gear_window_s, cfg.id_prior_std,
+                                   model_sigma=cfg.id_model_sigma)
+        self.gear_identified, self._gear_block = self.gear.estimate(), -1
+        self.mode_fit = None
         self.latest_lce: WindowEstimate | None = None
         self.latest_margins = {}
         self.planes = {}  # uncertain set -> BoundaryPlane of its latest check
@@ -619,6 +639,7 @@ class MonitorPipeline:
         self.lce.reset()
         self._identifiers(lambda identifier: identifier.break_continuity())
         self.reconstruction.reset()
+        self.gear.break_continuity()
         self.growth.reset()
         self._segment_count = 0
         self._lce_last_stamp = math.nan
@@ -635,6 +656,7 @@ class MonitorPipeline:
                                                         ident.omega_rate)
             self._identifiers(lambda identifier: identifier.add_regression(ident.stamps, *rows))
         chunk = used.states
+        self.gear.update(chunk)
         if not np.isnan(chunk.q[:, 2:]).any():
             self.growth.update(chunk.stamps, chunk.q[:, 2:])
         d = self.config.lce_decimation
@@ -683,6 +705,8 @@ class MonitorPipeline:
         period = 1.0 / self.config.lce_rate_hz
         self._next_report = (math.floor(stamp / period + TIME_EPS) + 1) * period
         self.identified = self._estimate()
+        if self.gear.newest_block != self._gear_block:  # the gear moves slowly: once per block of its window
+            self.gear_identified, self._gear_block = self.gear.estimate(), self.gear.newest_block
         self._detect_change(stamp)
         self.blade_hold.update(stamp, self.identified, self.config.thresholds)
         estimate = self.lce.estimate()
@@ -806,13 +830,16 @@ class MonitorPipeline:
                 self.margin_skipped += 1
                 self.scheduler.skipped(stamp)
             return
-        rotor = self.identified.rotor
+        gear = self.gear_identified.rotor  # the identified landing gear (its significant deviations)
+        rotor = self.identified.rotor.replace(hub_stiffness=gear.hub_stiffness, hub_damping=gear.hub_damping)
         deviations = (("stiffness", self.identified.stiffness_deviation * (rotor.lag_stiffness != self.rotor.lag_stiffness)),
                       ("damping", self.identified.damping_deviation * (rotor.lag_damping != self.rotor.lag_damping)))
         # around the identified rotor, in fractions of the design values (self.rotor): a blade's
-        # margin does not grow as its own property shrinks, and a lost damper keeps its channel
+        # margin does not grow as its own property shrinks, and a lost damper keeps its channel;
+        # the worker runs the airframe-mode order test first and, with a mode, checks the coupled model
         request = MarginRequest(rotor, self.running_speed, self.margin_sets(self.rotor), self.config.n_h,
-                                self.config.discretization, deviations, reference=self.rotor)
+                                self.config.discretization, deviations, reference=self.rotor,
+                                mode_test=self.gear.mode_test_input(self.config.gear_mode_false_rate))
         self.scheduler.started(stamp, self.identified)
         if not request.sets:
             return
@@ -852,6 +879,7 @@ class MonitorPipeline:
                                         request.method, identified.stiffness_deviation, identified.damping_deviation,
                                         forecast=now, reason=reason))
         self.latest_margins.update({r.uncertain: r for r in reports})
+        self.mode_fit = checked[0].mode_fit if checked else self.mode_fit
         self._update_forecasts()
         self._out += reports
 
@@ -919,4 +947,5 @@ class MonitorPipeline:
                                             self.rotor.n_blades, th, self.blade_hold.held_s(self._last_stamp))
         inputs = diagnostics.input_status(self.input_stats(), message_age_s, valid_age_s, th)
         inputs = dataclasses.replace(inputs, values=inputs.values + tuple(self.reconstruction.channels().items()))
-        return [stability, *blades, inputs]
+        gear = diagnostics.gear_status(self.gear_identified, self.mode_fit, self.gear.paused, th)
+        return [stability, *blades, gear, inputs]

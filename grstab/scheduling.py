@@ -28,6 +28,7 @@ check has run: the detection benchmark uses it).
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import math
 import signal
 import time
@@ -48,7 +49,10 @@ class MarginRequest:
     ``deviations``: uncertain set name -> (N,) the identified deviations the rotor was built from
     (for the boundary planes); empty: the rotor's own nominal. ``reference``: the rotor whose values
     are the unit of the margin's deviations (the design rotor: the monitor's margins are fractions
-    of the design values); None: ``rotor``'s own.
+    of the design values); None: ``rotor``'s own. ``airframe``: what the hub sits on
+    (:class:`grstab.model.Airframe`; None: the rotor alone). ``mode_test``: the landing gear's
+    order test to run first (:class:`grstab.gear_identify.ModeTestInput`; None: none): when it
+    finds an airframe mode, the check is made on the coupled model (:func:`check_margins`).
     """
 
     rotor: Rotor
@@ -58,6 +62,8 @@ class MarginRequest:
     method: str
     deviations: tuple[tuple[str, np.ndarray], ...] = ()
     reference: Rotor | None = None
+    airframe: object = None
+    mode_test: object = None
 
 
 @dataclass(frozen=True)
@@ -86,32 +92,45 @@ class UnstableNominal:
 @dataclass(frozen=True)
 class CheckedMargin:
     """One uncertain set's result of a full check: the margin ``result`` and its linearised
-    boundary ``plane`` (:class:`grstab.forecast.BoundaryPlane`; None without a worst case)."""
+    boundary ``plane`` (:class:`grstab.forecast.BoundaryPlane`; None without a worst case);
+    ``mode_fit``: the order test's outcome the check ran after (:class:`grstab.gear_identify.ModeFit`;
+    None: no test asked for)."""
 
     result: object
     plane: object = None
+    mode_fit: object = None
 
 
 def compute_margins(request: MarginRequest) -> list:
-    """The margin of each uncertain set, in order: :func:`grstab.margin.mu_margin`, or
-    :class:`UnstableNominal` when the accurate Floquet multiplier of the nominal is >= 1."""
+    """The margin of each uncertain set, in order: :func:`grstab.margin.mu_margin` (on
+    ``request.airframe`` when there is one), or :class:`UnstableNominal` when the accurate Floquet
+    multiplier of the nominal is >= 1."""
     from . import floquet
+    from .lft import UncertainLTP
     from .margin import mu_margin  # heavy; imported in the worker
 
     start = time.perf_counter()
-    largest = float(floquet.max_multiplier(floquet.monodromy(request.rotor, request.omega)))
+    monodromy = UncertainLTP(request.rotor, request.omega, airframe=request.airframe).rotor_monodromy()
+    largest = float(floquet.max_multiplier(monodromy))
     if largest >= 1.0:
         seconds = time.perf_counter() - start
         return [UnstableNominal(largest, np.zeros(len(blades)), seconds) for _, blades in request.sets]
     return [mu_margin(request.rotor, request.omega, uncertain=uncertain, blades=list(blades),
-                      n_h=request.n_h, method=request.method, reference=request.reference)
+                      n_h=request.n_h, method=request.method, reference=request.reference, airframe=request.airframe)
             for uncertain, blades in request.sets]
 
 
 def check_margins(request: MarginRequest) -> list[CheckedMargin]:
-    """A full check: :func:`compute_margins`, then each set's boundary plane (the worker's job)."""
+    """A full check (the worker's job): the landing gear's order test when asked for
+    (``request.mode_test``; a mode found puts the check on the coupled model, with the gear fitted
+    jointly with the mode: :meth:`grstab.gear_identify.ModeFit.coupled`), :func:`compute_margins`,
+    then each set's boundary plane."""
     from .forecast import boundary_plane
 
+    mode_fit = request.mode_test.run() if request.mode_test is not None else None
+    if mode_fit is not None and mode_fit.found:
+        rotor, airframe = mode_fit.coupled(request.rotor)
+        request = dataclasses.replace(request, rotor=rotor, airframe=airframe)
     deviations = dict(request.deviations)
     checked = []
     for (uncertain, blades), result in zip(request.sets, compute_margins(request)):
@@ -119,8 +138,8 @@ def check_margins(request: MarginRequest) -> list[CheckedMargin]:
         if not isinstance(result, UnstableNominal):
             plane = boundary_plane(request.rotor, request.omega, uncertain, blades, request.n_h, request.method,
                                    result, deviations.get(uncertain, np.zeros(request.rotor.n_blades)),
-                                   request.reference)
-        checked.append(CheckedMargin(result, plane))
+                                   request.reference, request.airframe)
+        checked.append(CheckedMargin(result, plane, mode_fit))
     return checked
 
 
