@@ -197,11 +197,13 @@ def test_invalid_airframe_refused_naming_the_field(build, field):
 
 def test_a_mode_near_the_regressing_lag_frequency_lowers_the_margin():
     """sanches2013 (margin 8.5 %, stiffness, all blades) on a 6 Hz, 500 kg roll mode (hub along
-    y): the coupled model's margin is lower, Floquet-confirmed on the coupled monodromy."""
+    y): the coupled model's margin is lower, Floquet-confirmed on the coupled monodromy (a
+    coarse upper-bound grid of 8 angles keeps it short: the peak is certified at the lower
+    bound's critical angle, so the margin is the same as with the default 64)."""
     rotor = sanches2013()
-    alone = mu_margin(rotor, rotor.omega_nominal)
+    alone = mu_margin(rotor, rotor.omega_nominal, grid_points=8)
     roll = Airframe(modes=(AirframeMode(6.0, 0.02, 500.0, math.pi / 2),))
-    coupled = mu_margin(rotor, rotor.omega_nominal, airframe=roll)
+    coupled = mu_margin(rotor, rotor.omega_nominal, airframe=roll, grid_points=8)
     assert alone.floquet_confirmed and coupled.floquet_confirmed
     assert coupled.margin < 0.9 * alone.margin, (alone.margin, coupled.margin)
     # the worst perturbation of the coupled model destabilises the coupled rotor, not the rotor alone

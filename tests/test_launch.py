@@ -29,7 +29,7 @@ from rclpy.parameter import Parameter
 from gr_monitor import foxglove_bridge, monitor_node, recorder_node
 from gr_sim import sim_node
 from grstab import outputs
-from grstab.ros.params import parameter_type
+from grstab.ros.params import effective_parameters, parameter_type
 from ros_helpers import executable_path
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -349,12 +349,14 @@ def test_executables_exist(launch_file):
 
 def _compatible(spec_type: Parameter.Type, value) -> bool:
     kinds = {Parameter.Type.BOOL: bool, Parameter.Type.STRING: str, Parameter.Type.INTEGER: int,
-             Parameter.Type.DOUBLE: (int, float), Parameter.Type.STRING_ARRAY: list}
+             Parameter.Type.DOUBLE: (int, float), Parameter.Type.STRING_ARRAY: list, Parameter.Type.DOUBLE_ARRAY: list}
     if isinstance(value, bool) and spec_type != Parameter.Type.BOOL:
         return False
     ok = isinstance(value, kinds[spec_type])
     if spec_type == Parameter.Type.STRING_ARRAY:
         ok = ok and all(isinstance(v, str) for v in value)
+    if spec_type == Parameter.Type.DOUBLE_ARRAY:
+        ok = ok and all(isinstance(v, float) for v in value)
     return ok
 
 
@@ -380,24 +382,25 @@ def test_params_file_parses_and_names_declared_parameters(package, name):
 
 @pytest.mark.parametrize("package, name", [(p, n) for p, n in _params_files() if not n.endswith("_demo.yaml")])
 def test_default_params_files_hold_the_defaults(package, name):
-    """The installed defaults are the tables' defaults (one definition), every parameter listed."""
+    """The installed defaults are the tables' defaults (one definition), every parameter listed
+    (but those declared without a value: a params file cannot hold an unset value)."""
     values = yaml.safe_load((ROOT / package / "config" / name).read_text())["/**"]["ros__parameters"]
     node_class = NODE_CLASSES[CONFIG_NODE[package]]
-    expected = {s.name: list(s.default) if isinstance(s.default, tuple) else s.default for s in node_class.PARAMETERS}
+    expected = {s.name: list(s.default) if isinstance(s.default, tuple) else s.default for s in node_class.PARAMETERS
+                if not isinstance(s.default, Parameter.Type)}
     assert values == expected
 
 
 def _node_parameters(node_class, params_files, namespace="/rotor7"):
     """The real node built with ``--params-file F ...`` in order (in this process, on its own
-    domain, never spun): {name: value} of every parameter it declares."""
+    domain, never spun): {name: value} of every parameter it declares (None: unset)."""
     args = ["test", "--ros-args", *[a for f in params_files for a in ("--params-file", str(f))], "-r", f"__ns:={namespace}"]
     rclpy.init(args=args, domain_id=91)
     node = None
     try:
         node = node_class()
         assert node.get_fully_qualified_name() == f"{namespace}/{node_class.NODE_NAME}"
-        return {name: node.get_parameter(name).value
-                for name in ("use_sim_time", *(spec.name for spec in node_class.PARAMETERS))}
+        return effective_parameters(node, node_class.PARAMETERS)
     finally:
         if node is not None:
             close = getattr(node, "close", None)

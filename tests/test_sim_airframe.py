@@ -142,3 +142,64 @@ def test_gear_hardening_raises_the_free_oscillation_frequency():
     other = _free_oscillation_frequency(rotor, Airframe(gear_axis_angle=angle, gear_hardening=[0.0, hardening]),
                                         amplitude, angle)
     assert other == pytest.approx(linear, rel=1e-6)
+
+
+@pytest.mark.dds
+def test_node_takes_the_airframe_parameters_live_and_refuses_bad_ones(tmp_path):
+    """gr_sim_node (domain 45) started with a mode: two modes, a hardening and a rotated gear set
+    live (one parameter at a time, as ``ros2 param set`` does: one value stands for every mode);
+    arrays of the wrong length, a negative frequency, a zero mass and three hardening values
+    refused in one line naming the parameter, the node publishing on; the modes removed again."""
+    from gr_stability_msgs.msg import RotorState
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from ros_helpers import DdsPeer, start_node, stop_node, wait_until
+
+    peer = DdsPeer(45, "sim_airframe_test")
+    states = []
+    peer.node.create_subscription(RotorState, "/gr/rotor_state", peer.keeper(states),
+                                  QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    peer.start()
+    log = tmp_path / "node.log"
+    proc = start_node("gr_sim", "gr_sim_node", peer.env, "-p", "airframe_mode_hz:=[6.0]",
+                      "-p", "airframe_mode_damping_ratio:=[0.02]", "-p", "airframe_mode_mass_kg:=[500.0]",
+                      "-p", "airframe_mode_direction_deg:=[90.0]", log_path=log)
+    client = peer.node.create_client(SetParameters, "/gr_sim/set_parameters")
+
+    def set_arrays(**values):  # typed explicitly: an empty list has no type of its own
+        request = SetParameters.Request(parameters=[
+            Parameter(k, Parameter.Type.DOUBLE_ARRAY if isinstance(v, list) else Parameter.Type.DOUBLE, v
+                      ).to_parameter_msg() for k, v in values.items()])
+        future = client.call_async(request)
+        assert wait_until(future.done, 10.0)
+        return future.result().results
+
+    try:
+        assert wait_until(lambda: len(peer.snapshot(states)) > 200, 20.0), "no rotor state"
+        assert client.wait_for_service(timeout_sec=10.0)
+        for change in (dict(airframe_mode_hz=[3.0, 6.0]), dict(airframe_mode_damping_ratio=[0.03, 0.02]),
+                       dict(airframe_mode_mass_kg=[400.0, 500.0]), dict(airframe_mode_direction_deg=[90.0, 0.0]),
+                       dict(gear_hardening_per_m2=[50.0, 20.0]), dict(gear_axis_angle_deg=30.0)):
+            (ok,) = set_arrays(**change)
+            assert ok.successful, ok.reason
+        for values, name in [(dict(airframe_mode_hz=[3.0, 4.0, 5.0]), "airframe_mode_damping_ratio: expected 1"),
+                             (dict(airframe_mode_hz=[-3.0, 6.0]), "airframe_mode_hz[0]"),
+                             (dict(airframe_mode_mass_kg=[400.0, 0.0]), "airframe_mode_mass_kg[1]"),
+                             (dict(gear_hardening_per_m2=[1.0, 2.0, 3.0]), "gear_hardening_per_m2"),
+                             (dict(gear_hardening_per_m2=[1.0, -2.0]), "gear_hardening_per_m2")]:
+            (result,) = set_arrays(**values)
+            assert not result.successful and result.reason.startswith(name) and "\n" not in result.reason, result.reason
+        (removed,) = set_arrays(airframe_mode_hz=[])
+        assert removed.successful, removed.reason
+        count = len(peer.snapshot(states))
+        assert wait_until(lambda: len(peer.snapshot(states)) > count + 200, 10.0)
+        assert proc.poll() is None
+    finally:
+        assert stop_node(proc) == 0
+        peer.close()
+    text = log.read_text()
+    assert "Traceback" not in text
+    assert "airframe: gear axes at 0 deg, hardening [0.0, 0.0] 1/m^2, modes: 6 Hz, zeta 0.02, 500 kg at 90 deg" in text
+    assert "modes: 3 Hz, zeta 0.03, 400 kg at 90 deg; 6 Hz, zeta 0.02, 500 kg at 0 deg" in text
+    assert "gear axes at 30 deg, hardening [50.0, 20.0]" in text and text.rstrip().count("modes: none") >= 1

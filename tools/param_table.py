@@ -95,7 +95,9 @@ def _type_name(default) -> str:
     if isinstance(default, str):
         return "string"
     if isinstance(default, (list, tuple)):
-        return "string[]" if all(isinstance(x, str) for x in default) else "array"
+        if all(isinstance(x, str) for x in default):
+            return "string[]"
+        return "double[]" if all(isinstance(x, float) for x in default) else "array"
     raise TypeError(f"unexpected default {default!r}")
 
 

@@ -39,6 +39,10 @@
     - ''
     sensor_bias_drift:
     - ''
+    gear_axis_angle_deg: 0.0
+    gear_hardening_per_m2:
+    - 0.0
+    - 0.0
     initial_lag_rad: 0.01
     seed: 0
     duration_s: 0.0

@@ -46,13 +46,14 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError  # what a publish that timed out raises
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from grstab import outputs
 from grstab.aging import parse_blade_profiles
 from grstab.excitation import ExcitationSettings
-from grstab.model import DAMPER_LAWS
+from grstab.model import DAMPER_LAWS, Airframe, AirframeMode
 from grstab.pipeline import ParameterSpec
 from grstab.presets import load_rotor
 from grstab.ros import node_main, params, topics
@@ -84,6 +85,10 @@ SPEED_VARIATION_FIELDS = {"speed_hunting_fraction": "hunting_fraction", "speed_h
                           "speed_random_fraction": "random_fraction", "speed_random_low_hz": "random_low_hz",
                           "speed_random_high_hz": "random_high_hz"}
 """Parameter -> :class:`grstab.simulate.SpeedVariation` field."""
+AIRFRAME_MODE_FIELDS = {"airframe_mode_hz": "frequency_hz", "airframe_mode_damping_ratio": "damping_ratio",
+                        "airframe_mode_mass_kg": "mass", "airframe_mode_direction_deg": "direction"}
+"""Parameter (one value per mode) -> :class:`grstab.model.AirframeMode` field."""
+AIRFRAME_PARAMETERS = ("gear_axis_angle_deg", "gear_hardening_per_m2", *AIRFRAME_MODE_FIELDS)
 # Sensor-fault parameter -> SensorFaults.parse argument.
 FAULT_PARAMETERS = {"sensor_stuck": "stuck", "sensor_dropped": "dropped", "sensor_bias_drift": "bias_drift"}
 
@@ -156,6 +161,22 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     _spec("sensor_bias_drift", ("",), "Sensor fault: elements whose bias ramps from when it is switched on, "
           "'element:rate' with the rate in the channel's unit per s, e.g. 'hub_acceleration/1:0.001'; '' = none.",
           live=True),
+    _spec("gear_axis_angle_deg", 0.0, "Landing gear: angle in degrees of its principal axes from the hub x axis "
+          "towards y; the rotor description's hub_stiffness / hub_damping [x, y] act along them.", live=True,
+          low=-180.0, high=180.0),
+    _spec("gear_hardening_per_m2", (0.0, 0.0), "Landing gear hardening, one value per principal axis in 1/m^2 "
+          "(>= 0): the gear force along axis i is K_i (r_i + h_i r_i^3), r_i the hub displacement along it.",
+          live=True),
+    _spec("airframe_mode_hz", Parameter.Type.DOUBLE_ARRAY, "Airframe modes coupled to the hub (fuselage roll or "
+          "pitch), one value per mode: natural frequency in Hz with the hub held fixed (> 0); unset or empty = no "
+          "mode (the other airframe_mode_* arrays are then not used). A new mode starts at rest.", live=True),
+    _spec("airframe_mode_damping_ratio", Parameter.Type.DOUBLE_ARRAY, "Airframe modes: damping ratio "
+          "(dimensionless, >= 0), one value for every mode or one per mode of airframe_mode_hz.", live=True),
+    _spec("airframe_mode_mass_kg", Parameter.Type.DOUBLE_ARRAY, "Airframe modes: modal mass in kg (> 0), one value "
+          "for every mode or one per mode.", live=True),
+    _spec("airframe_mode_direction_deg", Parameter.Type.DOUBLE_ARRAY, "Airframe modes: the hub direction each "
+          "couples to, degrees from the hub x axis towards y (90 = a roll mode moving the hub along y), one value "
+          "for every mode or one per mode.", live=True),
     _spec("initial_lag_rad", DEFAULT_INITIAL_LAG_RAD, "Initial lag angle of blade 1 in rad (the others start at rest).",
           low=-0.5, high=0.5),
     _spec("seed", 0, "Seed of the random hub force and the measurement noise.", low=0, high=2**31 - 1),
@@ -173,6 +194,14 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
           "(dimensionless).", low=0.0, high=1e4),
 )
 """Every parameter of the node (its descriptors, the docs' table, --help and the launch checks)."""
+
+
+def _describe(airframe: Airframe) -> str:
+    """The airframe in one line (degrees, as the parameters give them)."""
+    modes = "; ".join(f"{m.frequency_hz:g} Hz, zeta {m.damping_ratio:g}, {m.mass:g} kg at "
+                      f"{math.degrees(m.direction):g} deg" for m in airframe.modes) or "none"
+    return (f"gear axes at {math.degrees(airframe.gear_axis_angle):g} deg, hardening "
+            f"{airframe.gear_hardening.tolist()} 1/m^2, modes: {modes}")
 
 
 def _stamp(nanoseconds: int) -> Time:
@@ -211,7 +240,8 @@ class SimNode(Node):
             stiffness_aging=parse_blade_profiles(p("stiffness_aging"), rotor.n_blades, "stiffness_aging"),
             damping_aging=parse_blade_profiles(p("damping_aging"), rotor.n_blades, "damping_aging"),
             excitation=self._excitation_settings({}), sensors=self._sensor_model({}),
-            sensor_faults=self._sensor_faults({}, rotor.n_blades), seed=p("seed"), initial_state=state0)
+            sensor_faults=self._sensor_faults({}, rotor.n_blades), seed=p("seed"), initial_state=state0,
+            airframe=self._airframe({}))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.real_time = p("real_time")
@@ -239,7 +269,8 @@ class SimNode(Node):
         self.get_logger().info(
             f"simulating {rotor.name} ({rotor.n_blades} blades, {', '.join(sorted(set(rotor.damper_law)))} dampers) "
             f"at {omega:.4g} rad/s, {self.rate_hz:g} Hz, {mode}"
-            + (f", for {p('duration_s'):g} s" if self.total_samples else ""))
+            + (f", for {p('duration_s'):g} s" if self.total_samples else "")
+            + ("" if self.sim.airframe.is_rigid_gear_only else f"; airframe: {_describe(self.sim.airframe)}"))
 
     # --- parameters -------------------------------------------------------------------------
 
@@ -281,6 +312,39 @@ class SimNode(Node):
         noise = {c: float(changes.get(noise_parameter(c), self._values(noise_parameter(c)))) for c in CHANNELS}
         return SENSOR_PRESETS["ideal"].with_noise_std(noise)
 
+    def _airframe(self, changes: dict) -> Airframe:
+        """The airframe of the parameters with ``changes`` applied; ValueError naming the parameter
+        (and the mode, 0-based) when invalid."""
+        def value(name):
+            given = changes.get(name, self.get_parameter_or(name).value)  # None: declared without a value
+            return [] if given is None else list(given)  # unset: no mode
+
+        columns = {name: value(name) for name in AIRFRAME_MODE_FIELDS}
+        n_modes = len(columns["airframe_mode_hz"])
+        for name, values in columns.items():  # one value for every mode, or one per mode
+            if n_modes and len(values) not in (1, n_modes):
+                raise ValueError(f"{name}: expected 1 value (for every mode) or {n_modes} (one per mode of "
+                                 f"airframe_mode_hz), got {len(values)}")
+            columns[name] = values * n_modes if len(values) == 1 else values
+        modes = []
+        for j in range(n_modes):
+            fields = {field: columns[name][j] for name, field in AIRFRAME_MODE_FIELDS.items()}
+            fields["direction"] = math.radians(fields["direction"])
+            try:
+                modes.append(AirframeMode(**fields))
+            except ValueError as exc:  # the core names its fields: say the parameter and the mode
+                message = str(exc)
+                for name, field in AIRFRAME_MODE_FIELDS.items():
+                    message = message.replace(f"airframe mode {field}:", f"{name}[{j}]:")
+                raise ValueError(message) from None
+        hardening = value("gear_hardening_per_m2")
+        try:
+            return Airframe(gear_axis_angle=math.radians(float(changes.get("gear_axis_angle_deg",
+                                                                           self._values("gear_axis_angle_deg")))),
+                            gear_hardening=hardening, modes=tuple(modes))
+        except ValueError as exc:
+            raise ValueError(str(exc).replace("gear_hardening:", "gear_hardening_per_m2:", 1)) from None
+
     def _sensor_faults(self, changes: dict, n_blades: int) -> SensorFaults:
         return SensorFaults.parse(n_blades=n_blades, **{arg: list(changes.get(name, self._values(name)))
                                                         for name, arg in FAULT_PARAMETERS.items()})
@@ -301,6 +365,7 @@ class SimNode(Node):
             faults = self._sensor_faults(changes, n) if any(name in changes for name in FAULT_PARAMETERS) else None
             variation = (self._speed_variation(changes, start_s=self.sim.time)
                          if any(name in changes for name in SPEED_VARIATION_FIELDS) else None)
+            airframe = self._airframe(changes) if any(name in changes for name in AIRFRAME_PARAMETERS) else None
         except ValueError as exc:  # AgingProfileError, ExcitationError, SensorError, SpeedVariation's
             self.get_logger().warning(f"rejected parameter change: {exc}")
             return SetParametersResult(successful=False, reason=str(exc))
@@ -311,6 +376,9 @@ class SimNode(Node):
             self.sim.set_sensors(sensors, faults)
         if variation is not None:
             self.sim.set_speed(variation=variation)
+        if airframe is not None:
+            self.sim.set_airframe(airframe)
+            self.get_logger().info(f"airframe from t = {self.sim.time:g} s: {_describe(airframe)}")
         if aging:
             self._next_truth = self.sim.time  # publish the new truth with the next batch
         return SetParametersResult(successful=True)

@@ -8,7 +8,7 @@ the docs' tables (``tools/param_table.py``), ``--help`` and the launch-file chec
 table, so they cannot disagree.
 
 Conventions of a spec here: ``default`` gives the type (bool, int, float, str, a list of str; or
-a :class:`rclpy.parameter.Parameter.Type` for a parameter declared without a value); ``low`` /
+a list of floats; or a :class:`rclpy.parameter.Parameter.Type` for a parameter declared without a value); ``low`` /
 ``high`` are the range of a number (enforced by rclpy through the descriptor); ``choices`` the
 allowed strings (checked here after the declaration); ``read_only`` parameters are fixed after
 start, the others can change at run time (``ros2 param set``).
@@ -65,11 +65,14 @@ def parameter_type(spec) -> Parameter.Type:
         return Parameter.Type.STRING
     if isinstance(default, (list, tuple)) and all(isinstance(v, str) for v in default):
         return Parameter.Type.STRING_ARRAY
+    if isinstance(default, (list, tuple)) and all(isinstance(v, float) for v in default):
+        return Parameter.Type.DOUBLE_ARRAY
     raise TypeError(f"{spec.name}: unsupported parameter default {default!r}")
 
 
 TYPE_WORDS = {Parameter.Type.BOOL: "bool", Parameter.Type.INTEGER: "int", Parameter.Type.DOUBLE: "double",
-              Parameter.Type.STRING: "string", Parameter.Type.STRING_ARRAY: "string[]"}
+              Parameter.Type.STRING: "string", Parameter.Type.STRING_ARRAY: "string[]",
+              Parameter.Type.DOUBLE_ARRAY: "double[]"}
 """How the docs, ``--help`` and the errors name each type."""
 
 
@@ -111,7 +114,8 @@ def _expected(spec) -> str:
     kind = parameter_type(spec)
     valid = valid_values(spec)
     unit = "" if spec.unit in ("-", "") or not valid.startswith("[") else f" {spec.unit}"
-    words = {Parameter.Type.BOOL: "true or false", Parameter.Type.STRING_ARRAY: "a list of strings, e.g. \"['a','b']\""}
+    words = {Parameter.Type.BOOL: "true or false", Parameter.Type.STRING_ARRAY: "a list of strings, e.g. \"['a','b']\"",
+             Parameter.Type.DOUBLE_ARRAY: "a list of doubles, e.g. \"[1.0, 2.5]\""}
     if kind in words:
         return words[kind]
     article = "an" if TYPE_WORDS[kind][0] in "aeiou" else "a"
@@ -169,7 +173,8 @@ def declare(node, specs: Iterable) -> dict:
         value = _value(node, spec.name)
         if value is None and not isinstance(spec.default, Parameter.Type):
             raise StartupError(f"{spec.name}: must be {_expected(spec)}, got an empty value")
-        if kind == Parameter.Type.DOUBLE and value is not None and not math.isfinite(value):
+        if kind == Parameter.Type.DOUBLE and value is not None and not math.isfinite(value) or (
+                kind == Parameter.Type.DOUBLE_ARRAY and value is not None and not all(map(math.isfinite, value))):
             raise StartupError(f"{spec.name}: must be {_expected(spec)}, got {value!r}")
         if spec.choices and value not in spec.choices:
             raise StartupError(f"{spec.name}: must be {_expected(spec)}, got {value!r}")
