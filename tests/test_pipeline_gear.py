@@ -1,0 +1,109 @@
+"""The landing gear in the monitor pipeline: the identified gear in the margin checks, the
+airframe-mode order test before each check, the status "gr_monitor: landing gear"."""
+import concurrent.futures
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from grstab import diagnostics
+from grstab.margin import mu_margin
+from grstab.model import Airframe
+from grstab.pipeline import MonitorConfig, MonitorPipeline
+from grstab.scheduling import check_margins
+from test_gear_identify import ROTOR, Y_MODE, simulate
+
+CONFIG = MonitorConfig(margin_period_s=0.0)  # checks only when asked for (below)
+
+
+class CapturingExecutor:
+    """Records the margin requests; their futures complete when the test says so."""
+
+    def __init__(self):
+        self.requests, self.futures = [], []
+
+    def submit(self, fn, request):
+        self.requests.append(request)
+        self.futures.append(concurrent.futures.Future())
+        return self.futures[-1]
+
+
+def monitored(batch, config=CONFIG):
+    """The pipeline after ``batch`` and one margin check asked for at its end: (pipeline, request)."""
+    executor = CapturingExecutor()
+    pipe = MonitorPipeline(ROTOR, config, margin_executor=executor)
+    pipe.ingest(batch.take(slice(0, len(batch) - 200)))
+    pipe.request_margin_check()
+    pipe.ingest(batch.take(slice(len(batch) - 200, None)))
+    assert len(executor.requests) == 1
+    return pipe, executor.requests[0]
+
+
+def status(pipe, name):
+    return next(s for s in pipe.statuses() if s.name == name)
+
+
+def values(s):
+    return dict(s.values)
+
+
+@pytest.fixture(scope="module")
+def softer_x():
+    rotor = ROTOR.replace(hub_stiffness=ROTOR.hub_stiffness * np.array([0.8, 1.0]))
+    return monitored(simulate(rotor, 40.0, seed=1))
+
+
+def test_a_softer_gear_warns_and_goes_into_the_margin_check(softer_x):
+    pipe, request = softer_x
+    gear = status(pipe, diagnostics.GEAR)
+    assert gear.level == diagnostics.WARN and "stiffness x -" in gear.message, gear.message
+    dk, dk_std = float(values(gear)["dK_x"]), float(values(gear)["dK_x_std"])
+    assert abs(dk + 0.2) < 3.0 * dk_std
+    assert float(values(gear)["dK_y"]) == pytest.approx(0.0, abs=3.0 * float(values(gear)["dK_y_std"]))
+    # the check's rotor has the identified gear, the blades as identified; the order test goes with it
+    assert request.rotor.hub_stiffness[0] == pytest.approx(ROTOR.hub_stiffness[0] * (1.0 + dk), rel=1e-3)  # dk: 4 digits
+    assert request.rotor.hub_stiffness[1] == ROTOR.hub_stiffness[1]
+    assert request.mode_test is not None and request.mode_test.false_rate == CONFIG.gear_mode_false_rate
+    # no other status raises anything about it
+    assert all(s.level in (diagnostics.OK, diagnostics.STALE) for s in pipe.statuses()[1:5])
+
+
+def test_the_nominal_gear_reads_ok_and_its_status_is_stale_before_data():
+    pipe = MonitorPipeline(ROTOR, CONFIG)
+    assert status(pipe, diagnostics.GEAR).level == diagnostics.STALE
+    pipe.ingest(simulate(ROTOR, 12.0, seed=2))
+    gear = status(pipe, diagnostics.GEAR)
+    assert gear.level == diagnostics.OK and "nominal within 4 sigma or 15%" in gear.message
+    assert int(values(gear)["sample_count"]) > 1000
+
+
+def test_gear_thresholds_are_parameters():
+    config = MonitorConfig.from_parameters({"gear_deviation_warn": 0.5, "gear_sigma": 2.0, "gear_window_s": 30.0})
+    assert config.thresholds.gear_deviation_warn == 0.5 and config.thresholds.gear_sigma == 2.0
+    with pytest.raises(ValueError, match="gear_mode_false_rate: must be in"):
+        MonitorConfig.from_parameters({"gear_mode_false_rate": 0.5})
+
+
+@pytest.mark.slow
+def test_a_found_airframe_mode_brings_the_margin_to_the_coupled_models():
+    """The rotor on an airframe with a 3 Hz mode along y: the order test before the check finds it,
+    and the stiffness margin on the coupled model is closer to the truth's than the rotor's alone."""
+    pipe, request = monitored(simulate(ROTOR, 60.0, seed=1, airframe=Airframe(modes=(Y_MODE,))),
+                              dataclasses.replace(CONFIG, n_h=12))
+    checked = check_margins(request)  # the worker's job: the order test, then the margins
+    with_mode, fit = checked[0], checked[0].mode_fit
+    assert fit.found, fit
+    without = check_margins(dataclasses.replace(request, sets=request.sets[:1], mode_test=None))[0]
+    truth = mu_margin(ROTOR, request.omega, "stiffness", n_h=12, airframe=Airframe(modes=(Y_MODE,))).margin
+    print(f"\nstiffness margin: truth {truth:.4f}, with the found mode {with_mode.result.margin:.4f} "
+          f"({fit.frequency_hz:.3f} Hz, zeta {fit.damping_ratio:.3f}, {fit.mass:.0f} kg, {math.degrees(fit.direction):.1f} deg), "
+          f"without {without.result.margin:.4f}")
+    assert abs(with_mode.result.margin - truth) < abs(without.result.margin - truth)
+    # the status names the mode once the check's result is in
+    pipe.executor.futures[0].set_result(checked)
+    pipe.poll()
+    assert pipe.mode_fit is fit
+    gear = status(pipe, diagnostics.GEAR)
+    assert "airframe mode found" in gear.message and values(gear)["mode_found"] == "True"
+    assert float(values(gear)["mode_frequency_hz"]) == pytest.approx(Y_MODE.frequency_hz, rel=0.05)
