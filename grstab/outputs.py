@@ -88,7 +88,7 @@ TOPICS: dict[str, Topic] = {t.key: t for t in (
     Topic("gr/blade_health", "gr_stability_msgs/msg/BladeHealth", _reliable(1, "transient_local"),
           "identified blade deviations with every LCE report (latched)"),
     Topic(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", _reliable(10, "volatile"),
-          "REP-107 statuses at 1 Hz: stability, one per blade, input"),
+          "REP-107 statuses at 1 Hz: stability, one per blade, landing gear, input"),
     Topic("gr/monitor/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", _reliable(1, "transient_local"),
           "the same array latched, for dashboards that start late"),
     Topic("gr/monitor/config", "std_msgs/msg/String", _reliable(1, "transient_local"),

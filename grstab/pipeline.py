@@ -917,7 +917,7 @@ class MonitorPipeline:
                           fault_age_s=max(self._last_stamp - self._last_fault_stamp, 0.0), last_fault=self._last_fault)
 
     def statuses(self, message_age_s: float = 0.0, valid_age_s: float = 0.0) -> list[Status]:
-        """The diagnostics statuses now: stability, one per blade, input. Ages in s (the node
+        """The diagnostics statuses now: stability, one per blade, landing gear, input. Ages in s (the node
         measures them on the steady clock; offline they are 0)."""
         th = self.config.thresholds
         margins = {}

@@ -30,6 +30,8 @@
     sensor_delay_s: 0.0
     forecast_sigma: 5.0
     change_threshold: 60.0
+    gear_window_s: 60.0
+    gear_mode_false_rate: 0.0001
     margin_period_s: 10.0
     margin_min_spacing_s: 2.0
     margin_event_sigma: 4.0
@@ -52,3 +54,5 @@
     forecast_warn_s: 30.0
     forecast_error_s: 10.0
     margin_max_age_s: 30.0
+    gear_deviation_warn: 0.15
+    gear_sigma: 4.0
