@@ -1,6 +1,5 @@
 """The landing gear in the monitor pipeline: the identified gear in the margin checks, the
 airframe-mode order test before each check, the status "gr_monitor: landing gear"."""
-import concurrent.futures
 import dataclasses
 import math
 
@@ -13,25 +12,14 @@ from grstab.model import Airframe
 from grstab.pipeline import MonitorConfig, MonitorPipeline
 from grstab.scheduling import check_margins
 from test_gear_identify import ROTOR, Y_MODE, simulate
+from test_pipeline import FakeExecutor  # records the requests; their futures complete when the test says so
 
 CONFIG = MonitorConfig(margin_period_s=0.0)  # checks only when asked for (below)
 
 
-class CapturingExecutor:
-    """Records the margin requests; their futures complete when the test says so."""
-
-    def __init__(self):
-        self.requests, self.futures = [], []
-
-    def submit(self, fn, request):
-        self.requests.append(request)
-        self.futures.append(concurrent.futures.Future())
-        return self.futures[-1]
-
-
 def monitored(batch, config=CONFIG):
     """The pipeline after ``batch`` and one margin check asked for at its end: (pipeline, request)."""
-    executor = CapturingExecutor()
+    executor = FakeExecutor()
     pipe = MonitorPipeline(ROTOR, config, margin_executor=executor)
     pipe.ingest(batch.take(slice(0, len(batch) - 200)))
     pipe.request_margin_check()
