@@ -211,3 +211,27 @@ def test_a_mode_near_the_regressing_lag_frequency_lowers_the_margin():
     assert floquet.max_multiplier(ltp.rotor_monodromy(coupled.worst_delta)) == pytest.approx(1.0, abs=0.05 * (
         1 - coupled.floquet_max_multiplier_nominal))
     assert floquet.max_multiplier(floquet.monodromy(ltp.perturbed_rotor(coupled.worst_delta), rotor.omega_nominal)) < 1
+
+
+def test_rotor_system_on_an_airframe_through_the_system_protocol():
+    """RotorSystem(airframe=...) is the coupled model for the general paths: its monodromy, its
+    LFT's closed loops and its Jacobian are the coupled model's own."""
+    from grstab.lft import PeriodicLFT
+
+    rotor = sanches2013()
+    airframe = Airframe(gear_axis_angle=0.3, gear_hardening=[20.0, 0.0],
+                        modes=(AirframeMode(6.0, 0.02, 500.0, math.pi / 2),))
+    system = RotorSystem(rotor, uncertain="stiffness", airframe=airframe)
+    own = UncertainLTP(rotor, rotor.omega_nominal, "stiffness", airframe=airframe)
+    assert system.n_states == own.n == rotor.n_states + 2 and system.state_scale.shape == (system.n_states,)
+    assert not system.linear  # the hardening gear
+    np.testing.assert_allclose(floquet.system_monodromy(system), own.rotor_monodromy(), atol=1e-8)
+    deltas = np.random.default_rng(3).uniform(-0.2, 0.2, size=(3, 4))
+    np.testing.assert_allclose(PeriodicLFT(system).switched_monodromy(deltas, 30), own.switched_monodromy(deltas, 30),
+                               atol=1e-12)
+    state = np.random.default_rng(4).standard_normal(system.n_states) * 1e-2
+    np.testing.assert_array_equal(system.jacobian(0.02, state),
+                                  coupled_jacobian(rotor, airframe, state, rotor.omega_nominal * 0.02, rotor.omega_nominal))
+    # the mode changes the Floquet multipliers: the rotor alone's are not these
+    assert abs(floquet.max_multiplier(own.rotor_monodromy()) - floquet.max_multiplier(
+        floquet.monodromy(rotor, rotor.omega_nominal))) > 1e-3
