@@ -186,7 +186,8 @@ def test_results_are_plausible(analysed, offline_margin):
     stamps = [d["header"]["stamp"]["sec"] + 1e-9 * d["header"]["stamp"]["nanosec"] for d in diag]
     assert stamps == pytest.approx([1.0, 2.0, 3.0, 4.0, 4.999])  # 1 Hz of data time, and at the end
     names = [s["name"] for s in diag[-1]["status"]]
-    assert names == [diagnostics.STABILITY, *(diagnostics.blade_status_name(k) for k in range(4)), diagnostics.INPUT]
+    assert names == [diagnostics.STABILITY, *(diagnostics.blade_status_name(k) for k in range(4)), diagnostics.GEAR,
+                     diagnostics.INPUT]
     assert {s["hardware_id"] for s in diag[-1]["status"]} == {"sanches2013"}
     assert diag[-1]["status"][0]["level"] == diagnostics.OK and diag[0]["status"][0]["level"] == diagnostics.STALE
     log_times = [t for topic in messages.values() for t, _ in topic]
