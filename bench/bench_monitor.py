@@ -118,8 +118,20 @@ def offline(seconds: float) -> dict:
         lce.push_many(jacobian(rotor, states, batch.azimuth[sel], batch.omega[sel, None]), np.full(sel.size, k / RATE_HZ))
         lce.estimate()
     lce_s = time.process_time() - start
+    # the landing gear (grstab.gear_identify): 100-sample updates, an estimate per block, as the pipeline does
+    from grstab.gear_identify import GearIdentifier
+
+    gear, block = GearIdentifier(rotor, RATE_HZ, config.gear_window_s), -1
+    with_rate = batch.with_speed(omega_rate=np.zeros(len(batch)))
+    start = time.process_time()
+    for lo in range(0, len(batch), 100):
+        gear.update(with_rate.take(slice(lo, lo + 100)))
+        if gear.newest_block != block:
+            gear.estimate()
+            block = gear.newest_block
+    gear_s = time.process_time() - start
     return {"seconds": seconds, "node_path": node_path_s, "without_rate_window": without_rate_window,
-            "batched": batched, "identification": identification, "lce": lce_s}
+            "batched": batched, "identification": identification, "lce": lce_s, "gear": gear_s}
 
 
 def cpu_seconds(pid: int) -> float:
@@ -236,7 +248,8 @@ def main() -> int:
                       ("  the same without the rate window (`id_rate_window_s: 0`)", "without_rate_window"),
                       ("batch path (`analyze-bag`): `ingest`", "batched"),
                       ("  identification alone (100-sample updates, estimate each)", "identification"),
-                      ("  LCE alone (Jacobians + economy QR, every 2nd sample)", "lce")):
+                      ("  LCE alone (Jacobians + economy QR, every 2nd sample)", "lce"),
+                      ("  landing gear alone (100-sample updates, estimate per 0.5 s block)", "gear")):
         target = ">= 50x" if key in ("node_path", "batched") else ""
         print(f"| {name} | {off[key]:.2f} | {off['seconds'] / off[key]:.0f}x | {target} |")
     mu_s, period = margin_duration()
