@@ -37,7 +37,7 @@ from the gear.
   1 kHz rows (same robust sigma), at a tenth of the cost.
 - Window: a ring of per-block sums (``A``, ``z y``, count per block of ``block_s`` s), so old
   data leave exactly; ``window_s`` (60 s by default: the gear changes slowly, and the damping
-  needs the baseline: about ±15 % on it, ±1.2 % on the stiffness at the default excitation).
+  needs the baseline: ±10-20 % on it, ±1-2 % on the stiffness from 40 s of the default excitation).
 - Samples without a measured hub displacement, hub velocity, hub acceleration, lag angle, lag rate
   or lag acceleration (absent channels, NaN) are not used: the hub rows need them all
   (:attr:`GearIdentifier.paused`).
