@@ -110,7 +110,9 @@ def compute_margins(request: MarginRequest) -> list:
     from .margin import mu_margin  # heavy; imported in the worker
 
     start = time.perf_counter()
-    monodromy = UncertainLTP(request.rotor, request.omega, airframe=request.airframe).rotor_monodromy()
+    uncertain, blades = request.sets[0]  # any set has the nominal's monodromy (hammond1974 has no stiffness set)
+    monodromy = UncertainLTP(request.rotor, request.omega, uncertain, list(blades), request.reference,
+                             request.airframe).rotor_monodromy()
     largest = float(floquet.max_multiplier(monodromy))
     if largest >= 1.0:
         seconds = time.perf_counter() - start

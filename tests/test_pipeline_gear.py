@@ -10,7 +10,8 @@ from grstab import diagnostics
 from grstab.margin import mu_margin
 from grstab.model import Airframe
 from grstab.pipeline import MonitorConfig, MonitorPipeline
-from grstab.scheduling import check_margins
+from grstab.presets import hammond1974
+from grstab.scheduling import MarginRequest, UnstableNominal, check_margins, compute_margins
 from test_gear_identify import ROTOR, Y_MODE, simulate
 from test_pipeline import FakeExecutor  # records the requests; their futures complete when the test says so
 
@@ -71,6 +72,13 @@ def test_gear_thresholds_are_parameters():
     assert config.thresholds.gear_deviation_warn == 0.5 and config.thresholds.gear_sigma == 2.0
     with pytest.raises(ValueError, match="gear_mode_false_rate: must be in"):
         MonitorConfig.from_parameters({"gear_mode_false_rate": 0.5})
+
+
+def test_the_check_runs_on_a_rotor_without_lag_springs():
+    """The nominal's Floquet check takes the request's own set (hammond1974 has no stiffness one)."""
+    weak = hammond1974().aged(damping_deviation=-0.9)  # unstable: the check stops at the Floquet multiplier
+    result = compute_margins(MarginRequest(weak, weak.omega_nominal, (("damping", (0, 1, 2, 3)),), 8, "foh"))[0]
+    assert isinstance(result, UnstableNominal) and result.floquet_max_multiplier_nominal >= 1.0
 
 
 @pytest.mark.slow
