@@ -82,7 +82,7 @@ def ros(tmp_path_factory):
 def set_atomically(node, batch):
     """Set ``batch`` ((name, value) pairs) at once; returns (result, the values before)."""
     names = [name for name, _ in batch]
-    before = {name: node.get_parameter(name).value for name in names}
+    before = {name: value_of(node, name) for name in names}
     try:
         parameters = [Parameter(name, value=value) for name, value in batch]
     except (TypeError, ValueError, OverflowError):
@@ -90,16 +90,22 @@ def set_atomically(node, batch):
     return node.set_parameters_atomically(parameters), before
 
 
+def value_of(node, name):
+    """The parameter's value; None for one declared by type only and not set yet (an empty
+    array default cannot be declared: rclpy reads [] as a byte array)."""
+    return node.get_parameter_or(name).value
+
+
 def check_result(node, batch, result, before) -> None:
     if result is None:
         return
     if result.successful:
         for name, value in batch:
-            assert equal(node.get_parameter(name).value, value), name
+            assert equal(value_of(node, name), value), name
     else:
         assert result.reason and "\n" not in result.reason.strip(), result.reason
         for name, _ in batch:
-            assert equal(node.get_parameter(name).value, before[name]), f"{name} changed by a rejected batch"
+            assert equal(value_of(node, name), before[name]), f"{name} changed by a rejected batch"
 
 
 def node_fixture(module: str, cls: str):
