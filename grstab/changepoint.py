@@ -17,7 +17,10 @@ boundary are compared::
     g_j = (theta_b - theta_a)^T (P_a + P_b)^-1 (theta_b - theta_a)
 
 which is chi-square with (number of identified parameters) degrees of freedom when nothing
-changed (the two estimates are independent: disjoint data). The boundary with the largest
+changed (the two estimates are independent: disjoint data). The covariances are the white-error
+ones (the post-change segment is too short to estimate its own noise colour); ``g_j`` is divided
+by the variance inflation of the data before the boundary
+(:func:`grstab.identify.noise_inflation`: 1 for white errors; coloured sensor noise, docs/sensors.md). The boundary with the largest
 ``g_j`` is the most likely change time; once it has ``min_post_s`` of data after it and ``g_j``
 exceeds ``threshold``, the change is detected there (waiting for ``min_post_s`` keeps a change
 seen through a few samples from being placed at an earlier boundary). The default threshold (60, about ``10^-12`` per test
@@ -32,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .identify import BlockSums, iv_posterior
+from .identify import BlockSums, centred, iv_posterior, noise_inflation
 
 
 @dataclass(frozen=True)
@@ -97,12 +100,21 @@ class ChangeDetector:
         enough = (blocks.start[candidates][:, None] - first_live[None]) >= self.min_pre_s  # (J, N)
         p = blocks.sums["zy"].shape[-1]
         prior = np.full(p, self.prior_std)
+        # the blocks before each candidate (b, J, N, ...): the noise colour of data before the change
+        before_candidate = (np.arange(b)[:, None] < candidates[None, :]).astype(float)  # (b, J)
+        pre_blocks = {name: np.einsum("bj,bk...->bjk...", before_candidate, masked[name]) for name in ("zphi", "zy", "sz")}
+        pre, pre_blocks = centred(pre, count_pre, pre_blocks)  # each segment with its own constant (sensor biases)
+        post, _ = centred(post, count_post)
         theta_a, cov_a, _ = iv_posterior(pre, count_pre, prior)
         theta_b, cov_b, _ = iv_posterior(post, count_post, prior)
         informative = (np.einsum("...ii->...i", pre["phiphi"]) > 0.0) & (np.einsum("...ii->...i", post["phiphi"]) > 0.0)
         diff = np.where(informative, theta_b - theta_a, 0.0)
         cov = cov_a + cov_b + (~informative)[..., None] * np.eye(p)
         stat = np.einsum("...i,...i->...", diff, np.linalg.solve(cov, diff[..., None])[..., 0])
+        # autocorrelated equation errors make the white-error statistic too large: divided by the
+        # pre-change data's variance inflation (a change inside them inflates it, so such a late
+        # boundary loses to the change's own)
+        stat = stat / noise_inflation(pre, count_pre, prior, pre_blocks)
         relevant = np.max(np.abs(diff), axis=-1) >= self.min_change
         stat = np.where(enough & relevant & (count_post > 0) & (count_pre > 0), stat, 0.0)  # (J, N)
         best = np.argmax(stat, axis=0)  # (N,)

@@ -127,7 +127,7 @@ def _fmt(value: float, spec: str = ".4g") -> str:
 
 def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th: Thresholds,
                      saturated_dampers: bool = False, growth=None, worst_blade: int = 0,
-                     trajectory=None, model_identified: bool = True) -> Status:
+                     trajectory=None, model_identified: bool = True, model_fit: str | None = None) -> Status:
     """The overall stability status.
 
     ``lce``: the latest window estimate (``exponents``, ``converged``, ``regime``) or None;
@@ -145,6 +145,11 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
     ``forecast_error_s``, WARN within ``forecast_warn_s``. ``model_identified``: False while the
     identification is paused (saturated dampers without a measured lag rate, ``minimal``): the LCE
     and the margins then judge the nominal rotor, which is no evidence against measured growth.
+    ``model_fit``: the model-adequacy tests' verdict (:attr:`grstab.adequacy.ModelFit.status`,
+    None: not tested yet), published as ``model_fit``. While it is ``"misfit: <tests>"`` the
+    margins are untrusted: the status is at least WARN "model does not fit the data: <tests>", and
+    the findings of the model (LCE, margins, forecasts, trajectory) cannot raise ERROR; only the
+    measured growth can (give ``model_identified`` False then, so the model does not contradict it).
     Held growth (:class:`grstab.divergence.Growth` ``held``) at the sensors' full scale
     (``clipped``) is an ERROR: the motion may be much larger. Otherwise it is a WARN with saturated
     dampers (a limit cycle) or where the LCE reads stable, else an ERROR (a linear rotor's motion
@@ -166,6 +171,7 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
             findings.append((WARN, f"limit cycle: largest LCE {largest:+.3g} 1/s is within tolerance of 0"))
         elif largest > -th.lce_warn:
             findings.append((WARN, f"largest LCE {largest:+.3g} 1/s is approaching 0 (> -{th.lce_warn:g})"))
+    measured = len(findings)  # findings from here to `model_free_end`: the measured growth's
     if growth is not None:
         values += [("growth_rate_1_s", _fmt(growth.rate)), ("growth_rate_std_1_s", _fmt(growth.rate_std))]
         lce_stable = model_identified and converged and largest < -th.lce_warn
@@ -192,6 +198,7 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
                                    f"{largest:+.3g} 1/s (stable)"))
         elif growth.diverging:
             findings.append((ERROR, f"diverging: the motion grows at {growth.rate:+.3g} 1/s"))
+    model_free_end = len(findings)
     if trajectory is not None:
         within = trajectory.unstable_within()
         values += [("trajectory_multiplier", _fmt(trajectory.multiplier_now, ".6f")),
@@ -240,6 +247,12 @@ def stability_status(lce, margins: Mapping[str, object], valid_age_s: float, th:
                ("time_to_instability_std_s", _fmt(soonest.time_to_instability_std_s if soonest else math.inf, ".2f")),
                ("time_to_error_s", _fmt(min((m.forecast.time_to_error_s for m in margins.values() if m.forecast),
                                             default=math.inf), ".2f"))]
+    if model_fit is not None:
+        values.append(("model_fit", model_fit))
+    if model_fit is not None and model_fit != "ok":
+        findings = [(level if measured <= i < model_free_end else min(level, WARN), text)
+                    for i, (level, text) in enumerate(findings)]
+        findings.append((WARN, "model does not fit the data: " + model_fit.removeprefix("misfit: ")))
     if not converged and not margins and not findings:
         return Status(STABILITY, STALE, "warming up: no converged LCE and no margin yet", tuple(values))
     level = combine([lvl for lvl, _ in findings])

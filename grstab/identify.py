@@ -76,10 +76,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .model import Rotor, damper_moment, ltp_matrices, speed_change_moment
+from .model import Rotor, blade_azimuths, damper_moment, ltp_matrices, speed_change_moment
 
 N_PARAMETERS = 3  # dK, dC (C_k or C_L), dchi (chi_bar; saturated dampers only)
 TREND_FRACTION = 0.5  # the trend (rate) is fitted over this newest part of the window
+N_INPUTS = 3  # what drives a blade's equation: the hub's x'' and y'' moments, the speed change's
+MIN_SCORE_BLOCKS = 8  # blocks the batch-means covariance needs (2 s of the default 0.25 s blocks)
+INPUT_LAG_S = 0.05  # the input-residual test's lag: beyond the sensor noise's correlation (coloured noise)
 
 
 @dataclass(frozen=True)
@@ -191,6 +194,20 @@ class BladeEquations:
         return phi, -residual
 
 
+    def inputs(self, psi, qdd, omega_rate=0.0) -> np.ndarray:
+        """The inputs that drive each blade's equation, (m, N, 3) in N m: the hub accelerations'
+        moments (x'' and y'' terms of the blade row, from ``qdd`` (m, N+2)) and the speed change's
+        (``omega_rate`` (m,) rad/s^2; 0 at a constant speed). The model-adequacy test correlates
+        the blade residuals with them (:mod:`grstab.adequacy`)."""
+        psi_k = blade_azimuths(self.rotor, psi)
+        qdd = np.asarray(qdd, dtype=float)
+        # the blade rows' hub terms of the mass matrix, S_k (-sin psi_k, cos psi_k) (grstab.model.ltp_matrices)
+        moment = self.rotor.static_moment
+        hub_x, hub_y = -moment * np.sin(psi_k) * qdd[:, :1], moment * np.cos(psi_k) * qdd[:, 1:2]
+        speed = speed_change_moment(self.rotor, np.broadcast_to(omega_rate, psi_k.shape[:1]))
+        return np.stack([hub_x, hub_y, speed], axis=-1)
+
+
 class SlidingWindowIdentifier:
     """Sliding-window instrumental-variable estimate of ``theta_k = [dK_k, dC_k, dchi_k]`` per
     blade and of its rate, with a zero-mean Gaussian prior (see the module docstring).
@@ -224,7 +241,12 @@ class SlidingWindowIdentifier:
         slots, n, q = blocks + 2, rotor.n_blades, 2 * N_PARAMETERS
         # per block, per blade, augmented ([., . tau], tau from the block start): units N m and products
         self._sums = {"zphi": np.zeros((slots, n, q, q)), "zy": np.zeros((slots, n, q)), "zz": np.zeros((slots, n, q, q)),
-                      "phiphi": np.zeros((slots, n, q, q)), "phiy": np.zeros((slots, n, q)), "yy": np.zeros((slots, n))}
+                      "phiphi": np.zeros((slots, n, q, q)), "phiy": np.zeros((slots, n, q)), "yy": np.zeros((slots, n)),
+                      # the inputs INPUT_LAG_S earlier against the target and the augmented regressors
+                      "uy": np.zeros((slots, n, N_INPUTS)), "uphi": np.zeros((slots, n, N_INPUTS, q)),
+                      # plain sums, for the equation's constant (sensor biases): see centred()
+                      "sz": np.zeros((slots, n, q)), "sp": np.zeros((slots, n, q)), "sy": np.zeros((slots, n)),
+                      "su": np.zeros((slots, n, N_INPUTS))}
         self._count = np.zeros(slots, dtype=np.int64)
         self._index = np.full(slots, -1, dtype=np.int64)  # block index floor(stamp / block_s); -1: empty
         self._t_first = np.zeros(slots)
@@ -234,6 +256,8 @@ class SlidingWindowIdentifier:
         self.bend_hold_s = 0.5 * TREND_FRACTION * self.window_s
         self._disagree_since = np.full((n, N_PARAMETERS), np.nan)  # data time the trend began to disagree with the hint
         self._recent = np.zeros((0, n, N_PARAMETERS))  # regressors of the last `delay` samples: the next instruments
+        self._recent_inputs = np.zeros((0, n, N_INPUTS))  # inputs of the last input_lag samples
+        self.input_lag = None  # samples: INPUT_LAG_S at the rows' rate, from the first rows given inputs
 
     def reset(self) -> None:
         """Forget all data (after a time reset of the stream)."""
@@ -247,6 +271,7 @@ class SlidingWindowIdentifier:
     def break_continuity(self) -> None:
         """The next sample does not follow the last one (a gap): restart the instruments."""
         self._recent = self._recent[:0]
+        self._recent_inputs = self._recent_inputs[:0]
 
     def restart(self, stamp: float, blades) -> None:
         """Forget the data of ``blades`` (0-based) before ``stamp`` (s; a block boundary, see
@@ -263,19 +288,22 @@ class SlidingWindowIdentifier:
             return
         self.add_regression(stamps, *self.equations.regression(psi, omega, q, qd, qdd, omega_rate))
 
-    def add_regression(self, stamps, phi, y) -> None:
+    def add_regression(self, stamps, phi, y, inputs=None) -> None:
         """Add m consecutive samples as regression rows: ``stamps`` (m,) s, ``phi`` (m, N, 3) and
         ``y`` (m, N) from :meth:`BladeEquations.regression` (so that several identifiers of one
-        rotor, e.g. windows of different lengths, share one regression)."""
+        rotor, e.g. windows of different lengths, share one regression); ``inputs`` (m, N, 3) from
+        :meth:`BladeEquations.inputs` for the model-adequacy test (None: not tested)."""
         stamps = np.asarray(stamps, dtype=float)
         if stamps.size == 0:
             return
+        lagged = self._lagged_inputs(stamps, inputs)
         history = np.concatenate([self._recent, phi])
         self._recent = history[-self.delay:]
         primed = history.shape[0] - phi.shape[0]  # instruments available for samples primed.. on
         first = max(self.delay - primed, 0)
         z = history[first + primed - self.delay: history.shape[0] - self.delay]
         phi, y, stamps = phi[first:], y[first:], stamps[first:]
+        lagged = lagged[first:] if lagged is not None else None
         index = np.floor(stamps / self.block_s).astype(np.int64)
         starts = np.flatnonzero(np.r_[True, index[1:] != index[:-1]]) if stamps.size else []
         for lo, hi in zip(starts, np.r_[starts[1:], stamps.size]):
@@ -296,10 +324,35 @@ class SlidingWindowIdentifier:
             self._sums["phiphi"][slot] += np.einsum("mki,mkj->kij", ps, ps)
             self._sums["phiy"][slot] += np.einsum("mki,mk->ki", ps, ys)
             self._sums["yy"][slot] += np.einsum("mk,mk->k", ys, ys)
+            self._sums["sz"][slot] += zs.sum(axis=0)
+            self._sums["sp"][slot] += ps.sum(axis=0)
+            self._sums["sy"][slot] += ys.sum(axis=0)
+            if lagged is not None:
+                self._sums["uy"][slot] += np.einsum("mki,mk->ki", lagged[lo:hi], ys)
+                self._sums["uphi"][slot] += np.einsum("mki,mkj->kij", lagged[lo:hi], ps)
+                self._sums["su"][slot] += lagged[lo:hi].sum(axis=0)
             self._count[slot] += hi - lo
             self._t_last[slot] = stamps[hi - 1]
         if stamps.size:
             self._newest = stamps[-1]
+
+    def _lagged_inputs(self, stamps, inputs) -> np.ndarray:
+        """The inputs ``input_lag`` samples before each row (m, N, 3); zero where not yet that many
+        consecutive samples; None without inputs."""
+        if inputs is None:
+            return None
+        m, n = stamps.size, self.rotor.n_blades
+        lagged = np.zeros((m, n, N_INPUTS))
+        if self.input_lag is None:
+            if m < 2:
+                return lagged
+            self.input_lag = max(int(round(INPUT_LAG_S / float(np.median(np.diff(stamps))))), self.delay)
+        history = np.concatenate([self._recent_inputs, inputs])
+        source = np.arange(m) + self._recent_inputs.shape[0] - self.input_lag
+        known = source >= 0
+        lagged[known] = history[source[known]]
+        self._recent_inputs = history[-self.input_lag:]
+        return lagged
 
     def _live(self) -> np.ndarray:
         """Mask (slots, N) of the blocks inside each blade's window: newest sample within
@@ -322,14 +375,15 @@ class SlidingWindowIdentifier:
         in_window = (self._index >= 0) & (self._t_last > self._newest - self.window_s)
         order = np.flatnonzero(in_window)[np.argsort(self._index[in_window])]
         p = N_PARAMETERS
-        sums = {name: (arr[order][..., :p, :p] if arr.ndim == 4 else arr[order][..., :p] if arr.ndim == 3 else arr[order])
-                for name, arr in self._sums.items()}
+        sums = {name: _constant_model(name, self._sums[name][order]) for name in self._sums}
         live = self._t_first[order][:, None] >= self._start[None, :]
         return BlockSums(self._index[order] * self.block_s, self._t_last[order], self._count[order], live, sums)
 
-    def _windows(self):
-        """The live mask (slots, N), the samples per blade (N,) and ``window(mask) -> (sums, counts)``:
-        the augmented block sums over ``mask``, every block's moments shifted to the newest sample."""
+    def _windows(self, with_inputs: bool = False):
+        """The live mask (slots, N), the samples per blade (N,) and ``window(mask) -> (sums, counts,
+        blocks)``: the augmented block sums over ``mask``, every block's moments shifted to the newest
+        sample, centred (:func:`centred`), and the per-block ``zphi``, ``zy`` behind them (zero
+        outside ``mask``); ``with_inputs``: the input sums ``uy``, ``uphi`` too."""
         live = self._live()
         counts = (self._count[:, None] * live).sum(axis=0)
         p, q = N_PARAMETERS, 2 * N_PARAMETERS
@@ -339,13 +393,20 @@ class SlidingWindowIdentifier:
         shift[:, p:, :p] = delta[:, None, None] * np.eye(p)
         shifted = {name: shift[:, None] @ self._sums[name] @ np.swapaxes(shift, 1, 2)[:, None]
                    for name in ("zphi", "zz", "phiphi")}
-        shifted.update({name: (shift[:, None] @ self._sums[name][..., None])[..., 0] for name in ("zy", "phiy")})
-        shifted["yy"] = self._sums["yy"]
+        shifted.update({name: (shift[:, None] @ self._sums[name][..., None])[..., 0] for name in ("zy", "phiy", "sz", "sp")})
+        shifted["yy"], shifted["sy"] = self._sums["yy"], self._sums["sy"]
+        if with_inputs:
+            shifted["uy"], shifted["su"] = self._sums["uy"], self._sums["su"]
+            shifted["uphi"] = self._sums["uphi"] @ np.swapaxes(shift, 1, 2)[:, None]
 
         def window(mask):
             w = mask.astype(float)
-            return ({name: np.einsum("sk,sk...->k...", w, arr) for name, arr in shifted.items()},
-                    (self._count[:, None] * mask).sum(axis=0))
+            blocks = {name: arr * w.reshape(w.shape + (1,) * (arr.ndim - 2)) for name, arr in shifted.items()
+                      if name in ("zphi", "zy", "uphi", "uy", "sz", "su")}
+            counts = (self._count[:, None] * mask).sum(axis=0)
+            sums, blocks = centred({name: np.einsum("sk,sk...->k...", w, arr) for name, arr in shifted.items()},
+                                   counts, blocks)
+            return sums, counts, blocks
 
         return live, counts, window
 
@@ -357,18 +418,18 @@ class SlidingWindowIdentifier:
         p = N_PARAMETERS
         trend_prior = np.r_[np.full(p, self.prior_std), np.full(p, self.rate_prior_std)]
         recent = live & (self._t_first[:, None] >= self._newest - TREND_FRACTION * self.window_s)
-        recent_sums, recent_counts = window(recent)
-        trend, trend_cov, _ = iv_posterior(recent_sums, recent_counts, trend_prior)
+        recent_sums, recent_counts, recent_blocks = window(recent)
+        trend, trend_cov, _ = iv_posterior(recent_sums, recent_counts, trend_prior, recent_blocks)
         trend_std = np.sqrt(np.einsum("kii->ki", trend_cov))
         informative = np.einsum("kii->ki", recent_sums["phiphi"])[:, :p] > 0.0
         rate_std = np.where(informative & (counts[:, None] > 0), trend_std[:, p:], np.inf)
         return trend[:, :p], trend_std[:, :p], trend[:, p:], rate_std
 
-    def _value_at_rate(self, sums, counts, rate, rate_std):
+    def _value_at_rate(self, sums, blocks, counts, rate, rate_std):
         """The deviations at the newest sample when their rates are known: the window's IV fit of
         ``theta(t) = theta_now + rate (t - t_newest)`` with ``rate`` (N, 3) given, i.e. the
         constant model on the targets ``y - phi . rate tau`` (from the augmented sums ``sums``,
-        shifted to the newest sample), so the excitation's weighting of the samples is the fit's
+        shifted to the newest sample, and their ``blocks``), so the excitation's weighting of the samples is the fit's
         own. Returns the value and its std (N, 3): the fit's, and ``rate_std`` (N, 3) propagated
         through the (linear) dependence on the rate."""
         p = N_PARAMETERS
@@ -383,9 +444,32 @@ class SlidingWindowIdentifier:
         }
         for name in ("zphi", "zz", "phiphi"):
             moved[name] = np.broadcast_to(sums[name][..., :p, :p], (p + 1,) + sums[name][..., :p, :p].shape)
-        theta, cov, _ = iv_posterior(moved, counts, np.full(p, self.prior_std))
+        block_zphi = blocks["zphi"][..., :p, :p]
+        moved_blocks = {"zy": blocks["zy"][:, None, ..., :p] - np.einsum("skij,bkj->sbki", blocks["zphi"][..., :p, p:], rates),
+                        "zphi": np.broadcast_to(block_zphi[:, None], (block_zphi.shape[0], p + 1) + block_zphi.shape[1:])}
+        theta, cov, _ = iv_posterior(moved, counts, np.full(p, self.prior_std), moved_blocks)
         spread = theta[1:] - theta[0]  # (p, N, p): parameter j's rate error moves every value
         return theta[0], np.sqrt(np.einsum("kii->ki", cov[0]) + np.sum(spread**2, axis=0))
+
+    def residual_blocks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What the model-adequacy tests (:mod:`grstab.adequacy`) judge, per block of the window in
+        time order, at the window's fit of a deviation and its trend (augmented, over the whole
+        window): the constant-model instrument scores ``sum z e`` (b, N, 3), the lagged inputs'
+        correlation with the residual ``sum u e`` (b, N, 3), the live mask (b, N), and the
+        residual's rms relative to that of the stiffness moment ``K_nom phi`` (N,) (tiny: exact data)."""
+        live, counts, window = self._windows(with_inputs=True)
+        p = N_PARAMETERS
+        sums, _, blocks = window(live)
+        prior = np.r_[np.full(p, self.prior_std), np.full(p, self.rate_prior_std)]
+        theta, _, noise_var = iv_posterior(sums, counts, prior, blocks)
+        order = np.argsort(np.where(self._index >= 0, self._index, np.iinfo(np.int64).max))
+        order = order[live[order].any(axis=1)]
+        scores = blocks["zy"][..., :p] - np.einsum("skij,kj->ski", blocks["zphi"][..., :p, :], theta)
+        cross = blocks["uy"] - np.einsum("skij,kj->ski", blocks["uphi"], theta)
+        signal = sums["phiphi"][:, 0, 0] / np.maximum(counts, 1)
+        known = np.isfinite(noise_var) & (signal > 0.0)
+        relative = np.sqrt(np.where(known, noise_var, 0.0) / np.where(known, signal, 1.0))
+        return scores[order], cross[order], live[order], relative
 
     def rates(self) -> tuple[np.ndarray, np.ndarray]:
         """The trend's rates of ``[dK, dC, dchi]`` per blade and their standard deviations, each
@@ -412,10 +496,10 @@ class SlidingWindowIdentifier:
         any_live = live.any(axis=1)
         span = float(self._t_last[any_live].max() - self._t_first[any_live].min()) if count else 0.0
         p = N_PARAMETERS
-        sums, _ = window(live)
-        constant = {name: (arr[..., :p, :p] if arr.ndim == 3 else arr[..., :p] if arr.ndim == 2 else arr)
-                    for name, arr in sums.items()}
-        theta, cov, noise_var = iv_posterior(constant, counts, np.full(p, self.prior_std))
+        sums, _, blocks = window(live)
+        constant = {name: _constant_model(name, arr) for name, arr in sums.items()}
+        theta, cov, noise_var = iv_posterior(constant, counts, np.full(p, self.prior_std),
+                                             {"zphi": blocks["zphi"][..., :p, :p], "zy": blocks["zy"][..., :p]})
         trend, trend_std, rate, rate_std = self._trend(live, counts, window)
         std = np.sqrt(np.einsum("kii->ki", cov))
         # the window mean lags by (newest - centroid of the data): its bias under the trend
@@ -437,7 +521,7 @@ class SlidingWindowIdentifier:
             self._disagree_since = np.where(disagree, np.fmin(self._disagree_since, self._newest), np.nan)
             bent = disagree & (self._newest - self._disagree_since >= self.bend_hold_s)
             use = precise & ~bent
-            value, value_std = self._value_at_rate(sums, counts, np.where(use, hint, 0.0),
+            value, value_std = self._value_at_rate(sums, blocks, counts, np.where(use, hint, 0.0),
                                                    np.where(use, hint_std, 0.0))
             theta, std = np.where(use, value, theta), np.where(use, value_std, std)
             finite_rate, rate_std = np.where(use, hint, finite_rate), np.where(use, hint_std, rate_std)
@@ -476,7 +560,8 @@ class BlockSums:
     ``start`` (b,) s: block start times (block boundaries); ``end`` (b,) s: newest sample of each;
     ``count`` (b,) samples; ``live`` (b, N): the block is in that blade's window (not before its
     restart); ``sums``: the constant-model IV sums per block and blade, as
-    :func:`iv_posterior` takes them with a leading block axis (``zphi`` (b, N, 3, 3), ...).
+    :func:`iv_posterior` takes them with a leading block axis (``zphi`` (b, N, 3, 3), ...), and
+    the plain sums ``sz``, ``sp``, ``sy`` for :func:`centred`.
     """
 
     start: np.ndarray
@@ -486,7 +571,47 @@ class BlockSums:
     sums: dict
 
 
-def iv_posterior(sums: dict, count, prior_std) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _constant_model(name: str, arr) -> np.ndarray:
+    """The constant-model part of an augmented sum (its first ``N_PARAMETERS`` regressors/instruments)."""
+    p = N_PARAMETERS
+    if name in ("zphi", "zz", "phiphi"):
+        return arr[..., :p, :p]
+    if name == "uphi" or name in ("zy", "phiy", "sz", "sp"):
+        return arr[..., :p]
+    return arr
+
+
+def centred(sums: dict, count, blocks: dict | None = None):
+    """The moment sums (and per-block ``zphi``, ``zy``, ``uphi``, ``uy``) of the regression with a
+    constant in the equation (regressor and instrument 1): each moment about the window's means,
+    from the plain sums ``sz``, ``sp``, ``sy``, ``su`` (and the blocks' ``sz``, ``su``); ``count``
+    (...) samples. A sensor bias on a lag rate or acceleration or a hub acceleration is a constant
+    equation error; with a nonzero-mean instrument it would bias the estimate, and it would
+    inflate the block scores. Returns ``(sums, blocks)``."""
+    n = np.maximum(np.asarray(count, dtype=float), 1.0)
+    mean_z, mean_phi = sums["sz"] / n[..., None], sums["sp"] / n[..., None]
+    mean_y = sums["sy"] / n
+    out = dict(sums)
+    out["zphi"] = sums["zphi"] - sums["sz"][..., :, None] * mean_phi[..., None, :]
+    out["zz"] = sums["zz"] - sums["sz"][..., :, None] * mean_z[..., None, :]
+    out["phiphi"] = sums["phiphi"] - sums["sp"][..., :, None] * mean_phi[..., None, :]
+    out["zy"] = sums["zy"] - sums["sz"] * mean_y[..., None]
+    out["phiy"] = sums["phiy"] - sums["sp"] * mean_y[..., None]
+    out["yy"] = sums["yy"] - sums["sy"] * mean_y
+    if "uy" in sums:
+        out["uy"] = sums["uy"] - sums["su"] * mean_y[..., None]
+        out["uphi"] = sums["uphi"] - sums["su"][..., :, None] * mean_phi[..., None, :]
+    if blocks is None:
+        return out, None
+    centred_blocks = {"zphi": blocks["zphi"] - blocks["sz"][..., :, None] * mean_phi[None, ..., None, :],
+                      "zy": blocks["zy"] - blocks["sz"] * mean_y[None, ..., None]}
+    if "uy" in blocks:
+        centred_blocks["uy"] = blocks["uy"] - blocks["su"] * mean_y[None, ..., None]
+        centred_blocks["uphi"] = blocks["uphi"] - blocks["su"][..., :, None] * mean_phi[None, ..., None, :]
+    return out, centred_blocks
+
+
+def iv_posterior(sums: dict, count, prior_std, blocks: dict | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Two-stage least squares with a zero-mean Gaussian prior, batched over leading axes.
 
     ``sums``: ``zphi, zz, phiphi`` (..., P, P), ``zy, phiy`` (..., P), ``yy`` (...) — the
@@ -494,7 +619,25 @@ def iv_posterior(sums: dict, count, prior_std) -> tuple[np.ndarray, np.ndarray, 
     ``prior_std`` (P,) prior 1-sigma per parameter. Returns the posterior mean (..., P), its
     covariance (..., P, P) and the residual variance (...) (``inf`` where there are no data).
     Columns without signal (``phiphi`` diagonal 0) keep the prior.
+
+    ``blocks``: the window's per-block ``zphi`` (B, ..., P, P) and ``zy`` (B, ..., P) (zero for a
+    block outside the window), whose sum is ``sums``: the estimate's covariance then also holds
+    for autocorrelated equation errors (:func:`block_score_covariance`), never below the
+    white-error one.
     """
+    return _iv_solve(sums, count, prior_std, blocks)[:3]
+
+
+def noise_inflation(sums: dict, count, prior_std, blocks: dict) -> np.ndarray:
+    """How much more variance (...) the window's scores have than white equation errors would give:
+    the largest eigenvalue of the block-score covariance (:func:`block_score_covariance`) relative
+    to the white one, at least 1 (1 where there are no data). The change detector divides its
+    white-error statistic by that of the data before each candidate change."""
+    return _iv_solve(sums, count, prior_std, blocks, with_inflation=True)[3]
+
+
+def _iv_solve(sums, count, prior_std, blocks, with_inflation=False):
+    """:func:`iv_posterior` and :func:`noise_inflation` at once."""
     prior_std = np.asarray(prior_std, dtype=float)
     n_par = prior_std.size
     eye = np.eye(n_par)
@@ -514,12 +657,50 @@ def iv_posterior(sums: dict, count, prior_std) -> tuple[np.ndarray, np.ndarray, 
     known = dof > 0
     theta = np.zeros(rhs.shape)
     floor = np.maximum(1e-24 * sums["yy"] / np.maximum(count, 1), 1e-300)  # exact (noise-free) data
+    inflation = np.ones(rhs.shape[:-1])
     prior_precision = eye / prior_std**2
-    for _ in range(2):  # residual variance at nominal first, then at the estimate
+    for robust_pass in (False, blocks is not None):  # at nominal first (white errors), then at the estimate
         rss = (sums["yy"] - 2.0 * np.einsum("...i,...i->...", theta, sums["phiy"])
                + np.einsum("...i,...ij,...j->...", theta, sums["phiphi"], theta))
         noise_var = np.where(known, np.maximum(rss / np.maximum(dof, 1), floor), np.inf)
-        precision = normal / noise_var[..., None, None] + prior_precision
-        cov = np.linalg.inv(precision)
-        theta = np.einsum("...ij,...j->...i", cov, rhs / noise_var[..., None])
-    return theta, cov, noise_var
+        if not robust_pass:
+            precision = normal / noise_var[..., None, None] + prior_precision
+            cov = np.linalg.inv(precision)
+            theta = np.einsum("...ij,...j->...i", cov, rhs / noise_var[..., None])
+            continue
+        # the normal equations' score weight @ sum z e has covariance weight Omega weight^T (white:
+        # noise_var * normal); data precision normal (that)^-1 normal, the prior added
+        white = np.where(known[..., None, None], noise_var[..., None, None], 0.0) * normal
+        robust = weight @ block_score_covariance(blocks, theta, informative.sum(axis=-1)) @ np.swapaxes(weight, -1, -2)
+        excess = _positive_part(robust - white)
+        score_cov = np.where(known[..., None, None], white + excess, eye)
+        score_cov = score_cov + (~informative)[..., None] * eye  # zero rows and columns of normal there
+        gain = np.where(known[..., None, None], normal @ np.linalg.inv(score_cov), 0.0)
+        cov = np.linalg.inv(gain @ normal + prior_precision)
+        theta = np.einsum("...ij,...j->...i", cov, np.einsum("...ij,...j->...i", gain, rhs))
+        if with_inflation:  # largest eigenvalue of white^-1 (white + excess): 1 + that of the excess, whitened
+            ridge = 1e-12 * np.max(np.einsum("...ii->...i", white), axis=-1, keepdims=True)[..., None] * eye
+            white_root = np.linalg.cholesky(np.where(known[..., None, None], white + ridge, eye)
+                                            + (~informative)[..., None] * eye)
+            whitened = np.linalg.solve(white_root, np.swapaxes(np.linalg.solve(white_root, excess), -1, -2))
+            inflation = np.where(known, 1.0 + np.linalg.eigvalsh(whitened)[..., -1], 1.0)
+    return theta, cov, noise_var, inflation
+
+
+def block_score_covariance(blocks: dict, theta, n_parameters) -> np.ndarray:
+    """Covariance (..., P, P) of the window's score ``sum z e`` from its blocks (batch means): the
+    sum over blocks of ``g g^T``, ``g = zy_b - zphi_b theta`` each block's score at ``theta``
+    (..., P), times ``B / (B - n_parameters)`` for the parameters fitted on the same data (B: the
+    blocks with data; 0 with fewer than ``MIN_SCORE_BLOCKS``). Holds for equation errors correlated over much less than a block (the
+    scores of different blocks then independent), whatever their spectrum."""
+    score = blocks["zy"] - np.einsum("b...ij,...j->b...i", blocks["zphi"], theta)
+    used = (np.abs(score) > 0.0).any(axis=-1).sum(axis=0)
+    # too few blocks (a window just restarted at a change) cannot estimate it: 0, the white one then
+    correction = np.where(used >= MIN_SCORE_BLOCKS, used / np.maximum(used - n_parameters, 1), 0.0)
+    return correction[..., None, None] * np.einsum("b...i,b...j->...ij", score, score)
+
+
+def _positive_part(matrix) -> np.ndarray:
+    """The positive semidefinite part of symmetric matrices (..., P, P) (negative eigenvalues cut to 0)."""
+    values, vectors = np.linalg.eigh(0.5 * (matrix + np.swapaxes(matrix, -1, -2)))
+    return (vectors * np.maximum(values, 0.0)[..., None, :]) @ np.swapaxes(vectors, -1, -2)

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import diagnostics
+from . import adequacy, diagnostics
 from .changepoint import ChangeDetector
 from .diagnostics import Status, Thresholds
 from .divergence import GrowthMonitor
@@ -454,6 +454,7 @@ class MonitorPipeline:
                                                     sensor_delay_s=cfg.sensor_delay_s)
         self.latest_growth = None
         self._tested_block = -1
+        self.model_fit, self._fit_block = None, -1  # grstab.adequacy on the identification window, once per block
         self.scheduler.reset()
         self.lce = SlidingWindowLCE(self.rotor.n_states, cfg.lce_exponents, cfg.window_steps, method=cfg.lce_method,
                                     pair_tol=cfg.lce_pair_tol, zero_tol=cfg.lce_zero_tol,
@@ -654,7 +655,9 @@ class MonitorPipeline:
         if ident is not None and len(ident):
             rows = self.identifier.equations.regression(ident.azimuth, ident.omega, ident.q, ident.qd, ident.qdd,
                                                         ident.omega_rate)
-            self._identifiers(lambda identifier: identifier.add_regression(ident.stamps, *rows))
+            inputs = self.identifier.equations.inputs(ident.azimuth, ident.qdd, ident.omega_rate)
+            self._identifiers(lambda identifier: identifier.add_regression(  # only the window that is tested
+                ident.stamps, *rows, inputs if identifier is self.identifier else None))
         chunk = used.states
         self.gear.update(chunk)
         if not np.isnan(chunk.q[:, 2:]).any():
@@ -708,6 +711,7 @@ class MonitorPipeline:
         if self.gear.newest_block != self._gear_block:  # the gear moves slowly: once per block of its window
             self.gear_identified, self._gear_block = self.gear.estimate(), self.gear.newest_block
         self._detect_change(stamp)
+        self._check_model_fit()
         self.blade_hold.update(stamp, self.identified, self.config.thresholds)
         estimate = self.lce.estimate()
         if estimate.sample_count > 0:
@@ -738,6 +742,15 @@ class MonitorPipeline:
         if self._rate_hint is None or block != self._rate_hint_block:
             self._rate_hint, self._rate_hint_block = self.rate_identifier.rates(), block
         return self.identifier.estimate(rate_hint=self._rate_hint).calibrated(factor)
+
+    def _check_model_fit(self) -> None:
+        """The model-adequacy tests (:mod:`grstab.adequacy`) on the identification window, once per
+        block (its sums change no faster)."""
+        block = self.identifier.newest_block
+        if block == self._fit_block:
+            return
+        self._fit_block = block
+        self.model_fit = adequacy.check(*self.identifier.residual_blocks())
 
     def _detect_change(self, stamp: float) -> None:
         """An abrupt change restarts the changed blades' identification window there (post-change
@@ -920,6 +933,7 @@ class MonitorPipeline:
         """The diagnostics statuses now: stability, one per blade, landing gear, input. Ages in s (the node
         measures them on the steady clock; offline they are 0)."""
         th = self.config.thresholds
+        fit = self.model_fit.status if self.model_fit is not None else None
         margins = {}
         for name, report in self.latest_margins.items():
             now = self.forecasts.get(name)
@@ -931,7 +945,8 @@ class MonitorPipeline:
                                                  saturated_dampers=bool(self.rotor.saturated.any()),
                                                  growth=self.latest_growth,
                                                  worst_blade=self.named_blade(), trajectory=self.trajectory,
-                                                 model_identified=self.reconstruction.mode != "none")
+                                                 model_identified=self.reconstruction.mode != "none" and fit in (None, "ok"),
+                                                 model_fit=fit)
         extra = (("data_stamp_s", f"{self._last_stamp:.3f}"),  # the newest data behind these levels
                  ("margin_checks", str(self.margin_checks)), ("margin_skipped", str(self.margin_skipped)),
                  ("margin_failures", str(self.margin_failures)), ("margin_busy", str(self.margin_busy)),

@@ -5,7 +5,9 @@ into what the acquisition delivers, per channel of :data:`grstab.simulate.CHANNE
 
 1. an analog anti-alias filter (Butterworth low-pass, ``anti_alias_hz``, order ``anti_alias_order``)
    on the sensor output (signal plus its white noise), evaluated on the sample grid;
-2. white noise (``noise_std``, 1-sigma over the sample rate's Nyquist band), a constant bias drawn
+2. noise (``noise_std``, 1-sigma per sample): white over the sample rate's Nyquist band, or
+   coloured (``noise_corner_hz`` > 0: white noise through a first-order low-pass at that corner,
+   scaled to the same 1-sigma, i.e. correlated over ``1 / (2 pi corner)`` s), a constant bias drawn
    once per element (``bias_std``) and a random-walk bias drift (``bias_walk_std``, per sqrt(s));
 3. the ADC: uniform quantisation over ``±full_scale`` with ``bits`` bits (saturating at full scale);
 4. absent channels (``present=False``) are NaN: the node publishes them empty (per-blade arrays)
@@ -58,13 +60,15 @@ def channel_slices(n_blades: int) -> dict[str, slice]:
 class ChannelSensor:
     """One channel's sensors (every element alike), in the channel's SI unit (:data:`CHANNEL_UNITS`).
 
-    ``noise_std``: white noise, 1-sigma per sample; ``bias_std``: 1-sigma of the constant bias
-    drawn per element at start; ``bias_walk_std``: random-walk bias drift, 1-sigma growth per
+    ``noise_std``: noise, 1-sigma per sample; ``noise_corner_hz``: the noise is white (0) or
+    first-order low-pass coloured with this corner (Hz, below the Nyquist frequency);
+    ``bias_std``: 1-sigma of the constant bias drawn per element at start; ``bias_walk_std``: random-walk bias drift, 1-sigma growth per
     sqrt(s); ``full_scale``: ± range of the ADC (0: no ADC, no quantisation); ``bits``: ADC
     resolution; ``present``: the channel is measured at all.
     """
 
     noise_std: float = 0.0
+    noise_corner_hz: float = 0.0
     bias_std: float = 0.0
     bias_walk_std: float = 0.0
     full_scale: float = 0.0
@@ -72,7 +76,7 @@ class ChannelSensor:
     present: bool = True
 
     def __post_init__(self):
-        for name in ("noise_std", "bias_std", "bias_walk_std", "full_scale"):
+        for name in ("noise_std", "noise_corner_hz", "bias_std", "bias_walk_std", "full_scale"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise SensorError(f"{name}: must be finite and >= 0, got {value!r}")
@@ -108,6 +112,18 @@ class SensorModel:
         if not (math.isfinite(self.azimuth_jitter_s) and self.azimuth_jitter_s >= 0.0):
             raise SensorError(f"azimuth_jitter_s: must be finite and >= 0, got {self.azimuth_jitter_s!r}")
 
+    def validate(self, dt: float) -> None:
+        """:class:`SensorError` unless the anti-alias filter and every noise corner lie below the
+        Nyquist frequency of sample interval ``dt`` (s)."""
+        nyquist = 0.5 / dt
+        if self.anti_alias_hz >= nyquist:
+            raise SensorError(f"anti_alias_hz: must be below the Nyquist frequency {nyquist:g} Hz, "
+                              f"got {self.anti_alias_hz:g}")
+        for c in CHANNELS:
+            if self.channels[c].noise_corner_hz >= nyquist:
+                raise SensorError(f"noise_corner_hz of {c}: must be below the Nyquist frequency {nyquist:g} Hz, "
+                                  f"got {self.channels[c].noise_corner_hz:g}")
+
     def anti_alias_delay_s(self, dt: float) -> float:
         """Low-frequency group delay (s) of the anti-alias filter at sample interval ``dt`` (0: none)."""
         if self.anti_alias_hz <= 0.0:
@@ -123,11 +139,18 @@ class SensorModel:
         return tuple(c for c in CHANNELS if self.channels[c].present)
 
     def with_noise_std(self, noise_std: dict[str, float]) -> "SensorModel":
-        """This model with the white-noise 1-sigma of the named channels replaced."""
-        unknown = sorted(set(noise_std) - set(CHANNELS))
+        """This model with the noise 1-sigma of the named channels replaced."""
+        return self._with_channel_values("noise_std", noise_std)
+
+    def with_noise_corner_hz(self, corner_hz: dict[str, float]) -> "SensorModel":
+        """This model with the noise corner (Hz, 0: white) of the named channels replaced."""
+        return self._with_channel_values("noise_corner_hz", corner_hz)
+
+    def _with_channel_values(self, field: str, values: dict[str, float]) -> "SensorModel":
+        unknown = sorted(set(values) - set(CHANNELS))
         if unknown:
-            raise SensorError(f"noise std: unknown channel {unknown[0]!r}; known: {list(CHANNELS)}")
-        channels = {c: dataclasses.replace(s, noise_std=float(noise_std.get(c, s.noise_std)))
+            raise SensorError(f"{field.replace('_', ' ')}: unknown channel {unknown[0]!r}; known: {list(CHANNELS)}")
+        channels = {c: dataclasses.replace(s, **{field: float(values.get(c, getattr(s, field)))})
                     for c, s in self.channels.items()}
         return dataclasses.replace(self, channels=channels)
 
@@ -160,6 +183,24 @@ PRESETS: dict[str, SensorModel] = {
     }, anti_alias_hz=200.0, anti_alias_order=2, azimuth_jitter_s=2e-5),
 }
 """The named sensor presets (``gr_sim`` parameter ``sensors``)."""
+
+
+COLOURED_NOISE_FACTOR = 3.0
+COLOURED_CORNERS_HZ = {"hub_displacement": 20.0, "lag_angle": 30.0, "hub_velocity": 25.0, "lag_rate": 40.0,
+              "hub_acceleration": 50.0, "lag_acceleration": 35.0}
+
+
+def coloured_sensors(corner_scale: float = 1.0) -> SensorModel:
+    """Realistic sensors on every channel (issue 27's case, bench/coloured_noise.py): the ``ideal``
+    levels times 3, first-order low-pass coloured at 20-50 Hz (times ``corner_scale``), a constant
+    bias of one noise sigma, the ``typical`` preset's random walk and 16 bits over its full scales."""
+    typical = PRESETS["typical"].channels
+    channels = {c: dataclasses.replace(typical[c], noise_std=COLOURED_NOISE_FACTOR * IDEAL_NOISE_STD[c],
+                                       noise_corner_hz=corner_scale * COLOURED_CORNERS_HZ[c],
+                                       bias_std=COLOURED_NOISE_FACTOR * IDEAL_NOISE_STD[c],
+                                       bias_walk_std=typical[c].bias_walk_std)
+                for c in IDEAL_NOISE_STD}
+    return SensorModel("coloured", channels)
 
 
 def preset(name: str) -> SensorModel:
@@ -285,6 +326,7 @@ class SensorStage:
         self._walk = np.zeros(self.width)  # random-walk bias so far
         self._drift = np.zeros(self.width)  # bias-drift fault so far
         self._stuck_value = {}  # column -> held value
+        self._colour_state = {}  # column -> last coloured unit noise
         self._time = 0.0  # time of the next sample, s
         self._last_pulse = None  # (pulse index, measured pulse time, measured interval)
         self.model = None
@@ -294,21 +336,20 @@ class SensorStage:
     def configure(self, model: SensorModel | None = None, faults: SensorFaults | None = None) -> None:
         """New model and/or faults (None keeps the current one), from the next sample on."""
         if model is not None:
+            model.validate(self.dt)
             if self.model is None or (model.anti_alias_hz, model.anti_alias_order) != (
                     self.model.anti_alias_hz, self.model.anti_alias_order):
                 self._filter = None
                 if model.anti_alias_hz > 0.0:
-                    nyquist = 0.5 / self.dt
-                    if model.anti_alias_hz >= nyquist:
-                        raise SensorError(f"anti_alias_hz: must be below the Nyquist frequency {nyquist:g} Hz, "
-                                          f"got {model.anti_alias_hz:g}")
                     sos = signal.butter(model.anti_alias_order, model.anti_alias_hz, fs=1.0 / self.dt, output="sos")
                     self._filter = (sos, None)
             self.model = model
             sensors = [model.channels[c] for c in CHANNELS]
             self._per_column = {name: np.concatenate(
                 [np.full(self.slices[c].stop - self.slices[c].start, getattr(s, name)) for c, s in zip(CHANNELS, sensors)])
-                for name in ("noise_std", "bias_std", "bias_walk_std", "quantum", "full_scale")}
+                for name in ("noise_std", "noise_corner_hz", "bias_std", "bias_walk_std", "quantum", "full_scale")}
+            # first-order low-pass per column, y_n = a y_(n-1) + sqrt(1 - a^2) w_n: 1-sigma kept
+            self._colour_pole = np.exp(-2.0 * math.pi * self._per_column["noise_corner_hz"] * self.dt)
         if faults is not None:
             stuck_now = {int(c) for e in faults.stuck for c in e.columns(self.n_blades)}
             self._stuck_value = {c: v for c, v in self._stuck_value.items() if c in stuck_now}
@@ -333,7 +374,11 @@ class SensorStage:
         true_values = np.asarray(true_values, dtype=float)
         m = true_values.shape[0]
         cols = self._per_column
-        x = true_values + self._noise_rng.standard_normal((m, self.width)) * cols["noise_std"]
+        noise = self._noise_rng.standard_normal((m, self.width))
+        coloured = np.flatnonzero(cols["noise_corner_hz"] > 0.0)
+        if coloured.size and m:
+            noise[:, coloured] = self._colour(noise[:, coloured], coloured)
+        x = true_values + noise * cols["noise_std"]
         if self._filter is not None:
             sos, zi = self._filter
             if zi is None:  # start in the steady state of the first sample (no start-up transient)
@@ -363,6 +408,20 @@ class SensorStage:
         azimuth, measured_omega = self._azimuth(np.asarray(unwrapped_azimuth, dtype=float), np.asarray(omega, dtype=float))
         self._time += m * self.dt
         return Measurement(x, azimuth, measured_omega, self.present)
+
+    def _colour(self, white, columns) -> np.ndarray:
+        """Unit white noise (m, c) of ``columns`` through their first-order low-passes; the state
+        carries over between calls (a column's first sample starts it in its stationary state)."""
+        out = np.empty_like(white)
+        for j, c in enumerate(columns):
+            pole = self._colour_pole[c]
+            gain = math.sqrt(1.0 - pole**2)
+            previous = self._colour_state.get(c)
+            # lfilter's state is the output's memory: y_0 = gain w_0 + state
+            state = (1.0 - gain) * white[0, j] if previous is None else pole * previous
+            out[:, j], _ = signal.lfilter([gain], [1.0, -pole], white[:, j], zi=[state])
+            self._colour_state[c] = out[-1, j]
+        return out
 
     def _azimuth(self, psi, omega) -> tuple[np.ndarray, np.ndarray]:
         """Azimuth and speed from the once-per-rev pulse (true ones without jitter)."""

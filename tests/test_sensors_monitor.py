@@ -116,9 +116,11 @@ def test_append_stages_empty_arrays_as_absent():
 
 def test_prefilter_is_exact_on_noise_free_data():
     """Ideal sensors without noise, the rotor set moving from rest by the hub force: the
-    prefiltered blade equations hold to the prefilter's discretisation (deviations to 2e-5; the
-    filters are prewarped to be exact at the lag frequency: plain bilinear filters are off by 3e-5
-    in dK and 4e-5 in dC). It fails with the hub force held between samples (the simulator up to
+    prefiltered blade equations hold to the prefilter's discretisation (deviations to 2e-5 in dK,
+    3.5e-5 in dC: the window mean's, 3e-5 on blades 2 and 4, is reported there since the
+    covariance holds for the correlated discretisation error and no longer makes a noise-free
+    rate significant, which had picked the trend's value, 6e-6; the filters are prewarped to be
+    exact at the lag frequency: plain bilinear filters are off by 3e-5 in dK and 4e-5 in dC). It fails with the hub force held between samples (the simulator up to
     60e611f), whose hub acceleration jumped at every sample: dC is then off by more than 5e-4. A large initial
     lag is left out on purpose: its free response starts the filters with a transient that the
     settling time damps to 1e-3, not to this tolerance (3e-4 in dK from an initial 0.01 rad)."""
@@ -137,7 +139,7 @@ def test_prefilter_is_exact_on_noise_free_data():
     print(f"noise-free prefilter error: dK {np.abs(result.stiffness_deviation - [0.05, 0, -0.05, 0]).max():.1e}, "
           f"dC {np.abs(result.damping_deviation - [0, -0.3, 0, 0.2]).max():.1e}")
     assert np.allclose(result.stiffness_deviation, [0.05, 0, -0.05, 0], atol=2e-5)
-    assert np.allclose(result.damping_deviation, [0, -0.3, 0, 0.2], atol=2e-5)
+    assert np.allclose(result.damping_deviation, [0, -0.3, 0, 0.2], atol=3.5e-5)
     assert len(ident) < len(batch) / 9, "decimated"
 
 

@@ -33,6 +33,7 @@
     noise_lag_rate_rad_s: 0.0001
     noise_hub_acceleration_m_s2: 0.001
     noise_lag_acceleration_rad_s2: 0.01
+    noise_corner_hz: 0.0
     sensor_stuck:
     - ''
     sensor_dropped:

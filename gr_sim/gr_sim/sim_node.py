@@ -154,6 +154,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
             f"Measurement noise on {channel.replace('_', ' ')} with sensors ideal: standard deviation in "
             f"{NOISE_UNITS[channel].replace('_s2', '/s^2').replace('_s', '/s')} (0 = none; other presets use "
             f"their own figures).", live=True, low=0.0, high=_BIG) for channel in CHANNELS),
+    _spec("noise_corner_hz", 0.0, "Measurement noise with sensors ideal: 0 = white; > 0 = coloured on every channel, "
+          "the white noise through a first-order low-pass at this corner in Hz (below rate_hz / 2), the noise_* "
+          "figures still its standard deviation.", live=True, low=0.0, high=_BIG),
     _spec("sensor_stuck", ("",), "Sensor fault: elements that stick at their value when the fault comes on, e.g. "
           "'lag_angle/2' (blade 2; hub elements 1 = x, 2 = y) or 'lag_angle' (all); '' = none.", live=True),
     _spec("sensor_dropped", ("",), "Sensor fault: channels that drop out (published empty, hub arrays NaN), e.g. "
@@ -310,7 +313,8 @@ class SimNode(Node):
         if name != "ideal":
             return SENSOR_PRESETS[name]
         noise = {c: float(changes.get(noise_parameter(c), self._values(noise_parameter(c)))) for c in CHANNELS}
-        return SENSOR_PRESETS["ideal"].with_noise_std(noise)
+        corner = float(changes.get("noise_corner_hz", self._values("noise_corner_hz")))
+        return SENSOR_PRESETS["ideal"].with_noise_std(noise).with_noise_corner_hz(dict.fromkeys(CHANNELS, corner))
 
     def _airframe(self, changes: dict) -> Airframe:
         """The airframe of the parameters with ``changes`` applied; ValueError naming the parameter
@@ -360,8 +364,11 @@ class SimNode(Node):
                 excitation = self._excitation_settings(changes)
                 excitation.validate(self.rate_hz)
             # noise levels need no check beyond their descriptors' ranges (finite, >= 0)
-            sensing = "sensors" in changes or any(noise_parameter(c) in changes for c in CHANNELS)
+            sensing = "sensors" in changes or "noise_corner_hz" in changes or any(
+                noise_parameter(c) in changes for c in CHANNELS)
             sensors = self._sensor_model(changes) if sensing else None
+            if sensors is not None:
+                sensors.validate(1.0 / self.rate_hz)
             faults = self._sensor_faults(changes, n) if any(name in changes for name in FAULT_PARAMETERS) else None
             variation = (self._speed_variation(changes, start_s=self.sim.time)
                          if any(name in changes for name in SPEED_VARIATION_FIELDS) else None)

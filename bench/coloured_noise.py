@@ -1,0 +1,131 @@
+"""The monitor on a healthy rotor measured through coloured, biased, quantised sensors (issue 27).
+
+    . ros2_ws/env.sh && python bench/coloured_noise.py [--seconds 300] [--seeds 1 2 3] [--jobs 2]
+
+The sensors (:func:`grstab.sensors.coloured_sensors`): the ``ideal`` preset's noise levels times 3
+on every channel, each through a first-order low-pass (``noise_corner_hz`` 20-50 Hz, a different
+corner per channel), a constant bias of one noise sigma per element, the hub accelerometers' random
+walk of the ``typical`` preset, and 16-bit quantisation over the ``typical`` preset's full scales. A
+healthy sanches2013 rotor, the simulator's default excitation, the monitor at its defaults
+(``MonitorConfig()``), μ checks synchronous in data time, levels read once per second of data.
+Counted after the 12 s warm-up: alarm status-seconds (stability or blade WARN/ERROR), seconds the
+stability status reads the model misfit, and the share of converged reports whose every identified
+deviation lies within 3 of its published sigmas of the truth (0).
+
+Writes ``docs/coloured-noise.md`` (the table, the machine noted) and prints it.
+"""
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import pathlib
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT / "bench")]
+
+from machine import machine_info  # noqa: E402  (first: one BLAS thread)
+
+import numpy as np  # noqa: E402
+
+from grstab import diagnostics  # noqa: E402
+from grstab.pipeline import MonitorConfig, MonitorPipeline, SampleBatch  # noqa: E402
+from grstab.presets import preset  # noqa: E402
+from grstab.scheduling import DataTimeExecutor  # noqa: E402
+from grstab.sensors import PRESETS, coloured_sensors  # noqa: E402
+from grstab.simulate import DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, RotorSimulator  # noqa: E402
+
+WARM_UP_S = 12.0  # the identification window and the first μ check
+
+
+SENSORS = {"coloured": coloured_sensors, "ideal": lambda: PRESETS["ideal"].with_noise_std(DEFAULT_NOISE_STD)}
+"""The sensors of a run: the issue's coloured ones, and the simulator's default white noise for comparison."""
+
+
+def largest_z(found) -> float:
+    """The largest identified deviation over its published sigma (the truth is 0)."""
+    return float(max(np.max(np.abs(found.stiffness_deviation) / found.stiffness_std_calibrated),
+                     np.max(np.abs(found.damping_deviation) / found.damping_std_calibrated)))
+
+
+def run(seed: int, seconds: float, rotor_name: str = "sanches2013", sensors: str = "coloured") -> dict:
+    """One healthy run: alarm seconds, misfit seconds, the tests' smallest p-values, 3-sigma
+    coverage, the first alarm's message."""
+    rotor = preset(rotor_name)
+    state0 = np.zeros(rotor.n_states)
+    state0[2] = DEFAULT_INITIAL_LAG_RAD
+    sim = RotorSimulator(rotor, 1e-3, excitation=DEFAULT_EXCITATION, seed=seed, initial_state=state0,
+                         sensors=SENSORS[sensors]())
+    pipeline = None
+    executor = DataTimeExecutor(lambda: pipeline.data_time)
+    pipeline = MonitorPipeline(rotor, MonitorConfig(), margin_executor=executor)
+    rows, monitor_s, smallest_p = [], 0.0, [1.0, 1.0]
+    for _ in range(int(seconds)):
+        step = sim.step(1000)
+        batch = SampleBatch.from_measured(step.time, step.measured_azimuth, step.measured_omega, step.measured)
+        started = time.perf_counter()
+        pipeline.ingest(batch)
+        stability, *blades = pipeline.statuses()[:1 + rotor.n_blades]
+        monitor_s += time.perf_counter() - started
+        stamp, fit = float(step.time[-1]), pipeline.model_fit
+        if stamp > WARM_UP_S and fit is not None:
+            smallest_p = [min(smallest_p[0], float(np.nanmin(fit.whiteness_p, initial=1.0))),
+                          min(smallest_p[1], float(np.nanmin(fit.input_p, initial=1.0)))]
+        rows.append((stamp, stability.level, max(st.level for st in blades), stability.message,
+                     largest_z(pipeline.identified), dict(stability.values).get("model_fit", "ok") != "ok"))
+    judged = [r for r in rows if r[0] > WARM_UP_S]
+    alarm = [r for r in judged if max(r[1], r[2]) in (diagnostics.WARN, diagnostics.ERROR)]
+    return {"seed": seed, "rotor": rotor_name, "sensors": sensors, "seconds": seconds, "alarm_s": len(alarm),
+            "min_whiteness_p": smallest_p[0], "min_input_p": smallest_p[1],
+            "error_s": sum(1 for r in alarm if max(r[1], r[2]) == diagnostics.ERROR),
+            "blade_alarm_s": sum(1 for r in judged if r[2] in (diagnostics.WARN, diagnostics.ERROR)),
+            "misfit_s": sum(1 for r in judged if r[5]),
+            "within_3_sigma": float(np.mean([r[4] <= 3.0 for r in judged])),
+            "first_alarm": alarm[0][3] if alarm else "", "realtime_factor": seconds / monitor_s}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seconds", type=float, default=300.0, help="data per run, s")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    parser.add_argument("--rotors", nargs="+", default=["sanches2013"])
+    parser.add_argument("--sensors", nargs="+", default=list(SENSORS), choices=list(SENSORS))
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--output", default=str(ROOT / "docs" / "coloured-noise.md"))
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    cases = [(seed, rotor, sensors) for sensors in args.sensors for rotor in args.rotors for seed in args.seeds]
+    with concurrent.futures.ProcessPoolExecutor(args.jobs) as pool:
+        results = list(pool.map(run, *zip(*[(seed, args.seconds, rotor, sensors) for seed, rotor, sensors in cases])))
+    command = "python bench/coloured_noise.py --seconds {:g} --seeds {} --rotors {} --sensors {}".format(
+        args.seconds, " ".join(map(str, args.seeds)), " ".join(args.rotors), " ".join(args.sensors))
+    lines = [
+        "# The monitor on a healthy rotor under coloured sensor noise",
+        "",
+        f"`{command}` ({time.perf_counter() - start:.0f} s on {machine_info()}). "
+        "The `coloured` sensors: the `ideal` levels times 3, first-order low-pass coloured at 20-50 Hz per channel, a bias "
+        "of one noise sigma, the hub accelerometers' random walk, 16 bits ([sensors.md](sensors.md#coloured-noise)); `ideal`: the simulator's default white noise; the monitor "
+        f"at its defaults; alarms counted after the {WARM_UP_S:g} s warm-up. Within 3 sigma: the share of "
+        "reports whose every identified deviation lies within 3 published sigmas of the truth (0).",
+        "",
+        "| sensors | rotor | seed | s of data | alarm s (ERROR s) | blade alarm s | misfit s | smallest p: whiteness "
+        "/ input | within 3 sigma | real-time factor |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        lines.append(f"| {r['sensors']} | {r['rotor']} | {r['seed']} | {r['seconds']:g} | {r['alarm_s']} ({r['error_s']}) | "
+                     f"{r['blade_alarm_s']} | {r['misfit_s']} | {r['min_whiteness_p']:.1e} / {r['min_input_p']:.1e} | "
+                     f"{r['within_3_sigma'] * 100:.0f} % | {r['realtime_factor']:.1f}x |")
+    total = sum(r["seconds"] - WARM_UP_S for r in results)
+    lines += ["", f"Misfit seconds in all {total:g} s judged: {sum(r['misfit_s'] for r in results)}; "
+              f"alarm seconds: {sum(r['alarm_s'] for r in results)}."]
+    lines += [""] + [f"- first alarm, {r['sensors']} sensors, {r['rotor']} seed {r['seed']}: {r['first_alarm']}"
+                     for r in results if r["first_alarm"]]
+    pathlib.Path(args.output).write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
