@@ -100,10 +100,8 @@ class ChangeDetector:
         enough = (blocks.start[candidates][:, None] - first_live[None]) >= self.min_pre_s  # (J, N)
         p = blocks.sums["zy"].shape[-1]
         prior = np.full(p, self.prior_std)
-        # the blocks before each candidate (b, J, N, ...): the noise colour of data before the change
-        before_candidate = (np.arange(b)[:, None] < candidates[None, :]).astype(float)  # (b, J)
-        pre_blocks = {name: np.einsum("bj,bk...->bjk...", before_candidate, masked[name]) for name in ("zphi", "zy", "sz")}
-        pre, pre_blocks = centred(pre, count_pre, pre_blocks)  # each segment with its own constant (sensor biases)
+        plain_pre = pre
+        pre, _ = centred(pre, count_pre)  # each segment with its own constant (sensor biases)
         post, _ = centred(post, count_post)
         theta_a, cov_a, _ = iv_posterior(pre, count_pre, prior)
         theta_b, cov_b, _ = iv_posterior(post, count_post, prior)
@@ -111,12 +109,17 @@ class ChangeDetector:
         diff = np.where(informative, theta_b - theta_a, 0.0)
         cov = cov_a + cov_b + (~informative)[..., None] * np.eye(p)
         stat = np.einsum("...i,...i->...", diff, np.linalg.solve(cov, diff[..., None])[..., 0])
-        # autocorrelated equation errors make the white-error statistic too large: divided by the
-        # pre-change data's variance inflation (a change inside them inflates it, so such a late
-        # boundary loses to the change's own)
-        stat = stat / noise_inflation(pre, count_pre, prior, pre_blocks)
         relevant = np.max(np.abs(diff), axis=-1) >= self.min_change
         stat = np.where(enough & relevant & (count_post > 0) & (count_pre > 0), stat, 0.0)  # (J, N)
+        if not np.any(stat > self.threshold):
+            return None  # the white-error statistic is the larger: nothing to find (the usual case, cheap)
+        # autocorrelated equation errors make the white-error statistic too large: divided by the
+        # variance inflation of the data before each candidate (b, J, N, ...) (a change inside them
+        # inflates it, so such a late boundary loses to the change's own)
+        before_candidate = (np.arange(b)[:, None] < candidates[None, :]).astype(float)  # (b, J)
+        pre_blocks = {name: np.einsum("bj,bk...->bjk...", before_candidate, masked[name]) for name in ("zphi", "zy", "sz")}
+        _, pre_blocks = centred(plain_pre, count_pre, pre_blocks)
+        stat = stat / noise_inflation(pre, count_pre, prior, pre_blocks)
         best = np.argmax(stat, axis=0)  # (N,)
         n = stat.shape[1]
         largest = stat[best, np.arange(n)]
