@@ -33,11 +33,14 @@ Levels are the ``diagnostic_msgs/DiagnosticStatus`` bytes: ``OK = 0``, ``WARN = 
     estimates less than a window apart share most of their data, so a finding that lasts a window
     rests on data no estimate before it saw. OK otherwise; STALE before any identification data.
 ``gr_monitor: landing gear``
-    The identified gear (:mod:`grstab.gear_identify`): WARN for a significant (beyond
+    The identified gear (:mod:`grstab.gear_identify`) along its principal axes (x, y: the axes
+    nearer x and y; their angle from x/y with its sigma): WARN for a significant (beyond
     ``gear_sigma`` standard deviations) stiffness or damping deviation of an axis of at least
-    ``gear_deviation_warn``; OK otherwise, naming an airframe mode the last margin check's order
-    test found (its frequency, damping ratio, mass and direction: the margins then include it);
-    STALE before any gear data (and while the hub rows cannot be formed: a channel absent).
+    ``gear_deviation_warn``, and WARN "hub model does not fit the data: <test>" when the last
+    margin check's goodness-of-fit test rejected the hub model (the margins then keep the nominal
+    gear); OK otherwise, naming an airframe mode the last check's order test found (its frequency,
+    damping ratio, mass and direction: the margins then include it); STALE before any gear data
+    (and while the hub rows cannot be formed: a channel absent).
 ``gr_monitor: input``
     STALE  no message at all for ``stale_timeout_s``;
     ERROR  messages arrive but none was accepted for ``stale_timeout_s``;
@@ -366,10 +369,14 @@ def gear_status(gear, mode_fit, paused: str, th: Thresholds) -> Status:
                                   ("dC", gear.damping_deviation, gear.damping_std)):
         for axis, name in enumerate("xy"):
             values += [(f"{label}_{name}", _fmt(deviation[axis])), (f"{label}_{name}_std", _fmt(std[axis]))]
-    values += [("window_s", _fmt(gear.window_s, ".3f")), ("sample_count", str(gear.sample_count))]
+    values += [("axis_angle_deg", _fmt(math.degrees(gear.axis_angle))),
+               ("axis_angle_std_deg", _fmt(math.degrees(gear.axis_angle_std))),
+               ("window_s", _fmt(gear.window_s, ".3f")), ("sample_count", str(gear.sample_count))]
     if mode_fit is not None:
         values += [("mode_found", str(mode_fit.found)), ("mode_statistic", _fmt(mode_fit.statistic, ".4g")),
-                   ("mode_threshold", _fmt(mode_fit.threshold, ".4g"))]
+                   ("mode_threshold", _fmt(mode_fit.threshold, ".4g")), ("hub_model_fits", str(mode_fit.fits)),
+                   ("hub_fit_statistic", _fmt(mode_fit.fit_statistic, ".4g")),
+                   ("hub_fit_threshold", _fmt(mode_fit.fit_threshold, ".4g"))]
         if mode_fit.found:
             values += [("mode_frequency_hz", _fmt(mode_fit.frequency_hz)), ("mode_frequency_std_hz", _fmt(mode_fit.frequency_std)),
                        ("mode_damping_ratio", _fmt(mode_fit.damping_ratio)),
@@ -388,9 +395,14 @@ def gear_status(gear, mode_fit, paused: str, th: Thresholds) -> Status:
         for axis, name in enumerate("xy"):
             if abs(deviation[axis]) > th.gear_sigma * std[axis] and abs(deviation[axis]) >= th.gear_deviation_warn:
                 findings.append(f"{label} {name} {deviation[axis]:+.1%} (±{std[axis]:.1%})")
-    level = WARN if findings else OK
+    misfit = mode_fit.misfit if mode_fit is not None else ""
+    level = WARN if findings or misfit else OK
     message = ("landing gear changed: " + ", ".join(findings)) if findings else \
         f"landing gear nominal within {th.gear_sigma:g} sigma or {th.gear_deviation_warn:.0%}"
+    if abs(gear.axis_angle) > th.gear_sigma * gear.axis_angle_std:
+        message += f"; principal axes {math.degrees(gear.axis_angle):+.1f} deg (±{math.degrees(gear.axis_angle_std):.1f}) from x/y"
+    if misfit:
+        message = f"hub model does not fit the data: {misfit} (the margins keep the nominal gear); {message}"
     if mode_fit is not None and mode_fit.found:
         message += (f"; airframe mode found: {mode_fit.frequency_hz:.3g} Hz, damping ratio {mode_fit.damping_ratio:.2g}, "
                     f"{mode_fit.mass:.3g} kg along {math.degrees(mode_fit.direction):.0f} deg (in the margins)")

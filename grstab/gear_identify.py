@@ -89,6 +89,7 @@ from .model import Airframe, AirframeMode, Rotor, ltp_matrices
 
 MODE_BAND_HZ = (1.0, 15.0)  # frequencies the order test searches, Hz
 MODE_DAMPING_GRID = (0.02, 0.05, 0.12, 0.3)
+MODE_DAMPING_FLOOR = 0.01  # the refinement's least damping ratio: a mode refined down to it is at the edge
 MODE_DIRECTIONS = 12  # directions in [0, pi) on the grid
 MODE_FREQUENCIES = 40
 MODE_SETTLE_S = 3.0  # the mode filter's start-up, left out of the moments (a 1.5 Hz, zeta 0.05 mode: 2 time constants)
@@ -97,33 +98,118 @@ INSTRUMENT_BANK_HZ = tuple(np.geomspace(1.5, 11.0, 10))  # band-passed delayed h
 INSTRUMENT_BANK_DAMPING = 0.1  # of each band-pass (its half-power width is 20 % of its frequency)
 TEST_BLOCK_S = 0.1  # clusters of the order test's moment covariance (the force's correlation is 1e-2 at 0.1 s)
 GRID_POINTS = MODE_DIRECTIONS * MODE_FREQUENCIES * len(MODE_DAMPING_GRID)  # the Bonferroni count of the test
-MIN_BLOCKS = 8  # blocks of data before the robust covariance means anything (P = 2 per axis)
+GEAR_PARAMETERS = 6  # [dK_xx, dK_xy, dK_yy, dC_xx, dC_xy, dC_yy]: the symmetric gear matrices
+MIN_BLOCKS = 12  # blocks of data before the robust covariance means anything (2 per parameter)
+
+
+def gear_regressors(r, rd, hub_stiffness, hub_damping) -> np.ndarray:
+    """The hub rows' regressors (m, 2, 6) in N of ``theta = [dK_xx, dK_xy, dK_yy, dC_xx, dC_xy, dC_yy]``
+    from the hub displacement ``r`` (m, 2) in m and velocity ``rd`` (m, 2) in m/s: the gear
+    matrices ``K = diag(K_nom) + [[K_x dK_xx, s_K dK_xy], [s_K dK_xy, K_y dK_yy]]`` (``s_K =
+    sqrt(K_x K_y)``), the damping ``C`` alike."""
+    phi = np.zeros(r.shape[:1] + (2, GEAR_PARAMETERS))
+    for offset, nominal, motion in ((0, hub_stiffness, r), (3, hub_damping, rd)):
+        cross = math.sqrt(nominal[0] * nominal[1])
+        phi[:, 0, offset], phi[:, 0, offset + 1] = nominal[0] * motion[:, 0], cross * motion[:, 1]
+        phi[:, 1, offset + 1], phi[:, 1, offset + 2] = cross * motion[:, 0], nominal[1] * motion[:, 1]
+    return phi
 
 
 @dataclass(frozen=True)
-class GearResult:
-    """Identified gear: per axis ``[x, y]`` relative deviations from the nominal rotor's
-    ``hub_stiffness`` / ``hub_damping`` and their 1-sigma (dimensionless, (2,) each).
-    ``rotor``: the nominal rotor with each deviation beyond ``model_sigma`` standard deviations
-    applied (the margin's model); ``window_s`` (s) the data span, ``sample_count`` the decimated
-    rows in the window (0: nothing identified, the prior)."""
+class GearEstimate:
+    """A landing gear as the coupled model takes it (:class:`grstab.model.Airframe`): the
+    principal axes of the identified stiffness matrix, ``axis_angle`` (rad, from x towards y, in
+    (-pi/4, pi/4]: axis 1 is the one nearer x) and its 1-sigma, and along those axes the relative
+    deviations of the stiffness and damping from the nominal rotor's ``hub_stiffness`` /
+    ``hub_damping`` ``[axis 1, axis 2]`` and their 1-sigma ((2,) each). The model shares one pair
+    of principal axes for stiffness and damping; the stiffness's are taken (the better identified:
+    ±1-2 % against ±10-20 %) and the damping is the identified damping matrix's diagonal in them.
+    ``hub_stiffness``/``hub_damping`` (N/m, N s/m): the nominal gear; ``model_sigma``: the
+    significance a deviation (or the angle) needs to enter :meth:`model`."""
 
     stiffness_deviation: np.ndarray
     stiffness_std: np.ndarray
     damping_deviation: np.ndarray
     damping_std: np.ndarray
-    window_s: float
-    sample_count: int
-    rotor: Rotor
+    axis_angle: float
+    axis_angle_std: float
+    hub_stiffness: np.ndarray
+    hub_damping: np.ndarray
+    model_sigma: float
+
+    @classmethod
+    def from_fit(cls, theta, cov, hub_stiffness, hub_damping, model_sigma) -> "GearEstimate":
+        """From ``theta`` (6,) of :func:`gear_regressors` and its covariance (6, 6)."""
+        k, c = (_gear_matrix(theta[offset:offset + 3], nominal)
+                for offset, nominal in ((0, hub_stiffness), (3, hub_damping)))
+        # principal axes of K: 0.5 atan2(2 K_xy, K_xx - K_yy) (the stiffer axis), brought into (-pi/4, pi/4]
+        spread = (k[0, 0] - k[1, 1]) ** 2 + 4.0 * k[0, 1] ** 2
+        angle = 0.5 * math.atan2(2.0 * k[0, 1], k[0, 0] - k[1, 1])
+        angle = math.remainder(angle, 0.5 * math.pi)
+        cross = math.sqrt(hub_stiffness[0] * hub_stiffness[1])
+        gradient = np.array([-k[0, 1] * hub_stiffness[0], (k[0, 0] - k[1, 1]) * cross, k[0, 1] * hub_stiffness[1]])
+        gradient = gradient / spread if spread > 0.0 else np.full(3, math.inf)
+        angle_std = float(math.sqrt(max(gradient @ cov[:3, :3] @ gradient, 0.0))) if spread > 0.0 else math.inf
+        values = []
+        for offset, nominal, matrix in ((0, hub_stiffness, k), (3, hub_damping, c)):
+            along, along_std = _along_axes(matrix, nominal, angle, cov[offset:offset + 3, offset:offset + 3])
+            values += [np.maximum(along / nominal - 1.0, -1.0), along_std / nominal]  # a gear cannot go negative
+        return cls(*values, float(angle), angle_std, np.asarray(hub_stiffness, float), np.asarray(hub_damping, float),
+                   float(model_sigma))
+
+    def model(self, rotor: Rotor, airframe: Airframe | None = None) -> tuple[Rotor, Airframe]:
+        """``rotor`` with this gear (each deviation beyond ``model_sigma`` standard deviations; the
+        nominal elsewhere) and ``airframe`` (None: ``Airframe()``) with its axis angle (when
+        significant; the deviations are then along x/y, a first-order difference only)."""
+        gear = []
+        for nominal, deviation, std in ((self.hub_stiffness, self.stiffness_deviation, self.stiffness_std),
+                                        (self.hub_damping, self.damping_deviation, self.damping_std)):
+            gear.append(nominal * (1.0 + np.where(np.abs(deviation) > self.model_sigma * std, deviation, 0.0)))
+        angle = self.axis_angle if abs(self.axis_angle) > self.model_sigma * self.axis_angle_std else 0.0
+        return (rotor.replace(hub_stiffness=gear[0], hub_damping=gear[1]),
+                (airframe or Airframe()).replace(gear_axis_angle=angle))
+
+
+def _gear_matrix(theta3, nominal) -> np.ndarray:
+    """The gear matrix (2, 2) of ``theta3 = [d_xx, d_xy, d_yy]`` around ``diag(nominal)``."""
+    cross = math.sqrt(nominal[0] * nominal[1])
+    return np.array([[nominal[0] * (1.0 + theta3[0]), cross * theta3[1]],
+                     [cross * theta3[1], nominal[1] * (1.0 + theta3[2])]])
+
+
+def _along_axes(matrix, nominal, angle, cov3):
+    """``e_i^T matrix e_i`` along the axes at ``angle`` (2,) and their 1-sigma from ``cov3`` (3, 3)
+    of ``[d_xx, d_xy, d_yy]`` (the angle held: to first order the principal values' sigma)."""
+    c, s = math.cos(angle), math.sin(angle)
+    cross = math.sqrt(nominal[0] * nominal[1])
+    axes = np.array([[c, s], [-s, c]])
+    along = np.einsum("ai,ij,aj->a", axes, matrix, axes)
+    gradient = np.stack([nominal[0] * axes[:, 0] ** 2, 2.0 * cross * axes[:, 0] * axes[:, 1], nominal[1] * axes[:, 1] ** 2],
+                        axis=1)
+    return along, np.sqrt(np.maximum(np.einsum("ap,pq,aq->a", gradient, cov3, gradient), 0.0))
+
+
+@dataclass(frozen=True)
+class GearResult(GearEstimate):
+    """The sliding window's gear (:meth:`GearIdentifier.estimate`): a :class:`GearEstimate`, the
+    data span ``window_s`` (s) and ``sample_count``, the decimated rows in the window (0: nothing
+    identified, the prior)."""
+
+    window_s: float = 0.0
+    sample_count: int = 0
 
 
 @dataclass(frozen=True)
 class ModeFit:
-    """The order test's outcome. ``statistic`` ``D = J0 - J1`` against ``threshold``; ``found``:
-    H1 chosen. The mode's parameters (those of :class:`grstab.model.AirframeMode`: Hz, -, kg, rad)
-    and their 1-sigma, and the gear fitted jointly with it (``stiffness_deviation``,
-    ``damping_deviation`` (2,) each, their std), are those of the best H1 fit, NaN when no test ran
-    (``reason`` says why: too little continuous data)."""
+    """The order test's outcome and the hub model's goodness of fit.
+
+    ``statistic`` ``D = J0 - J1`` against ``threshold``; ``found``: H1 chosen (a mode the data hold,
+    inside the searched band and damping range, that makes the hub model fit). The mode's parameters
+    (those of :class:`grstab.model.AirframeMode`: Hz, -, kg, rad) and their 1-sigma, and the gear
+    fitted jointly with it (``gear``, a :class:`GearEstimate`), are those of the best H1 fit, NaN
+    / None when no test ran (``reason`` says why: too little continuous data). ``fit_statistic``
+    (Hansen's J of the chosen model) against ``fit_threshold``: ``fits`` when below; ``misfit`` names
+    the failing test (empty when the model fits or no test ran)."""
 
     found: bool
     statistic: float
@@ -136,76 +222,72 @@ class ModeFit:
     mass_std: float = math.nan
     direction: float = math.nan
     direction_std: float = math.nan
-    stiffness_deviation: np.ndarray = None
-    stiffness_std: np.ndarray = None
-    damping_deviation: np.ndarray = None
-    damping_std: np.ndarray = None
+    gear: GearEstimate | None = None
     window_s: float = 0.0
     reason: str = ""
-    hub_stiffness: np.ndarray = None  # the nominal gear the deviations are relative to, N/m (2,)
+    fits: bool = False
+    fit_statistic: float = math.nan
+    fit_threshold: float = math.nan
+    misfit: str = ""
+    hub_stiffness: np.ndarray = None  # the nominal gear a misfit falls back to, N/m (2,)
     hub_damping: np.ndarray = None  # N s/m (2,)
-    model_sigma: float = math.inf  # significance a deviation needs to enter the coupled model
 
     def mode(self) -> AirframeMode:
         """The found mode as the coupled model takes it."""
         if not self.found:
             raise ValueError("no airframe mode was found")
-        return AirframeMode(self.frequency_hz, max(self.damping_ratio, 0.0), self.mass, self.direction)
+        return AirframeMode(self.frequency_hz, self.damping_ratio, self.mass, self.direction)
 
-    def coupled(self, rotor: Rotor) -> tuple[Rotor, Airframe]:
-        """``rotor`` with the gear fitted jointly with the found mode (each deviation beyond
-        ``model_sigma`` standard deviations; the nominal gear elsewhere) and the airframe of that
-        mode: the model the margin is computed on."""
-        gear = []
-        for nominal, deviation, std in ((self.hub_stiffness, self.stiffness_deviation, self.stiffness_std),
-                                        (self.hub_damping, self.damping_deviation, self.damping_std)):
-            significant = np.abs(deviation) > self.model_sigma * std
-            gear.append(nominal * (1.0 + np.where(significant, np.maximum(deviation, -1.0), 0.0)))
-        return rotor.replace(hub_stiffness=gear[0], hub_damping=gear[1]), Airframe(modes=(self.mode(),))
+    def hub_model(self, rotor: Rotor, airframe: Airframe | None) -> tuple[Rotor, Airframe]:
+        """The hub model the margin is computed on: with a found mode, ``rotor`` with the gear
+        fitted jointly with it (:meth:`GearEstimate.model`) on an airframe of that mode; without
+        one, when the gear alone fits, ``rotor`` on ``airframe`` as they come (the sliding window's
+        gear); when the hub model does not fit or was not tested, ``rotor`` with the nominal gear
+        (``hub_stiffness``, ``hub_damping``) on ``Airframe()``: a misfit must not move the margin."""
+        if self.found:
+            return self.gear.model(rotor, Airframe(modes=(self.mode(),)))
+        if self.fits:
+            return rotor, airframe if airframe is not None else Airframe()
+        return rotor.replace(hub_stiffness=self.hub_stiffness, hub_damping=self.hub_damping), Airframe()
 
 
 class HubEquations:
-    """The hub rows of ``rotor`` as regressions in ``[dK_i, dC_i]`` per axis."""
+    """The hub rows of ``rotor`` as one regression in the symmetric gear matrices' deviations."""
 
     def __init__(self, rotor: Rotor):
         self.rotor = rotor
 
     def regression(self, psi, omega, q, qd, qdd, omega_rate):
-        """Regressors ``phi`` (m, 2, 2) in N (axis i: ``[K_i_nom r_i, C_i_nom r_i']``) and targets
-        ``y`` (m, 2) in N (``-e_i(nominal)``), such that ``phi[:, i] . theta_i = y[:, i] + F_i``
-        for the rotor whose gear is ``(1 + theta)`` times the nominal one. Inputs as in
-        :meth:`grstab.identify.BladeEquations.regression` (m, rad, rad/s, rad/s^2)."""
+        """Regressors ``phi`` (m, 2, 6) in N (:func:`gear_regressors`) and targets ``y`` (m, 2) in N
+        (``-e(nominal)``), such that ``phi . theta = y + F`` for the rotor whose gear matrices are
+        those of ``theta``. Inputs as in :meth:`grstab.identify.BladeEquations.regression` (m,
+        rad, rad/s, rad/s^2)."""
         rotor = self.rotor
         mass, damping, stiffness = ltp_matrices(rotor, psi, np.asarray(omega)[:, None],
                                                 np.asarray(omega_rate)[:, None])
         residual = (np.einsum("mij,mj->mi", mass[:, :2], qdd) + np.einsum("mij,mj->mi", damping[:, :2], qd)
                     + np.einsum("mij,mj->mi", stiffness[:, :2], q))
-        phi = np.stack([rotor.hub_stiffness * q[:, :2], rotor.hub_damping * qd[:, :2]], axis=-1)
-        return phi, -residual
+        return gear_regressors(q[:, :2], qd[:, :2], rotor.hub_stiffness, rotor.hub_damping), -residual
 
 
 def robust_iv(zphi, zy, prior_std: float):
-    """Just-identified IV with a block-robust covariance and a zero-mean prior, batched over a
-    leading axis ``k`` (the axes x, y): ``zphi`` (b, k, P, P) and ``zy`` (b, k, P), the blocks'
-    instrument sums. Returns the posterior mean (k, P) and covariance (k, P, P); the prior where
-    fewer than :data:`MIN_BLOCKS` blocks hold data."""
-    b, k, p = zy.shape
+    """Just-identified IV with a block-robust covariance and a zero-mean prior: ``zphi`` (b, P, P)
+    and ``zy`` (b, P), the blocks' instrument sums. Returns the posterior mean (P,) and covariance
+    (P, P); the prior when fewer than :data:`MIN_BLOCKS` blocks hold data."""
+    b, p = zy.shape
     eye = np.eye(p)
     prior_precision = eye / prior_std**2
-    theta, cov = np.zeros((k, p)), np.broadcast_to(prior_std**2 * eye, (k, p, p)).copy()
-    used = np.any(zy != 0.0, axis=-1).sum(axis=0)  # blocks with data, per axis
+    estimate, cov = np.zeros(p), prior_std**2 * eye
+    if np.any(zy != 0.0, axis=-1).sum() < MIN_BLOCKS:
+        return estimate, cov
     a, rhs = zphi.sum(axis=0), zy.sum(axis=0)
-    for axis in np.flatnonzero(used >= MIN_BLOCKS):
-        estimate = np.zeros(p)
-        for _ in range(2):  # the scores at nominal first, then at the estimate
-            scores = zy[:, axis] - zphi[:, axis] @ estimate  # (b, P)
-            spread = scores.T @ scores + 1e-12 * np.trace(scores.T @ scores) * eye
-            weight = a[axis].T @ np.linalg.inv(spread)
-            precision = weight @ a[axis] + prior_precision
-            cov[axis] = np.linalg.inv(precision)
-            estimate = cov[axis] @ (weight @ rhs[axis])
-        theta[axis] = estimate
-    return theta, cov
+    for _ in range(2):  # the scores at nominal first, then at the estimate
+        scores = zy - zphi @ estimate  # (b, P)
+        spread = scores.T @ scores + 1e-12 * np.trace(scores.T @ scores) * eye
+        weight = a.T @ np.linalg.inv(spread)
+        cov = np.linalg.inv(weight @ a + prior_precision)
+        estimate = cov @ (weight @ rhs)
+    return estimate, cov
 
 
 class GearIdentifier:
@@ -215,7 +297,8 @@ class GearIdentifier:
     1-sigma of each relative deviation; ``delay_s`` (s) the instruments' delay; ``decimation_hz``
     the rate of the hub rows (Hz; the input's rate divided by an integer); ``block_s`` (s) the
     blocks of the window (clusters of the robust covariance); ``model_sigma``: significance a
-    deviation needs to enter :attr:`GearResult.rotor`; ``sample_rate_hz`` the input's rate.
+    deviation needs to enter the margin's model (:meth:`GearEstimate.model`); ``sample_rate_hz``
+    the input's rate.
     """
 
     def __init__(self, rotor: Rotor, sample_rate_hz: float, window_s: float = 60.0, prior_std: float = 1.0,
@@ -230,12 +313,12 @@ class GearIdentifier:
         self.rate_hz = sample_rate_hz / self.decimation
         self.delay = max(int(round(delay_s * self.rate_hz)), 1)  # in decimated rows
         slots = int(math.ceil(self.window_s / self.block_s)) + 2
-        self._zphi = np.zeros((slots, 2, 2, 2))
-        self._zy = np.zeros((slots, 2, 2))
+        self._zphi = np.zeros((slots, GEAR_PARAMETERS, GEAR_PARAMETERS))
+        self._zy = np.zeros((slots, GEAR_PARAMETERS))
         self._count = np.zeros(slots, dtype=np.int64)
         self._index = np.full(slots, -1, dtype=np.int64)
         self._t_first, self._t_last = np.zeros(slots), np.zeros(slots)
-        # the decimated rows of the window, for the order test: stamp, segment, y (2), phi (2, 2), r'' (2)
+        # the decimated rows of the window, for the order test: stamp, segment, y (2), r (2), r' (2), r'' (2)
         rows = int(math.ceil(self.window_s * self.rate_hz)) + 1
         self._buffer = np.full((rows, 10), np.nan)
         self._written = 0
@@ -255,7 +338,7 @@ class GearIdentifier:
 
     def break_continuity(self) -> None:
         """The next sample does not follow the last one (a gap): restart the instruments."""
-        self._recent = np.zeros((0, 2, 2))
+        self._recent = np.zeros((0, 2, GEAR_PARAMETERS))
         self._segment += 1
 
     def update(self, chunk) -> None:
@@ -279,7 +362,7 @@ class GearIdentifier:
         else:
             self.paused = ""
         phi, y = self.equations.regression(take.azimuth, take.omega, take.q, take.qd, take.qdd, take.omega_rate)
-        self._remember(take.stamps, y, phi, take.qdd[:, :2])
+        self._remember(take.stamps, y, take.q[:, :2], take.qd[:, :2], take.qdd[:, :2])
         history = np.concatenate([self._recent, phi])
         self._recent = history[-self.delay:]
         primed = history.shape[0] - phi.shape[0]
@@ -297,15 +380,14 @@ class GearIdentifier:
                 self._zphi[slot] = self._zy[slot] = 0.0
                 self._count[slot] = 0
                 self._t_first[slot] = stamps[lo]
-            self._zphi[slot] += np.einsum("mki,mkj->kij", z[lo:hi], phi[lo:hi])
-            self._zy[slot] += np.einsum("mki,mk->ki", z[lo:hi], y[lo:hi])
+            self._zphi[slot] += np.einsum("mki,mkj->ij", z[lo:hi], phi[lo:hi])
+            self._zy[slot] += np.einsum("mki,mk->i", z[lo:hi], y[lo:hi])
             self._count[slot] += hi - lo
             self._t_last[slot] = stamps[hi - 1]
         self._newest = float(stamps[-1])
 
-    def _remember(self, stamps, y, phi, hub_acceleration) -> None:
-        rows = np.column_stack([stamps, np.full(stamps.size, float(self._segment)), y, phi.reshape(-1, 4),
-                                hub_acceleration])
+    def _remember(self, stamps, y, r, rd, rdd) -> None:
+        rows = np.column_stack([stamps, np.full(stamps.size, float(self._segment)), y, r, rd, rdd])
         size = self._buffer.shape[0]
         where = (self._written + np.arange(rows.shape[0])) % size
         self._buffer[where[-size:]] = rows[-size:]
@@ -320,22 +402,13 @@ class GearIdentifier:
         return int(math.floor(self._newest / self.block_s)) if math.isfinite(self._newest) else -1
 
     def estimate(self) -> GearResult:
-        """The posterior mean and 1-sigma of the gear deviations over the window."""
+        """The posterior mean and 1-sigma of the gear over the window (its principal axes)."""
         live = self._live()
         theta, cov = robust_iv(self._zphi[live], self._zy[live], self.prior_std)
-        std = np.sqrt(np.einsum("kii->ki", cov))
         count = int(self._count[live].sum())
         span = float(self._t_last[live].max() - self._t_first[live].min()) if count else 0.0
-        return self._result(theta[:, 0], std[:, 0], theta[:, 1], std[:, 1], span, count)
-
-    def _result(self, dk, dk_std, dc, dc_std, span, count) -> GearResult:
-        dk, dc = np.maximum(dk, -1.0), np.maximum(dc, -1.0)  # a gear cannot go negative
-        nominal = self.rotor
-        applied_k = np.where(np.abs(dk) > self.model_sigma * dk_std, dk, 0.0)
-        applied_c = np.where(np.abs(dc) > self.model_sigma * dc_std, dc, 0.0)
-        rotor = nominal.replace(hub_stiffness=nominal.hub_stiffness * (1.0 + applied_k),
-                                hub_damping=nominal.hub_damping * (1.0 + applied_c))
-        return GearResult(dk, dk_std, dc, dc_std, span, count, rotor)
+        gear = GearResult.from_fit(theta, cov, self.rotor.hub_stiffness, self.rotor.hub_damping, self.model_sigma)
+        return dataclasses.replace(gear, window_s=span, sample_count=count)
 
     # -- the order test ---------------------------------------------------------------------
 
@@ -352,9 +425,9 @@ class GearIdentifier:
 
     def mode_test_input(self, false_rate: float = 1e-4, min_s: float = 20.0) -> "ModeTestInput":
         """What the order test needs (a copy of the newest continuous stretch of the window:
-        picklable, for the margin worker); ``false_rate``: the test's false-detection probability
-        on data without a mode (Bonferroni over the grid); ``min_s`` (s): the least continuous
-        data it runs on."""
+        picklable, for the margin worker); ``false_rate``: the false-detection probability on data
+        the model fits, of the order test (Bonferroni over the grid) and of the goodness-of-fit
+        test each; ``min_s`` (s): the least continuous data they run on."""
         rows = self._stretch()
         return ModeTestInput(np.zeros((0, 10)) if rows is None else rows, self.rate_hz, self.delay, float(false_rate),
                              float(min_s), self.rotor.hub_stiffness.copy(), self.rotor.hub_damping.copy(),
@@ -366,7 +439,7 @@ class ModeTestInput:
     """One order test's data and settings (:meth:`GearIdentifier.mode_test_input`): the decimated
     rows (n, 10), their rate (Hz), the instrument delay (rows), the false-detection rate, the
     least span (s), the nominal gear (N/m, N s/m, (2,) each) the deviations are relative to, and
-    the significance a deviation needs to enter the model (:meth:`ModeFit.coupled`)."""
+    the significance a deviation needs to enter the model (:meth:`GearEstimate.model`)."""
 
     rows: np.ndarray
     rate_hz: float
@@ -378,45 +451,45 @@ class ModeTestInput:
     model_sigma: float
 
     def run(self) -> ModeFit:
-        """The order test (see the module docstring)."""
+        """The order test and the goodness-of-fit test (see the module docstring)."""
         threshold = float(stats.chi2.isf(self.false_rate / GRID_POINTS, 1))
         span = float(self.rows[-1, 0] - self.rows[0, 0]) if self.rows.shape[0] else 0.0
         if span < self.min_s + MODE_SETTLE_S:
-            return ModeFit(False, math.nan, threshold, window_s=span,
-                           reason=f"needs {self.min_s + MODE_SETTLE_S:g} s of continuous data, has {span:.1f} s")
-        fit = ModeTest(self.rows, self.rate_hz, self.delay).run(threshold, span)
-        return dataclasses.replace(fit, hub_stiffness=self.hub_stiffness, hub_damping=self.hub_damping,
-                                   model_sigma=self.model_sigma)
+            fit = ModeFit(False, math.nan, threshold, window_s=span,
+                          reason=f"needs {self.min_s + MODE_SETTLE_S:g} s of continuous data, has {span:.1f} s")
+        else:
+            fit = ModeTest(self.rows, self.rate_hz, self.delay, self.hub_stiffness, self.hub_damping).run(
+                threshold, span, self.false_rate, self.model_sigma)
+        return dataclasses.replace(fit, hub_stiffness=self.hub_stiffness, hub_damping=self.hub_damping)
 
 
 class ModeTest:
     """The order test's GMM fits on one continuous stretch of decimated rows (see the module
-    docstring): ``rows`` (n, 10) as :class:`GearIdentifier` buffers them."""
+    docstring): ``rows`` (n, 10) as :class:`GearIdentifier` buffers them, the nominal gear
+    ``hub_stiffness`` (N/m), ``hub_damping`` (N s/m)."""
 
-    def __init__(self, rows: np.ndarray, rate_hz: float, delay: int):
+    def __init__(self, rows: np.ndarray, rate_hz: float, delay: int, hub_stiffness, hub_damping):
         self.rate_hz = rate_hz
+        self.hub_stiffness, self.hub_damping = hub_stiffness, hub_damping
         lags = [int(round(f * delay)) for f in INSTRUMENT_DELAYS]
         start = max(max(lags), int(round(MODE_SETTLE_S * rate_hz)))
         self.start = start
-        y, phi, self.acceleration = rows[:, 2:4], rows[:, 4:8].reshape(-1, 2, 2), rows[:, 8:10]
+        y, motion, self.acceleration = rows[:, 2:4], rows[:, 4:8], rows[:, 8:10]  # motion: r (2), r' (2)
         n = rows.shape[0] - start
-        # instruments (n, 24): the gear regressors (hub displacement and velocity, in N) at each
-        # delay, and the displacement regressors through a bank of band-passes, delayed
-        columns = [phi[start - lag:start - lag + n].reshape(n, 4) for lag in lags]
+        # instruments (n, 32): the hub displacements and velocities at each delay, and the
+        # displacements through a bank of band-passes, delayed
+        columns = [motion[start - lag:start - lag + n] for lag in lags]
         for frequency in INSTRUMENT_BANK_HZ:
             b, a = _band_pass(frequency, INSTRUMENT_BANK_DAMPING, rate_hz)
-            columns.append(signal.lfilter(b, a, phi[:, :, 0], axis=0)[start - lags[0]:start - lags[0] + n])
+            columns.append(signal.lfilter(b, a, motion[:, :2], axis=0)[start - lags[0]:start - lags[0] + n])
         self.z = np.concatenate(columns, axis=1)
         self.y = y[start:]
-        # stacked regressors of H0: row x [Kx x, Cx x', 0, 0], row y [0, 0, Ky y, Cy y']
-        gear = np.zeros((n, 2, 4))
-        gear[:, 0, :2], gear[:, 1, 2:] = phi[start:, 0], phi[start:, 1]
+        self.gear = gear_regressors(motion[start:, :2], motion[start:, 2:], hub_stiffness, hub_damping)  # (n, 2, 6)
         self.blocks = np.floor((rows[start:, 0] - rows[start, 0]) / TEST_BLOCK_S).astype(int)
-        self.h = np.einsum("nl,nk->lk", self.z, self.y).reshape(-1)  # (48,) sum Z (x) y
-        self.h_gear = np.einsum("nl,nkp->lkp", self.z, gear).reshape(-1, 4)
+        self.h = np.einsum("nl,nk->lk", self.z, self.y).reshape(-1)  # (64,) sum Z (x) y
+        self.h_gear = np.einsum("nl,nkp->lkp", self.z, self.gear).reshape(-1, GEAR_PARAMETERS)
         beta0, _ = self._gmm(self.h_gear, np.eye(self.h.size))  # first step: identity weight
-        residual = self.y - np.einsum("nkp,p->nk", gear, beta0)
-        self.weight = np.linalg.inv(self._moment_spread(residual))
+        self.weight = np.linalg.inv(self._moment_spread(self.y - self.gear @ beta0))
         self.beta0, self.j0 = self._gmm(self.h_gear, self.weight)
 
     def _moment_spread(self, residual) -> np.ndarray:
@@ -439,27 +512,37 @@ class ModeTest:
         b, a = _second_order(frequency_hz, damping_ratio, self.rate_hz, [2.0 * damping_ratio, 1.0])
         return signal.lfilter(b, a, self.acceleration, axis=0)[self.start:]
 
-    def _columns(self, direction, frequency_hz, damping_ratio) -> np.ndarray:
-        """H1's moment columns (24, 5): the gear's and the mode's ``d m G d.r''``."""
+    def _mode_rows(self, direction, frequency_hz, damping_ratio) -> np.ndarray:
+        """The mode's regressor per row (n, 2): ``d G d.r''`` (its coefficient is the mass)."""
         d = np.array([math.cos(direction), math.sin(direction)])
-        along = self._mode_filtered(frequency_hz, damping_ratio) @ d  # (n,)
-        mode = np.einsum("nl,n,k->lk", self.z, along, d).reshape(-1, 1)
+        return np.outer(self._mode_filtered(frequency_hz, damping_ratio) @ d, d)
+
+    def _columns(self, direction, frequency_hz, damping_ratio) -> np.ndarray:
+        """H1's moment columns (64, 7): the gear's and the mode's ``d m G d.r''``."""
+        mode = np.einsum("nl,nk->lk", self.z, self._mode_rows(direction, frequency_hz, damping_ratio)).reshape(-1, 1)
         return np.concatenate([self.h_gear, mode], axis=1)
 
     def _criterion(self, parameters) -> float:
         direction, log_f, zeta = parameters
-        if not (0.0 <= zeta <= 1.0 and MODE_BAND_HZ[0] <= math.exp(log_f) <= MODE_BAND_HZ[1]):
+        if not (MODE_DAMPING_FLOOR <= zeta <= 1.0 and MODE_BAND_HZ[0] <= math.exp(log_f) <= MODE_BAND_HZ[1]):
             return math.inf
         return self._gmm(self._columns(direction, math.exp(log_f), zeta), self.weight)[1]
 
-    def run(self, threshold: float, span: float) -> ModeFit:
+    def _hansen_j(self, residual, columns, estimated: int) -> tuple[float, float]:
+        """Hansen's J of a model with this row ``residual`` (n, 2) and moment ``columns``, the
+        weight re-estimated at its residual, and its degrees of freedom (moments - parameters;
+        ``estimated`` nonlinear ones besides the columns')."""
+        j = self._gmm(columns, np.linalg.inv(self._moment_spread(residual)))[1]
+        return j, float(self.h.size - columns.shape[1] - estimated)
+
+    def run(self, threshold: float, span: float, false_rate: float, model_sigma: float) -> ModeFit:
         fs_grid = np.geomspace(*MODE_BAND_HZ, MODE_FREQUENCIES)
         directions = np.arange(MODE_DIRECTIONS) * math.pi / MODE_DIRECTIONS
         best, best_j = None, math.inf
         for f in fs_grid:
             for zeta in MODE_DAMPING_GRID:
                 filtered = self._mode_filtered(f, zeta)  # (n, 2)
-                zf = np.einsum("nl,ni->li", self.z, filtered)  # (12, 2): sum Z G r''_i
+                zf = np.einsum("nl,ni->li", self.z, filtered)  # (32, 2): sum Z G r''_i
                 for a in directions:
                     d = np.array([math.cos(a), math.sin(a)])
                     mode = np.outer(zf @ d, d).reshape(-1, 1)
@@ -475,18 +558,32 @@ class ModeTest:
         statistic = self.j0 - best_j  # the decision is the grid's (the Bonferroni bound holds for it)
         cov = self._covariance(np.array([direction, frequency, zeta]), theta)
         std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-        edge = not (fs_grid[1] <= frequency <= fs_grid[-2])
-        found = bool(statistic > threshold and theta[4] > 0.0 and not edge)
+        fit_threshold = lambda dof: float(stats.chi2.isf(false_rate, dof))  # noqa: E731
+        # the goodness of fit of the gear alone, and of the gear with the best mode
+        j0, dof0 = self._hansen_j(self.y - self.gear @ self.beta0, self.h_gear, 0)
+        residual1 = self.y - self.gear @ theta[:GEAR_PARAMETERS] - theta[-1] * self._mode_rows(direction, frequency, zeta)
+        j1, dof1 = self._hansen_j(residual1, columns, 3)
+        edge = not (fs_grid[1] <= frequency <= fs_grid[-2]) or zeta <= 1.05 * MODE_DAMPING_FLOOR
+        candidate = statistic > threshold and theta[-1] > 0.0 and not edge
+        found = bool(candidate and j1 <= fit_threshold(dof1))
         reason = "" if found else (
             f"D = {statistic:.3g} <= {threshold:.3g}" if statistic <= threshold else
-            f"the best fit's mass {theta[4]:.3g} kg is not positive" if theta[4] <= 0.0 else
-            f"the best fit's frequency {frequency:.3g} Hz is at the edge of the band {MODE_BAND_HZ} Hz")
-        return ModeFit(found, statistic, threshold, frequency, std[6], zeta, std[7], theta[4], std[4],
-                       float(np.mod(direction, math.pi)), std[5],
-                       theta[[0, 2]], std[[0, 2]], theta[[1, 3]], std[[1, 3]], span, reason)
+            f"the best fit's mass {theta[-1]:.3g} kg is not positive" if theta[-1] <= 0.0 else
+            f"the best fit ({frequency:.3g} Hz, damping ratio {zeta:.2g}) is at the edge of the band {MODE_BAND_HZ} Hz "
+            f"or of the damping ratios >= {MODE_DAMPING_FLOOR:g}" if edge else
+            f"the best fit ({frequency:.3g} Hz) leaves the hub model misfitting")
+        j, dof = (j1, dof1) if found else (j0, dof0)
+        fits = j <= fit_threshold(dof)
+        misfit = "" if fits else (f"J test of the gear{' and the mode' if found else ''}: J = {j:.4g} > "
+                                  f"{fit_threshold(dof):.4g} (chi-square({dof:g}) at {false_rate:g})")
+        gear_theta, gear_cov = (theta[:GEAR_PARAMETERS], cov[:GEAR_PARAMETERS, :GEAR_PARAMETERS])
+        gear = GearEstimate.from_fit(gear_theta, gear_cov, self.hub_stiffness, self.hub_damping, model_sigma)
+        return ModeFit(found, statistic, threshold, frequency, std[-2], zeta, std[-1], theta[-1], std[GEAR_PARAMETERS],
+                       float(np.mod(direction, math.pi)), std[GEAR_PARAMETERS + 1], gear, span, reason,
+                       bool(fits), j, fit_threshold(dof), misfit)
 
     def _covariance(self, nonlinear, theta) -> np.ndarray:
-        """GMM covariance ``(Gamma^T W Gamma)^-1`` of ``[beta (4), m, a, f, zeta]``."""
+        """GMM covariance ``(Gamma^T W Gamma)^-1`` of ``[beta (6), m, a, f, zeta]``."""
         fitted = self._columns(*nonlinear)
         jac = [fitted]  # d (columns theta) / d theta, then / d [a, f, zeta] (numerical)
         for i, step in enumerate((1e-4, 1e-4 * nonlinear[1], 1e-4)):

@@ -843,15 +843,16 @@ class MonitorPipeline:
                 self.margin_skipped += 1
                 self.scheduler.skipped(stamp)
             return
-        gear = self.gear_identified.rotor  # the identified landing gear (its significant deviations)
-        rotor = self.identified.rotor.replace(hub_stiffness=gear.hub_stiffness, hub_damping=gear.hub_damping)
+        # the identified landing gear (its significant deviations, its principal axes)
+        rotor, airframe = self.gear_identified.model(self.identified.rotor)
         deviations = (("stiffness", self.identified.stiffness_deviation * (rotor.lag_stiffness != self.rotor.lag_stiffness)),
                       ("damping", self.identified.damping_deviation * (rotor.lag_damping != self.rotor.lag_damping)))
         # around the identified rotor, in fractions of the design values (self.rotor): a blade's
         # margin does not grow as its own property shrinks, and a lost damper keeps its channel;
-        # the worker runs the airframe-mode order test first and, with a mode, checks the coupled model
+        # the worker runs the hub model's tests first: with a mode it checks the coupled model, on a
+        # misfit (or before the test can run) the nominal gear (grstab.gear_identify.ModeFit.hub_model)
         request = MarginRequest(rotor, self.running_speed, self.margin_sets(self.rotor), self.config.n_h,
-                                self.config.discretization, deviations, reference=self.rotor,
+                                self.config.discretization, deviations, reference=self.rotor, airframe=airframe,
                                 mode_test=self.gear.mode_test_input(self.config.gear_mode_false_rate))
         self.scheduler.started(stamp, self.identified)
         if not request.sets:

@@ -51,8 +51,8 @@ class MarginRequest:
     are the unit of the margin's deviations (the design rotor: the monitor's margins are fractions
     of the design values); None: ``rotor``'s own. ``airframe``: what the hub sits on
     (:class:`grstab.model.Airframe`; None: the rotor alone). ``mode_test``: the landing gear's
-    order test to run first (:class:`grstab.gear_identify.ModeTestInput`; None: none): when it
-    finds an airframe mode, the check is made on the coupled model (:func:`check_margins`).
+    tests to run first (:class:`grstab.gear_identify.ModeTestInput`; None: none): they choose the
+    hub model the check is made on (:func:`check_margins`).
     """
 
     rotor: Rotor
@@ -123,15 +123,16 @@ def compute_margins(request: MarginRequest) -> list:
 
 
 def check_margins(request: MarginRequest) -> list[CheckedMargin]:
-    """A full check (the worker's job): the landing gear's order test when asked for
-    (``request.mode_test``; a mode found puts the check on the coupled model, with the gear fitted
-    jointly with the mode: :meth:`grstab.gear_identify.ModeFit.coupled`), :func:`compute_margins`,
-    then each set's boundary plane."""
+    """A full check (the worker's job): the landing gear's order and goodness-of-fit tests when
+    asked for (``request.mode_test``; the check's hub model is then
+    :meth:`grstab.gear_identify.ModeFit.hub_model`: a found mode puts it on the coupled model with
+    the gear fitted jointly with the mode, a hub model that does not fit (or could not be tested
+    yet) leaves it on the nominal gear), :func:`compute_margins`, then each set's boundary plane."""
     from .forecast import boundary_plane
 
     mode_fit = request.mode_test.run() if request.mode_test is not None else None
-    if mode_fit is not None and mode_fit.found:
-        rotor, airframe = mode_fit.coupled(request.rotor)
+    if mode_fit is not None:
+        rotor, airframe = mode_fit.hub_model(request.rotor, request.airframe)
         request = dataclasses.replace(request, rotor=rotor, airframe=airframe)
     deviations = dict(request.deviations)
     checked = []

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from grstab.gear_identify import GearIdentifier, HubEquations
+from grstab.gear_identify import GearEstimate, GearIdentifier, HubEquations
 from grstab.ingest import SampleBatch
-from grstab.model import Airframe, AirframeMode, ltp_matrices
+from grstab.model import Airframe, AirframeMode, coupled_ltp_matrices
 from grstab.presets import sanches2013
 from grstab.simulate import DEFAULT_EXCITATION, DEFAULT_NOISE_STD, RotorSimulator
 
@@ -51,23 +51,34 @@ def with_mode():
 
 
 def test_hub_rows_hold_exactly_for_a_changed_gear():
-    """phi . theta = y + F: the hub rows of the rotor with gear (1 + theta) times the nominal one
-    are the regression's, for any motion (the force F = 0 here)."""
+    """phi . theta = y + F: the hub rows of the rotor on a changed gear with turned principal axes
+    (the coupled model's ``R diag(K) R^T``, ``R diag(C) R^T``) are the regression's for the
+    matrices' deviations, for any motion (the force F = 0 here)."""
     rng = np.random.default_rng(4)
     m, n = 50, ROTOR.n_dof
-    theta = np.array([[-0.2, 0.3], [0.1, -0.5]])  # per axis [dK, dC]
-    changed = ROTOR.replace(hub_stiffness=ROTOR.hub_stiffness * (1 + theta[:, 0]),
-                            hub_damping=ROTOR.hub_damping * (1 + theta[:, 1]))
-    psi, omega, rate = rng.uniform(0, 2 * np.pi, m), np.full(m, 31.0), rng.normal(0, 2.0, m)
+    angle = math.radians(25.0)
+    changed = ROTOR.replace(hub_stiffness=ROTOR.hub_stiffness * [0.8, 1.1], hub_damping=ROTOR.hub_damping * [1.3, 0.5])
+    psi, omega, rate = rng.uniform(0, 2 * np.pi, m), 31.0, rng.normal(0, 2.0, m)
     q, qd = rng.normal(0, 1e-2, (m, n)), rng.normal(0, 1e-1, (m, n))
-    mass, damping, stiffness = ltp_matrices(changed, psi, omega[:, None], rate[:, None])
+    mass, damping, stiffness = coupled_ltp_matrices(changed, Airframe(gear_axis_angle=angle), psi, omega, rate[:, None])
     # accelerations that satisfy the changed rotor's hub rows (the blade rows do not matter here)
     qdd = rng.normal(0, 1.0, (m, n))
     rhs = -(np.einsum("mij,mj->mi", damping[:, :2], qd) + np.einsum("mij,mj->mi", stiffness[:, :2], q)
             + np.einsum("mij,mj->mi", mass[:, :2, 2:], qdd[:, 2:]))
     qdd[:, :2] = rhs / changed.hub_mass
-    phi, y = HubEquations(ROTOR).regression(psi, omega, q, qd, qdd, rate)
-    np.testing.assert_allclose(np.einsum("mkp,kp->mk", phi, theta), y, rtol=1e-9, atol=1e-9 * np.abs(y).max())
+    # the turned gear's matrices as relative deviations: diagonal over the nominal, off-diagonal over the geometric mean
+    theta = []
+    for gear, nominal in ((changed.hub_stiffness, ROTOR.hub_stiffness), (changed.hub_damping, ROTOR.hub_damping)):
+        rotation = Airframe(gear_axis_angle=angle).gear_rotation()
+        matrix = rotation @ np.diag(gear) @ rotation.T
+        theta += [matrix[0, 0] / nominal[0] - 1, matrix[0, 1] / math.sqrt(nominal.prod()), matrix[1, 1] / nominal[1] - 1]
+    phi, y = HubEquations(ROTOR).regression(psi, np.full(m, omega), q, qd, qdd, rate)
+    np.testing.assert_allclose(phi @ np.array(theta), y, rtol=1e-9, atol=1e-9 * np.abs(y).max())
+    # and the principal axes and values come back from theta
+    back = GearEstimate.from_fit(np.array(theta), np.eye(6) * 1e-6, ROTOR.hub_stiffness, ROTOR.hub_damping, 4.0)
+    assert back.axis_angle == pytest.approx(angle, abs=1e-9)
+    np.testing.assert_allclose(back.stiffness_deviation, [-0.2, 0.1], atol=1e-9)
+    np.testing.assert_allclose(back.damping_deviation, [0.3, -0.5], atol=1e-9)
 
 
 def test_a_softer_gear_in_x_is_identified(softer_x):
@@ -78,9 +89,26 @@ def test_a_softer_gear_in_x_is_identified(softer_x):
     for value, std in ((gear.stiffness_deviation[1], gear.stiffness_std[1]),
                        (gear.damping_deviation[0], gear.damping_std[0]), (gear.damping_deviation[1], gear.damping_std[1])):
         assert abs(value) < 3.0 * std and std < 0.5
-    # only the significant deviation enters the margin's model
-    np.testing.assert_allclose(gear.rotor.hub_stiffness, ROTOR.hub_stiffness * [1 + gear.stiffness_deviation[0], 1])
-    np.testing.assert_array_equal(gear.rotor.hub_damping, ROTOR.hub_damping)
+    assert abs(gear.axis_angle) < 3.0 * gear.axis_angle_std
+    # only the significant deviation enters the margin's model, along x/y (the angle is not significant)
+    rotor, airframe = gear.model(ROTOR)
+    np.testing.assert_allclose(rotor.hub_stiffness, ROTOR.hub_stiffness * [1 + gear.stiffness_deviation[0], 1])
+    np.testing.assert_array_equal(rotor.hub_damping, ROTOR.hub_damping)
+    assert airframe.is_rigid_gear_only
+
+
+def test_turned_gear_axes_are_identified():
+    """The gear's principal axes 15 deg from x/y (the stiffnesses along them the nominal x and y
+    ones): the angle comes back within 3 sigma, the principal stiffnesses nominal, the hub model
+    fits and holds no mode; the margin's model turns the gear."""
+    angle = math.radians(15.0)
+    gear = identified(simulate(ROTOR, 30.0, seed=7, airframe=Airframe(gear_axis_angle=angle)))
+    result = gear.estimate()
+    assert abs(result.axis_angle - angle) < 3.0 * result.axis_angle_std and result.axis_angle_std < math.radians(2.0)
+    assert np.all(np.abs(result.stiffness_deviation) < 3.0 * result.stiffness_std)
+    fit = gear.mode_test_input().run()
+    assert fit.fits and not fit.found, fit
+    assert result.model(ROTOR)[1].gear_axis_angle == result.axis_angle
 
 
 def test_the_nominal_gear_reads_nominal_and_no_mode_on_model_data(nominal, softer_x):
@@ -92,6 +120,10 @@ def test_the_nominal_gear_reads_nominal_and_no_mode_on_model_data(nominal, softe
         fit = gear.mode_test_input().run()
         assert not fit.found, fit
         assert fit.statistic < fit.threshold
+        assert fit.fits and fit.fit_statistic < fit.fit_threshold and not fit.misfit
+        # the gear alone fits: the margin's hub model is the sliding window's as it comes
+        rotor, airframe = fit.hub_model(ROTOR, None)
+        assert rotor is ROTOR and airframe.is_rigid_gear_only
 
 
 def test_an_airframe_mode_is_found_with_its_parameters(with_mode):
@@ -102,13 +134,28 @@ def test_an_airframe_mode_is_found_with_its_parameters(with_mode):
     assert abs(math.remainder(fit.direction - Y_MODE.direction, math.pi)) < math.radians(10.0)
     assert 0.5 * Y_MODE.mass < fit.mass < 2.0 * Y_MODE.mass
     assert 0.0 <= fit.damping_ratio < 0.3
+    assert fit.fits and fit.fit_statistic < fit.fit_threshold
     # the gear fitted jointly with the mode is the nominal one; alone it absorbs part of the mode
-    assert np.all(np.abs(fit.stiffness_deviation) < 3.0 * fit.stiffness_std)
+    assert np.all(np.abs(fit.gear.stiffness_deviation) < 3.0 * fit.gear.stiffness_std)
     alone = with_mode.estimate()
     assert abs(alone.stiffness_deviation[1]) > 3.0 * alone.stiffness_std[1]
-    rotor, airframe = fit.coupled(ROTOR)
+    rotor, airframe = fit.hub_model(ROTOR.replace(hub_stiffness=ROTOR.hub_stiffness * 2.0), None)
     assert airframe.modes == (fit.mode(),)
     np.testing.assert_array_equal(rotor.hub_stiffness, ROTOR.hub_stiffness)
+
+
+def test_a_hub_model_that_does_not_fit_is_not_used():
+    """A strongly hardening gear (3e5 1/m^2: +7.5 % stiffness at 0.5 mm, more as the hub moves):
+    neither the linear gear nor gear and mode fit the hub rows; the margin's hub model is the
+    nominal gear, whatever the sliding window identified."""
+    gear = identified(simulate(ROTOR, 30.0, seed=1, airframe=Airframe(gear_hardening=np.full(2, 3e5))))
+    fit = gear.mode_test_input().run()
+    assert not fit.fits and not fit.found, fit
+    assert fit.fit_statistic > fit.fit_threshold and fit.misfit.startswith("J test of the gear: J = ")
+    identified_gear = ROTOR.replace(hub_stiffness=ROTOR.hub_stiffness * 1.3)
+    rotor, airframe = fit.hub_model(identified_gear, Airframe(gear_axis_angle=0.1))
+    np.testing.assert_array_equal(rotor.hub_stiffness, ROTOR.hub_stiffness)
+    assert airframe.is_rigid_gear_only
 
 
 def test_the_order_test_needs_continuous_data(with_mode):

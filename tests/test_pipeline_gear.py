@@ -103,3 +103,43 @@ def test_a_found_airframe_mode_brings_the_margin_to_the_coupled_models():
     gear = status(pipe, diagnostics.GEAR)
     assert "airframe mode found" in gear.message and values(gear)["mode_found"] == "True"
     assert float(values(gear)["mode_frequency_hz"]) == pytest.approx(Y_MODE.frequency_hz, rel=0.05)
+
+
+def test_turned_gear_axes_read_ok_and_turn_the_checks_gear():
+    """The gear's principal axes 15 deg from x/y: the identified angle within 3 sigma, the landing
+    gear nominal along them, and the check on the turned gear reads the rotor's margin (turning
+    the gear of a rotor of identical blades does not change it): no stability WARN."""
+    angle = math.radians(15.0)
+    pipe, request = monitored(simulate(ROTOR, 40.0, seed=3, airframe=Airframe(gear_axis_angle=angle)),
+                              dataclasses.replace(CONFIG, n_h=12))
+    gear = status(pipe, diagnostics.GEAR)
+    identified, std = float(values(gear)["axis_angle_deg"]), float(values(gear)["axis_angle_std_deg"])
+    assert abs(identified - 15.0) < 3.0 * std and gear.level == diagnostics.OK, gear.message
+    assert "principal axes +1" in gear.message
+    assert request.airframe.gear_axis_angle == pytest.approx(math.radians(identified), abs=1e-4)  # 4 digits
+    checked = check_margins(dataclasses.replace(request, sets=request.sets[:1]))
+    assert checked[0].mode_fit.fits and not checked[0].mode_fit.found
+    pipe.executor.futures[0].set_result(checked)
+    pipe.poll()
+    stability = status(pipe, diagnostics.STABILITY)
+    assert stability.level == diagnostics.OK, stability.message
+
+
+def test_a_hub_model_misfit_warns_and_the_check_keeps_the_nominal_gear():
+    """A strongly hardening gear (3e5 1/m^2): the goodness-of-fit test rejects the hub model, the
+    landing-gear status says so and the check's hub model is the nominal gear."""
+    pipe, request = monitored(simulate(ROTOR, 30.0, seed=1, airframe=Airframe(gear_hardening=np.full(2, 3e5))),
+                              dataclasses.replace(CONFIG, n_h=6))
+    assert request.rotor.hub_stiffness[0] > 1.2 * ROTOR.hub_stiffness[0]  # the window's gear: the hardened one
+    single = dataclasses.replace(request, sets=request.sets[:1])
+    checked = check_margins(single)
+    fit = checked[0].mode_fit
+    assert not fit.fits and not fit.found and fit.misfit
+    nominal_gear = compute_margins(dataclasses.replace(single, rotor=request.rotor.replace(
+        hub_stiffness=ROTOR.hub_stiffness, hub_damping=ROTOR.hub_damping), airframe=None, mode_test=None))
+    assert checked[0].result.margin == nominal_gear[0].margin
+    pipe.executor.futures[0].set_result(checked)
+    pipe.poll()
+    gear = status(pipe, diagnostics.GEAR)
+    assert gear.level == diagnostics.WARN and gear.message.startswith("hub model does not fit the data: J test"), gear.message
+    assert values(gear)["hub_model_fits"] == "False"
