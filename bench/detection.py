@@ -37,8 +37,15 @@ from the lag angles, the anti-alias filter's delay compensated).
 a random variation: :class:`grstab.simulate.SpeedVariation`, docs/model.md); the true onsets stay
 the constant-speed ones at the nominal speed, the variation's mean.
 
+``--mismatch``: physics the monitor's model lacks (issue 27, docs/model.md), in the simulator
+only (the monitor runs the preset rotor as always): ``airframe`` (an airframe roll mode coupling the
+hub, :data:`AIRFRAME_MODE`), ``hardening`` (a hardening gear, :data:`GEAR_HARDENING_PER_M2`),
+``gear-axes`` (gear axes turned from x/y by :data:`GEAR_AXIS_ANGLE_DEG`), ``coloured-noise`` (the
+coloured, biased, quantised sensors of bench/coloured_noise.py). The true onsets are the Floquet
+onsets of the *richer* model: the rotor on that airframe, linearised at rest.
+
 Writes ``docs/detection.md`` (``docs/detection-<preset>.md`` for another preset, with ``-speed``
-under a speed variation; tables, the machine noted) and ``out/bench/detection.json`` (the same
+under a speed variation, ``-mismatch`` under a mismatch; tables, the machine noted) and ``out/bench/detection.json`` (the same
 suffixes).
 """
 from __future__ import annotations
@@ -63,12 +70,16 @@ import numpy as np  # noqa: E402
 
 from grstab import diagnostics, floquet  # noqa: E402
 from grstab.aging import Constant, Drift, Step, blade_deviations  # noqa: E402
+from grstab.model import Airframe, AirframeMode  # noqa: E402
 from grstab.pipeline import MonitorConfig, MonitorPipeline, SampleBatch  # noqa: E402
 from grstab.presets import preset  # noqa: E402
 from grstab.scheduling import DataTimeExecutor  # noqa: E402
 from grstab.sensors import PRESETS, monitor_settings  # noqa: E402
 from grstab.simulate import (DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, RotorSimulator,  # noqa: E402
                              SpeedProfile, SpeedVariation)
+from grstab.systems.rotor import RotorSystem  # noqa: E402
+
+from coloured_noise import coloured_sensors  # noqa: E402
 
 RATES = (0.0005, 0.001, 0.0025, 0.005, 0.01, 0.02)  # relative per s: 0.05 to 2 %/s
 QUICK_RATES = (0.0005, 0.0025, 0.01, 0.02)
@@ -80,6 +91,19 @@ AFTER_ONSET_S = 5.0  # each run goes this far past the onset (an alarm later tha
 LEVEL_PERIOD_S = 1.0  # levels are read at the node's diagnostics rate
 SEEDS = (1, 2, 3)
 LIMIT_CYCLE_S = 100.0  # 40 s with the dampers gone: the motion has grown to be seen on every preset
+
+# The physics of --mismatch (module docstring)
+AIRFRAME_MODE = AirframeMode(frequency_hz=3.0, damping_ratio=0.05, mass=300.0, direction=math.pi / 2)
+GEAR_HARDENING_PER_M2 = 2e4  # both axes: +2 % of gear stiffness at 1 mm, +8 % at 2 mm
+GEAR_AXIS_ANGLE_DEG = 15.0
+MISMATCHES = ("airframe", "hardening", "gear-axes", "coloured-noise")
+
+
+def airframe_of(mismatch) -> Airframe:
+    """The simulated airframe of a set of :data:`MISMATCHES` (``Airframe()``: the model's own)."""
+    return Airframe(gear_axis_angle=math.radians(GEAR_AXIS_ANGLE_DEG) if "gear-axes" in mismatch else 0.0,
+                    gear_hardening=np.full(2, GEAR_HARDENING_PER_M2 if "hardening" in mismatch else 0.0),
+                    modes=(AIRFRAME_MODE,) if "airframe" in mismatch else ())
 
 
 @dataclass(frozen=True)
@@ -98,6 +122,7 @@ class Scenario:
     speed_hunting: float = 0.0  # governor hunting, fraction of the speed (grstab.simulate.SpeedVariation)
     speed_hunting_hz: float = 0.3
     speed_random: float = 0.0  # random speed variation, RMS fraction (0.05-2 Hz)
+    mismatch: tuple[str, ...] = ()  # physics the monitor's model lacks (MISMATCHES)
 
     def speed(self, omega_nominal: float) -> SpeedProfile:
         """The scenario's rotor speed: the nominal, with its variation (seeded like the noise)."""
@@ -138,18 +163,23 @@ def aging_of(scn: Scenario, n: int):
     return (drift, none) if scn.parameter == "stiffness" else (none, drift)
 
 
-def max_multiplier(rotor, dk, dc) -> float:
-    return float(floquet.max_multiplier(floquet.monodromy(rotor.aged(dk, dc), rotor.omega_nominal)))
+def max_multiplier(rotor, dk, dc, airframe: Airframe = Airframe()) -> float:
+    """Largest Floquet multiplier modulus of the aged rotor on ``airframe``, at the nominal speed."""
+    if airframe.is_rigid_gear_only:
+        return float(floquet.max_multiplier(floquet.monodromy(rotor.aged(dk, dc), rotor.omega_nominal)))
+    system = RotorSystem(rotor.aged(dk, dc), rotor.omega_nominal, airframe=airframe)
+    return float(floquet.max_multiplier(floquet.system_monodromy(system)))
 
 
-def true_onset(rotor, stiffness, damping, t_end: float, linearised_rotor=None) -> float:
-    """First time (s, to 0.01 s) the accurate Floquet multiplier of the true aged rotor reaches 1
-    (``linearised_rotor``: judge that one instead, e.g. the saturated damper's linearisation),
-    nan when it stays below 1 up to ``t_end``. Aging is monotonic here, so bisection applies."""
+def true_onset(rotor, stiffness, damping, t_end: float, linearised_rotor=None, airframe: Airframe = Airframe()) -> float:
+    """First time (s, to 0.01 s) the accurate Floquet multiplier of the true aged rotor on
+    ``airframe`` reaches 1 (``linearised_rotor``: judge that one instead, e.g. the saturated
+    damper's linearisation), nan when it stays below 1 up to ``t_end``. Aging is monotonic here,
+    so bisection applies."""
     judged = rotor if linearised_rotor is None else linearised_rotor
 
     def unstable(t):
-        return max_multiplier(judged, blade_deviations(stiffness, t), blade_deviations(damping, t)) >= 1.0
+        return max_multiplier(judged, blade_deviations(stiffness, t), blade_deviations(damping, t), airframe) >= 1.0
 
     if not unstable(t_end):
         return math.nan
@@ -162,15 +192,16 @@ def true_onset(rotor, stiffness, damping, t_end: float, linearised_rotor=None) -
     return hi
 
 
-def onset_deviation(rotor, parameter: str, blades, sign: float) -> float:
+def onset_deviation(rotor, parameter: str, blades, sign: float, airframe: Airframe = Airframe()) -> float:
     """Smallest |d| in (0, 1] of ``parameter`` on ``blades`` in direction ``sign`` at which the
-    rotor is unstable (to 1e-3), nan when it is stable over the whole range."""
+    rotor on ``airframe`` is unstable (to 1e-3), nan when it is stable over the whole range."""
     n = rotor.n_blades
 
     def unstable(d):
         dev = np.zeros(n)
         dev[list(blades)] = sign * d
-        return (max_multiplier(rotor, dev, 0.0) if parameter == "stiffness" else max_multiplier(rotor, 0.0, dev)) >= 1.0
+        dk, dc = (dev, 0.0) if parameter == "stiffness" else (0.0, dev)
+        return max_multiplier(rotor, dk, dc, airframe) >= 1.0
 
     grid = np.linspace(0.05, 1.0, 20)
     hits = [d for d in grid if unstable(d)]
@@ -183,13 +214,14 @@ def onset_deviation(rotor, parameter: str, blades, sign: float) -> float:
     return hi
 
 
-def drift_family(rates) -> tuple[list[Scenario], list[str]]:
-    """Drift scenarios with their true onsets, and the combinations left out (and why)."""
+def drift_family(rates, airframe: Airframe = Airframe()) -> tuple[list[Scenario], list[str]]:
+    """Drift scenarios with their true onsets (of the rotor on ``airframe``), and the combinations
+    left out (and why)."""
     scenarios, left_out = [], []
     for name, parameters in (("sanches2013", ("stiffness", "damping")), ("hammond1974", ("damping",))):
         rotor = rotor_of(name)
         for parameter, (set_name, blades), sign in itertools.product(parameters, BLADE_SETS.items(), (1.0, -1.0)):
-            d = onset_deviation(rotor, parameter, blades, sign)
+            d = onset_deviation(rotor, parameter, blades, sign, airframe)
             if math.isnan(d):
                 left_out.append(f"{name} {parameter} {'+' if sign > 0 else '-'} on {set_name}: stable over the range")
                 continue
@@ -201,32 +233,32 @@ def drift_family(rates) -> tuple[list[Scenario], list[str]]:
                     continue
                 scn = Scenario("drift", name, parameter, blades, sign * rate, 0, 0.0, math.nan)
                 stiffness, damping = aging_of(scn, rotor.n_blades)
-                onset = true_onset(rotor, stiffness, damping, DRIFT_START_S + reach_s + 1.0)
+                onset = true_onset(rotor, stiffness, damping, DRIFT_START_S + reach_s + 1.0, airframe=airframe)
                 duration = onset + AFTER_ONSET_S
                 scenarios += [Scenario("drift", name, parameter, blades, sign * rate, seed, duration, onset)
                               for seed in SEEDS]
     return scenarios, left_out
 
 
-def step_family(values=(-1.0, -0.8, -0.6)) -> list[Scenario]:
+def step_family(values=(-1.0, -0.8, -0.6), airframe: Airframe = Airframe()) -> list[Scenario]:
     out = []
     for name in ("sanches2013", "hammond1974"):
         rotor = rotor_of(name)
         for value, blade in itertools.product(values, range(rotor.n_blades)):
             scn = Scenario("step", name, "damping", (blade,), value, 0, 0.0, math.nan)
             stiffness, damping = aging_of(scn, rotor.n_blades)
-            onset = true_onset(rotor, stiffness, damping, STEP_AT_S + 1.0)
+            onset = true_onset(rotor, stiffness, damping, STEP_AT_S + 1.0, airframe=airframe)
             out += [Scenario("step", name, "damping", (blade,), value, seed, STEP_AT_S + 10.0, onset)
                     for seed in SEEDS]
     return out
 
 
-def limit_cycle_family() -> list[Scenario]:
+def limit_cycle_family(airframe: Airframe = Airframe()) -> list[Scenario]:
     rotor = rotor_of("hammond1974", "saturated", 1.0)
     scn = Scenario("limit_cycle", "hammond1974", "damping", (0, 1, 2, 3), -0.02, 0, 0.0, math.nan, "saturated", 1.0)
     stiffness, damping = aging_of(scn, rotor.n_blades)
     linear = rotor.with_damper("linear")  # the equilibrium's linearisation: slope C_L
-    onset = true_onset(rotor, stiffness, damping, 60.0, linearised_rotor=linear)
+    onset = true_onset(rotor, stiffness, damping, 60.0, linearised_rotor=linear, airframe=airframe)
     return [Scenario("limit_cycle", "hammond1974", "damping", (0, 1, 2, 3), -0.02, seed, LIMIT_CYCLE_S, onset,
                      "saturated", 1.0) for seed in SEEDS]
 
@@ -248,7 +280,7 @@ def merged_runs(runs: list, args) -> dict:
         if out is None:
             out = dict(saved)
             continue
-        for setting in ("sensors", "speed"):
+        for setting in ("sensors", "speed", "mismatch"):
             if saved.get(setting) != out.get(setting):
                 raise SystemExit(f"--from-json: the runs differ in {setting} ({out.get(setting)} against "
                                  f"{saved.get(setting)}): summarise runs of one setting together")
@@ -275,9 +307,13 @@ def simulate(scn: Scenario) -> dict:
     stiffness, damping = aging_of(scn, rotor.n_blades)
     state0 = np.zeros(rotor.n_states)
     state0[2] = DEFAULT_INITIAL_LAG_RAD
-    noise = {"noise_std": DEFAULT_NOISE_STD} if scn.sensors == "ideal" else {"sensors": scn.sensors}
+    if "coloured-noise" in scn.mismatch:
+        noise = {"sensors": coloured_sensors()}
+    else:
+        noise = {"noise_std": DEFAULT_NOISE_STD} if scn.sensors == "ideal" else {"sensors": scn.sensors}
     sim = RotorSimulator(rotor, 1e-3, speed=scn.speed(rotor.omega_nominal), stiffness_aging=stiffness,
-                         damping_aging=damping, excitation=DEFAULT_EXCITATION, seed=scn.seed, initial_state=state0, **noise)
+                         damping_aging=damping, excitation=DEFAULT_EXCITATION, seed=scn.seed, initial_state=state0,
+                         airframe=airframe_of(scn.mismatch), **noise)
     pipeline = None
     executor = DataTimeExecutor(lambda: pipeline.data_time)
     pipeline = MonitorPipeline(rotor, MonitorConfig(**monitor_settings(scn.sensors)), margin_executor=executor)
@@ -376,6 +412,19 @@ def speed_flags(speed_args: dict) -> list[str]:
     """The command-line flags of a run's speed variation (those not at their defaults)."""
     return [f"--{name.replace('_', '-')}={value:g}" for name, value in speed_args.items()
             if value != Scenario.__dataclass_fields__[name].default]
+
+
+def mismatch_text(mismatch) -> str:
+    """The physics of ``--mismatch`` in words, for a summary's header ('' for none)."""
+    words = {"airframe": f"an airframe mode ({AIRFRAME_MODE.frequency_hz:g} Hz, damping ratio "
+                         f"{AIRFRAME_MODE.damping_ratio:g}, {AIRFRAME_MODE.mass:g} kg, along y)",
+             "hardening": f"a hardening gear ({GEAR_HARDENING_PER_M2:g} 1/m^2)",
+             "gear-axes": f"gear axes turned by {GEAR_AXIS_ANGLE_DEG:g} deg",
+             "coloured-noise": "coloured, biased, quantised sensors ([coloured-noise.md](coloured-noise.md))"}
+    if not mismatch:
+        return ""
+    return ("; physics the monitor's model lacks, in the simulator only: " + ", ".join(words[m] for m in mismatch)
+            + " (the true onsets: Floquet of the rotor on that airframe)")
 
 
 def setting_text(sensors: str, speed: str = "") -> str:
@@ -553,14 +602,15 @@ def summarise_log(log: str, args) -> str:
 def explain(args) -> int:
     """``--explain``: one scenario's non-OK seconds with the stability message (why it alarmed)."""
     label, seed = args.explain[0], int(args.explain[1])
-    family = nominal_family(args.nominal_minutes, (seed,)) + limit_cycle_family() + step_family()
+    airframe = airframe_of(args.mismatch)
+    family = nominal_family(args.nominal_minutes, (seed,)) + limit_cycle_family(airframe) + step_family(airframe=airframe)
     found = [s for s in family if s.label == label and s.seed == seed]
     if not found:  # the drifts last: their onsets take a Floquet bisection each
-        found = [s for s in drift_family(RATES)[0] if s.label == label and s.seed == seed]
+        found = [s for s in drift_family(RATES, airframe)[0] if s.label == label and s.seed == seed]
     if not found:
         print(f"--explain: no scenario {label!r} with seed {seed}", file=sys.stderr)
         return 2
-    run = simulate(replace(found[0], sensors=args.sensors))
+    run = simulate(replace(found[0], sensors=args.sensors, mismatch=tuple(args.mismatch)))
     for t, level, blades, _, _, message, _ in run["rows"]:
         if level not in (diagnostics.OK, diagnostics.STALE):
             print(f"{t:.0f} s {diagnostics.LEVEL_NAMES[level]} (blade levels {blades}): {message}")
@@ -597,11 +647,17 @@ def main(argv=None) -> int:
     parser.add_argument("--speed-hunting-hz", type=float, default=0.3, help="the hunting's frequency, Hz")
     parser.add_argument("--speed-random", type=float, default=0.0, metavar="FRACTION",
                         help="random speed variation of this RMS fraction (0.05-2 Hz) in every scenario")
+    parser.add_argument("--mismatch", nargs="+", choices=MISMATCHES, default=[],
+                        help="physics the monitor's model lacks, in the simulator of every scenario")
     args = parser.parse_args(argv)
+    if "coloured-noise" in args.mismatch and args.sensors != "ideal":
+        parser.error("--mismatch coloured-noise brings its own sensors: leave out --sensors")
+    args.mismatch = [m for m in MISMATCHES if m in args.mismatch]  # one order: one file name per set
     speed_args = dict(speed_hunting=args.speed_hunting, speed_hunting_hz=args.speed_hunting_hz,
                       speed_random=args.speed_random)
-    speed = speed_text(args.speed_hunting, args.speed_hunting_hz, args.speed_random)
-    suffix = ("" if args.sensors == "ideal" else f"-{args.sensors}") + ("-speed" if speed else "")
+    speed = speed_text(args.speed_hunting, args.speed_hunting_hz, args.speed_random) + mismatch_text(args.mismatch)
+    suffix = (("" if args.sensors == "ideal" else f"-{args.sensors}") + ("-speed" if args.speed_hunting or args.speed_random else "")
+              + ("-mismatch-" + "-".join(args.mismatch) if args.mismatch else ""))
     args.output = args.output or str(ROOT / "docs" / f"detection{suffix}.md")
     start = time.perf_counter()
     if args.from_log:
@@ -616,8 +672,10 @@ def main(argv=None) -> int:
         flags += ["--sensors", sensors] if sensors != "ideal" else []
         speed_args = saved.get("speed", {})
         flags += speed_flags(speed_args)
+        mismatch = saved.get("mismatch", [])
+        flags += ["--mismatch", *mismatch] if mismatch else []
         speed = speed_text(speed_args.get("speed_hunting", 0.0), speed_args.get("speed_hunting_hz", 0.3),
-                           speed_args.get("speed_random", 0.0))
+                           speed_args.get("speed_random", 0.0)) + mismatch_text(mismatch)
         text = summarise(saved["results"], saved["left_out"], flags, saved["wall_s"], sensors, speed)
         pathlib.Path(args.output).write_text(text)
         print(text)
@@ -627,12 +685,16 @@ def main(argv=None) -> int:
     rates = RATES if args.family == "full" else QUICK_RATES
     if args.rates:  # a subset of the family's rates (the fast drifts, whose trends bend inside the rate window)
         rates = tuple(r for r in rates if any(math.isclose(r, wanted) for wanted in args.rates))
-    drifts, left_out = drift_family(rates)
+    airframe = airframe_of(args.mismatch)
+    wanted = set(args.only or ("drift", "step", "limit_cycle", "nominal"))  # onsets only for what runs
+    drifts, left_out = drift_family(rates, airframe) if "drift" in wanted else ([], [])
     if args.family == "quick":
         drifts = [s for s in drifts if s.seed == SEEDS[0]]
-    scenarios = drifts + step_family() + limit_cycle_family() + nominal_family(args.nominal_minutes, args.nominal_seeds)
+    scenarios = (drifts + (step_family(airframe=airframe) if "step" in wanted else [])
+                 + (limit_cycle_family(airframe) if "limit_cycle" in wanted else [])
+                 + nominal_family(args.nominal_minutes, args.nominal_seeds))
     done = finished_in(pathlib.Path(log).read_text() for log in args.skip_done)
-    scenarios = [replace(s, sensors=args.sensors, **speed_args) for s in scenarios
+    scenarios = [replace(s, sensors=args.sensors, mismatch=tuple(args.mismatch), **speed_args) for s in scenarios
                  if (args.only is None or s.kind in args.only) and (s.label, s.seed) not in done]
     scenarios.sort(key=lambda s: -s.duration_s)  # longest first: the pool finishes together
     print(f"{len(scenarios)} scenarios, {sum(s.duration_s for s in scenarios) / 3600:.2f} h of data", flush=True)
@@ -649,12 +711,13 @@ def main(argv=None) -> int:
     flags += ["--rates", *map(str, args.rates)] if args.rates else []
     flags += ["--nominal-seeds", *map(str, args.nominal_seeds)] if tuple(args.nominal_seeds) != SEEDS else []
     flags += speed_flags(speed_args)
+    flags += ["--mismatch", *args.mismatch] if args.mismatch else []
     wall_s = time.perf_counter() - start
     out = ROOT / "out" / "bench"
     out.mkdir(parents=True, exist_ok=True)
     (out / f"detection{suffix}.json").write_text(json.dumps(
         {"family": args.family, "nominal_minutes": args.nominal_minutes, "sensors": args.sensors, "wall_s": wall_s,
-         "speed": speed_args, "left_out": left_out, "results": results}, indent=1, default=str))
+         "speed": speed_args, "mismatch": args.mismatch, "left_out": left_out, "results": results}, indent=1, default=str))
     text = summarise(results, left_out, flags, wall_s, args.sensors, speed)
     pathlib.Path(args.output).write_text(text)
     print(text)
