@@ -1,22 +1,24 @@
-"""Online identification of the landing gear (hub stiffness and damping per axis) and an order test
-for an unmodelled airframe mode, from the hub rows of the rotor model.
+"""Online identification of the landing gear (the hub's symmetric stiffness and damping matrices,
+reported along their principal axes), an order test for an unmodelled airframe mode and a
+goodness-of-fit test of the hub model, from the hub rows of the rotor model.
 
 **The hub rows.** The two hub equations of :func:`grstab.model.ltp_matrices` (x and y) are linear
 in the gear once the measured motion ``q, q', q'', psi, Omega, Omega'`` is given::
 
-    M_i r_i'' + (blade terms in phi, phi', phi'') + C_i r_i' + K_i r_i = F_i        (i = x, y)
+    M r'' + (blade terms in phi, phi', phi'') + C r' + K r = F        (r = [x, y])
 
-With ``K_i = (1 + dK_i) K_i_nom``, ``C_i = (1 + dC_i) C_i_nom`` each sample gives, per axis, one
-linear equation in ``theta_i = [dK_i, dC_i]``::
+with the gear's symmetric 2x2 matrices ``K``, ``C`` (gear axes need not be along x/y): each sample
+gives two linear equations in ``theta = [dK_xx, dK_xy, dK_yy, dC_xx, dC_xy, dC_yy]``
+(:func:`gear_regressors`)::
 
-    [K_i_nom r_i,  C_i_nom r_i'] . theta_i  =  -e_i(nominal) + F_i
+    (K - K_nom) r + (C - C_nom) r'  =  phi theta  =  -e(nominal) + F
 
-``e_i(nominal)`` is the hub row's residual at the nominal rotor (:class:`HubEquations`). Unlike
+``e(nominal)`` is the hub rows' residual at the nominal rotor (:class:`HubEquations`). Unlike
 the blade rows, the hub rows hold the **unmeasured hub force** ``F`` (ground reaction, wind,
 rotor aerodynamics; the simulator's random excitation): it is the equation error, it is large
 (the force is what moves the hub) and it is coloured (the simulator's is a 20 Hz low-pass).
 Ordinary least squares would be biased twice: by the sensor noise in the regressors (errors in
-variables) and because the hub motion is the force's response, so ``r_i`` and ``F_i`` are
+variables) and because the hub motion is the force's response, so ``r`` and ``F`` are
 correlated. Both go with **instrumental variables** whose delay is longer than the force's
 correlation time: the regressors ``delay_s`` (0.1 s) earlier, uncorrelated with the force now when
 the force decorrelates within the delay (a 4th-order 20 Hz Butterworth: 1e-2 at 0.1 s), while the
@@ -48,7 +50,7 @@ from the gear.
 ``u = d . r`` and ``G(s) = (2 zeta w s + w^2) / (s^2 + 2 zeta w s + w^2)``, ``w = 2 pi f``: a second-order
 filtered response to the hub acceleration along ``d``. The two models of the stacked hub rows are
 
-    H0:  y = Phi beta                              (beta = [dK_x, dC_x, dK_y, dC_y] scaled)
+    H0:  y = Phi beta                              (beta = theta, the gear matrices)
     H1:  y = Phi beta + d m (G(s; f, zeta) d . r'')
 
 both fitted by GMM on the decimated buffer of the window's newest continuous stretch, with the
@@ -68,7 +70,14 @@ chi-square(1) quantile there, 29.6 at the default 1e-4), the mass is positive an
 inside the band, not at its edge. (The chi-square(4) of the four extra parameters ``m, a, f, zeta``
 is not the null distribution: ``a, f, zeta`` are not identified under H0, and on model data the
 grid's largest ``D`` reached 14-20 on 30 s, 5-17 on 60 s, where chi-square(4) puts its 1e-3 quantile
-at 18.5.) The refinement moves the estimate, not the decision. The mode's parameters and the gear refitted with it come with the GMM
+at 18.5.) The refinement moves the estimate, not the decision; a refined damping ratio at
+:data:`MODE_DAMPING_FLOOR` counts as the edge too (a misfit drives the estimate there).
+
+**The goodness of fit.** The same fit gives Hansen's J test: ``J`` of the chosen model (H0, or H1
+with the found mode) with the weight re-estimated at its own residual is chi-square(64 - 6), or
+chi-square(64 - 7 - 3), when the model holds; the hub model ``fits`` below the quantile at
+``false_rate``. A mode that leaves the model misfitting is not found; a hub model that does not
+fit is not used (:meth:`ModeFit.hub_model`: the nominal gear). The mode's parameters and the gear refitted with it come with the GMM
 covariance ``(Gamma^T W Gamma)^-1`` (``Gamma`` the moments' Jacobian, numerical in ``a, f, zeta``).
 
 What it cannot see: a mode whose force on the hub is small against the unmeasured force's share of
