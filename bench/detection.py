@@ -16,7 +16,7 @@ node's diagnostics rate.
   (stiffness) or down to -1 (damping); 3 noise seeds each. The true onset is where the accurate
   Floquet multiplier of the true aged rotor reaches 1 (bisection to 0.01 s). Drifts whose onset is
   more than ``MAX_ONSET_S`` after the start are left out (the table says how many).
-- **Steps**: one blade's damper at -1, -0.8, -0.6 at t = 15 s, each blade, 3 seeds; the detection
+- **Steps**: one blade's damper at -1, -0.8, -0.6 (``--step-values``) at t = 15 s, each blade, 3 seeds; the detection
   delay is from the step to the first stability or blade ERROR that names the stepped blade.
 - **Saturated dampers**: hammond1974 with saturated dampers whose ``C_L`` (and ``chi_bar``) drift
   down at -2 %/s from t = 10 s, for ``LIMIT_CYCLE_S``: the linearised onset at 42 s, the dampers
@@ -86,6 +86,7 @@ QUICK_RATES = (0.0005, 0.0025, 0.01, 0.02)
 BLADE_SETS = {"one": (0,), "two adjacent": (0, 1), "two opposite": (0, 2), "three": (0, 1, 2), "all": (0, 1, 2, 3)}
 DRIFT_START_S = 10.0
 STEP_AT_S = 15.0
+STEP_VALUES = (-1.0, -0.8, -0.6)
 MAX_ONSET_S = 400.0  # drifts whose onset is later than this after their start are not simulated
 AFTER_ONSET_S = 5.0  # each run goes this far past the onset (an alarm later than the onset is a miss anyway)
 LEVEL_PERIOD_S = 1.0  # levels are read at the node's diagnostics rate
@@ -240,7 +241,7 @@ def drift_family(rates, airframe: Airframe = Airframe()) -> tuple[list[Scenario]
     return scenarios, left_out
 
 
-def step_family(values=(-1.0, -0.8, -0.6), airframe: Airframe = Airframe()) -> list[Scenario]:
+def step_family(values=STEP_VALUES, airframe: Airframe = Airframe()) -> list[Scenario]:
     out = []
     for name in ("sanches2013", "hammond1974"):
         rotor = rotor_of(name)
@@ -647,6 +648,8 @@ def main(argv=None) -> int:
     parser.add_argument("--speed-hunting-hz", type=float, default=0.3, help="the hunting's frequency, Hz")
     parser.add_argument("--speed-random", type=float, default=0.0, metavar="FRACTION",
                         help="random speed variation of this RMS fraction (0.05-2 Hz) in every scenario")
+    parser.add_argument("--step-values", nargs="+", type=float, default=list(STEP_VALUES),
+                        help="the damper steps' values (relative; -1: the damper lost)")
     parser.add_argument("--mismatch", nargs="+", choices=MISMATCHES, default=[],
                         help="physics the monitor's model lacks, in the simulator of every scenario")
     args = parser.parse_args(argv)
@@ -690,7 +693,7 @@ def main(argv=None) -> int:
     drifts, left_out = drift_family(rates, airframe) if "drift" in wanted else ([], [])
     if args.family == "quick":
         drifts = [s for s in drifts if s.seed == SEEDS[0]]
-    scenarios = (drifts + (step_family(airframe=airframe) if "step" in wanted else [])
+    scenarios = (drifts + (step_family(tuple(args.step_values), airframe) if "step" in wanted else [])
                  + (limit_cycle_family(airframe) if "limit_cycle" in wanted else [])
                  + nominal_family(args.nominal_minutes, args.nominal_seeds))
     done = finished_in(pathlib.Path(log).read_text() for log in args.skip_done)
@@ -710,6 +713,7 @@ def main(argv=None) -> int:
     flags += ["--only", *args.only] if args.only else []
     flags += ["--rates", *map(str, args.rates)] if args.rates else []
     flags += ["--nominal-seeds", *map(str, args.nominal_seeds)] if tuple(args.nominal_seeds) != SEEDS else []
+    flags += ["--step-values", *map(str, args.step_values)] if tuple(args.step_values) != STEP_VALUES else []
     flags += speed_flags(speed_args)
     flags += ["--mismatch", *args.mismatch] if args.mismatch else []
     wall_s = time.perf_counter() - start
