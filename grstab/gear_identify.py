@@ -168,8 +168,9 @@ class GearEstimate:
 
     def model(self, rotor: Rotor, airframe: Airframe | None = None) -> tuple[Rotor, Airframe]:
         """``rotor`` with this gear (each deviation beyond ``model_sigma`` standard deviations; the
-        nominal elsewhere) and ``airframe`` (None: ``Airframe()``) with its axis angle (when
-        significant; the deviations are then along x/y, a first-order difference only)."""
+        nominal elsewhere) and ``airframe`` (None: ``Airframe()``) with the axis angle when it is
+        significant (else 0: the deviations along the identified axes then act along x/y, a
+        difference of second order in the angle)."""
         gear = []
         for nominal, deviation, std in ((self.hub_stiffness, self.stiffness_deviation, self.stiffness_std),
                                         (self.hub_damping, self.damping_deviation, self.damping_std)):
