@@ -930,11 +930,24 @@ class MonitorPipeline:
                           last_gap_s=self.last_gap_s, time_resets=self.time_resets, rate_hz=self._rate_hz,
                           fault_age_s=max(self._last_stamp - self._last_fault_stamp, 0.0), last_fault=self._last_fault)
 
+    def model_fit_status(self) -> str | None:
+        """The model-adequacy verdict of the blade rows (:mod:`grstab.adequacy`) and the hub rows
+        (the landing gear's J test, :class:`grstab.gear_identify.ModeFit`): ``"ok"``, ``"misfit:
+        <failing tests>"``, or None while the blade rows are not tested yet. A hub misfit leaves
+        the margins on the nominal gear, which may be optimistic: the margins are not trusted
+        either way."""
+        blade = self.model_fit.status if self.model_fit is not None else None
+        hub = self.mode_fit.misfit if self.mode_fit is not None else ""
+        if not hub:
+            return blade
+        failing = ([blade.removeprefix("misfit: ")] if blade not in (None, "ok") else []) + [f"hub rows: {hub}"]
+        return "misfit: " + "; ".join(failing)
+
     def statuses(self, message_age_s: float = 0.0, valid_age_s: float = 0.0) -> list[Status]:
         """The diagnostics statuses now: stability, one per blade, landing gear, input. Ages in s (the node
         measures them on the steady clock; offline they are 0)."""
         th = self.config.thresholds
-        fit = self.model_fit.status if self.model_fit is not None else None
+        fit = self.model_fit_status()
         margins = {}
         for name, report in self.latest_margins.items():
             now = self.forecasts.get(name)

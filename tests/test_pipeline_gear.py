@@ -143,3 +143,8 @@ def test_a_hub_model_misfit_warns_and_the_check_keeps_the_nominal_gear():
     gear = status(pipe, diagnostics.GEAR)
     assert gear.level == diagnostics.WARN and gear.message.startswith("hub model does not fit the data: J test"), gear.message
     assert values(gear)["hub_model_fits"] == "False"
+    # the margins rest on a hub model that does not fit: the stability level says so, never a confident OK
+    stability = status(pipe, diagnostics.STABILITY)
+    assert stability.level == diagnostics.WARN, stability.message
+    assert "model does not fit the data" in stability.message and "hub rows: J test" in stability.message
+    assert values(stability)["model_fit"].startswith("misfit: ") and "hub rows: J test" in values(stability)["model_fit"]
