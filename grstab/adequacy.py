@@ -70,45 +70,54 @@ def check(scores, cross, live, relative_residual, alpha: float = ALPHA) -> Model
     not tested."""
     n = live.shape[1]
     white, inputs = np.full(n, math.nan), np.full(n, math.nan)
-    for k in range(n):
-        used = live[:, k]
-        if used.sum() < MIN_BLOCKS or relative_residual[k] < MIN_RELATIVE_RESIDUAL:
-            continue
-        white[k] = whiteness_p(scores[used, k])
-        inputs[k] = input_correlation_p(cross[used, k])
+    tested = [k for k in range(n) if live[:, k].sum() >= MIN_BLOCKS and relative_residual[k] >= MIN_RELATIVE_RESIDUAL]
+    for statistic, values, out in ((whiteness_p, scores, white), (input_correlation_p, cross, inputs)):
+        # blades with the same blocks and the same columns holding anything are tested in one
+        # batched computation (usually all of them)
+        groups = {}
+        for k in tested:
+            used = live[:, k]
+            groups.setdefault((used.tobytes(), _signal_columns(values[used, k]).tobytes()), []).append(k)
+        for blades in groups.values():
+            used = live[:, blades[0]]
+            columns = _signal_columns(values[used, blades[0]])
+            out[blades] = statistic(np.swapaxes(values[used][:, blades][..., columns], 0, 1))
     return ModelFit(white, inputs, alpha)
 
 
-def _columns(x) -> np.ndarray:
-    """The columns of ``x`` (b, P) that hold anything (a parameter or input without signal: none)."""
+def _signal_columns(x) -> np.ndarray:
+    """Which columns of ``x`` (b, P) hold anything (a parameter or input without signal: none)."""
     scale = np.abs(x).max(axis=0)
-    return x[:, scale > 1e-12 * max(float(scale.max(initial=0.0)), 1e-300)]
+    return scale > 1e-12 * max(float(scale.max(initial=0.0)), 1e-300)
 
 
-def whiteness_p(scores) -> float:
-    """p-value of the multivariate portmanteau test of no correlation at lags 1..WHITENESS_LAGS
-    between consecutive blocks' scores (b, P); nan when there is nothing to test."""
-    x = _columns(scores)
-    b, p = x.shape
+def whiteness_p(scores) -> np.ndarray:
+    """p-values (...) of the multivariate portmanteau test of no correlation at lags
+    1..WHITENESS_LAGS between consecutive blocks' scores (..., b, P), every column holding
+    signal; nan when there is nothing to test."""
+    x = np.asarray(scores, dtype=float)
+    b, p = x.shape[-2:]
     if p == 0 or b <= WHITENESS_LAGS + p:
-        return math.nan
-    c0_inv = np.linalg.pinv(x.T @ x / b)
+        return np.full(x.shape[:-2], math.nan)
+    xt = np.swapaxes(x, -1, -2)
+    c0_inv = np.linalg.pinv(xt @ x / b)
     q = 0.0
     for lag in range(1, WHITENESS_LAGS + 1):
-        c = x[lag:].T @ x[:-lag] / b
-        q += b * float(np.trace(c.T @ c0_inv @ c @ c0_inv))
-    return float(special.chdtrc(p * p * WHITENESS_LAGS, q))  # chi-square survival function
+        c = xt[..., lag:] @ x[..., :-lag, :] / b
+        q = q + b * np.trace(np.swapaxes(c, -1, -2) @ c0_inv @ c @ c0_inv, axis1=-2, axis2=-1)
+    return special.chdtrc(p * p * WHITENESS_LAGS, q)  # chi-square survival function
 
 
-def input_correlation_p(cross) -> float:
-    """p-value of Hotelling's test that the blocks' input-residual sums (b, K) have mean zero;
-    nan when there is nothing to test."""
-    x = _columns(cross)
-    b, k = x.shape
+def input_correlation_p(cross) -> np.ndarray:
+    """p-values (...) of Hotelling's test that the blocks' input-residual sums (..., b, K), every
+    column holding signal, have mean zero; nan when there is nothing to test."""
+    x = np.asarray(cross, dtype=float)
+    b, k = x.shape[-2:]
     if k == 0 or b <= k + 1:
-        return math.nan
-    mean = x.mean(axis=0)
-    cov = np.cov(x, rowvar=False).reshape(k, k)
-    t2 = b * float(mean @ np.linalg.pinv(cov) @ mean)
+        return np.full(x.shape[:-2], math.nan)
+    mean = x.mean(axis=-2)
+    deviation = x - mean[..., None, :]
+    cov = np.swapaxes(deviation, -1, -2) @ deviation / (b - 1)
+    t2 = b * (mean[..., None, :] @ np.linalg.pinv(cov) @ mean[..., None])[..., 0, 0]
     f = t2 * (b - k) / (k * (b - 1))
-    return float(special.fdtrc(k, b - k, f))  # F survival function
+    return special.fdtrc(k, b - k, f)  # F survival function

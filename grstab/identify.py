@@ -386,18 +386,14 @@ class SlidingWindowIdentifier:
         outside ``mask``); ``with_inputs``: the input sums ``uy``, ``uphi`` too."""
         live = self._live()
         counts = (self._count[:, None] * live).sum(axis=0)
-        p, q = N_PARAMETERS, 2 * N_PARAMETERS
         # u(t - c) = T(delta) u(t - b), delta = b - c: block start b, newest sample c
         delta = self._index * self.block_s - (self._newest if np.isfinite(self._newest) else 0.0)
-        shift = np.broadcast_to(np.eye(q), (delta.size, q, q)).copy()
-        shift[:, p:, :p] = delta[:, None, None] * np.eye(p)
-        shifted = {name: shift[:, None] @ self._sums[name] @ np.swapaxes(shift, 1, 2)[:, None]
-                   for name in ("zphi", "zz", "phiphi")}
-        shifted.update({name: (shift[:, None] @ self._sums[name][..., None])[..., 0] for name in ("zy", "phiy", "sz", "sp")})
+        shifted = {name: _shift_columns(_shift_rows(self._sums[name], delta), delta) for name in ("zphi", "zz", "phiphi")}
+        shifted.update({name: _shift_rows(self._sums[name], delta) for name in ("zy", "phiy", "sz", "sp")})
         shifted["yy"], shifted["sy"] = self._sums["yy"], self._sums["sy"]
         if with_inputs:
             shifted["uy"], shifted["su"] = self._sums["uy"], self._sums["su"]
-            shifted["uphi"] = self._sums["uphi"] @ np.swapaxes(shift, 1, 2)[:, None]
+            shifted["uphi"] = _shift_columns(self._sums["uphi"], delta)
 
         def window(mask):
             w = mask.astype(float)
@@ -425,16 +421,21 @@ class SlidingWindowIdentifier:
         rate_std = np.where(informative & (counts[:, None] > 0), trend_std[:, p:], np.inf)
         return trend[:, :p], trend_std[:, :p], trend[:, p:], rate_std
 
-    def _value_at_rate(self, sums, blocks, counts, rate, rate_std):
-        """The deviations at the newest sample when their rates are known: the window's IV fit of
-        ``theta(t) = theta_now + rate (t - t_newest)`` with ``rate`` (N, 3) given, i.e. the
-        constant model on the targets ``y - phi . rate tau`` (from the augmented sums ``sums``,
-        shifted to the newest sample, and their ``blocks``), so the excitation's weighting of the samples is the fit's
-        own. Returns the value and its std (N, 3): the fit's, and ``rate_std`` (N, 3) propagated
-        through the (linear) dependence on the rate."""
+    def _constant_fits(self, sums, blocks, counts, rate=None, rate_std=None):
+        """The window's constant-model IV fit (from the augmented sums ``sums``, shifted to the
+        newest sample, and their ``blocks``): its mean (N, 3), covariance (N, 3, 3) and residual
+        variance (N,). With the rates known (``rate`` (N, 3) 1/s and their ``rate_std``), also the
+        deviations at the newest sample: the fit of ``theta(t) = theta_now + rate (t - t_newest)``,
+        i.e. the constant model on the targets ``y - phi . rate tau``, so the excitation's
+        weighting of the samples is the fit's own; its value and std (N, 3): the fit's, and
+        ``rate_std`` propagated through the (linear) dependence on the rate (None, None without
+        rates). All are one batched solve (the plain fit is the one at rate 0): the systems share
+        their instruments and regressors."""
         p = N_PARAMETERS
-        # the rate and, per parameter, the rate one std higher: the value's sensitivity to each
-        rates = np.concatenate([rate[None], rate[None] + np.eye(p)[:, None, :] * rate_std[None]], axis=0)
+        zero = np.zeros((1,) + sums["zy"][..., :p].shape)
+        # the plain fit, the rate and, per parameter, the rate one std higher: the value's sensitivity to each
+        rates = zero if rate is None else np.concatenate(
+            [zero, rate[None], rate[None] + np.eye(p)[:, None, :] * rate_std[None]], axis=0)
         cross_z, cross_phi = sums["zphi"][..., :p, p:], sums["phiphi"][..., :p, p:]
         moved = {
             "zy": sums["zy"][..., :p] - np.einsum("kij,bkj->bki", cross_z, rates),
@@ -442,14 +443,14 @@ class SlidingWindowIdentifier:
             "yy": (sums["yy"] - 2.0 * np.einsum("bki,ki->bk", rates, sums["phiy"][..., p:])
                    + np.einsum("bki,kij,bkj->bk", rates, sums["phiphi"][..., p:, p:], rates)),
         }
-        for name in ("zphi", "zz", "phiphi"):
-            moved[name] = np.broadcast_to(sums[name][..., :p, :p], (p + 1,) + sums[name][..., :p, :p].shape)
-        block_zphi = blocks["zphi"][..., :p, :p]
+        moved.update({name: sums[name][..., :p, :p] for name in ("zphi", "zz", "phiphi")})
         moved_blocks = {"zy": blocks["zy"][:, None, ..., :p] - np.einsum("skij,bkj->sbki", blocks["zphi"][..., :p, p:], rates),
-                        "zphi": np.broadcast_to(block_zphi[:, None], (block_zphi.shape[0], p + 1) + block_zphi.shape[1:])}
-        theta, cov, _ = iv_posterior(moved, counts, np.full(p, self.prior_std), moved_blocks)
-        spread = theta[1:] - theta[0]  # (p, N, p): parameter j's rate error moves every value
-        return theta[0], np.sqrt(np.einsum("kii->ki", cov[0]) + np.sum(spread**2, axis=0))
+                        "zphi": blocks["zphi"][..., :p, :p]}
+        theta, cov, noise_var = iv_posterior(moved, counts, np.full(p, self.prior_std), moved_blocks)
+        if rate is None:
+            return theta[0], cov[0], noise_var[0], None, None
+        spread = theta[2:] - theta[1]  # (p, N, p): parameter j's rate error moves every value
+        return theta[0], cov[0], noise_var[0], theta[1], np.sqrt(np.einsum("kii->ki", cov[1]) + np.sum(spread**2, axis=0))
 
     def residual_blocks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """What the model-adequacy tests (:mod:`grstab.adequacy`) judge, per block of the window in
@@ -497,32 +498,32 @@ class SlidingWindowIdentifier:
         span = float(self._t_last[any_live].max() - self._t_first[any_live].min()) if count else 0.0
         p = N_PARAMETERS
         sums, _, blocks = window(live)
-        constant = {name: _constant_model(name, arr) for name, arr in sums.items()}
-        theta, cov, noise_var = iv_posterior(constant, counts, np.full(p, self.prior_std),
-                                             {"zphi": blocks["zphi"][..., :p, :p], "zy": blocks["zy"][..., :p]})
         trend, trend_std, rate, rate_std = self._trend(live, counts, window)
-        std = np.sqrt(np.einsum("kii->ki", cov))
-        # the window mean lags by (newest - centroid of the data): its bias under the trend
-        weight = self._count[:, None] * live
-        centroid = (weight * (0.5 * (self._t_first + self._t_last))[:, None]).sum(axis=0) / np.maximum(weight.sum(axis=0), 1)
-        lag = np.where(counts > 0, self._newest - centroid, 0.0)[:, None]
         finite_rate = np.where(np.isfinite(rate_std), rate, 0.0)
-        # the squared rate is inflated by its own variance: subtract it (an unbiased bias^2), and
-        # ask for a rate of at least 2 sigma, so that nominal data keep the steadier mean
         finite_std = np.where(np.isfinite(rate_std), rate_std, 0.0)
-        bias2 = np.maximum(finite_rate**2 - finite_std**2, 0.0) * lag**2
-        drifting = (bias2 > trend_std ** 2 - std ** 2) & (np.abs(finite_rate) > 2.0 * finite_std)
-        theta = np.where(drifting, trend, theta)
-        std = np.where(drifting, trend_std, std)
-        if rate_hint is not None:
+        if rate_hint is None:
+            theta, cov, noise_var, _, _ = self._constant_fits(sums, blocks, counts)
+        else:
             hint, hint_std = (np.asarray(a, dtype=float) for a in rate_hint)
             precise = np.isfinite(hint_std) & np.isfinite(rate_std) & (hint_std < finite_std)
             disagree = precise & (np.abs(hint - finite_rate) > 3.0 * np.sqrt(hint_std**2 + finite_std**2))
             self._disagree_since = np.where(disagree, np.fmin(self._disagree_since, self._newest), np.nan)
             bent = disagree & (self._newest - self._disagree_since >= self.bend_hold_s)
             use = precise & ~bent
-            value, value_std = self._value_at_rate(sums, blocks, counts, np.where(use, hint, 0.0),
-                                                   np.where(use, hint_std, 0.0))
+            theta, cov, noise_var, value, value_std = self._constant_fits(
+                sums, blocks, counts, np.where(use, hint, 0.0), np.where(use, hint_std, 0.0))
+        std = np.sqrt(np.einsum("kii->ki", cov))
+        # the window mean lags by (newest - centroid of the data): its bias under the trend
+        weight = self._count[:, None] * live
+        centroid = (weight * (0.5 * (self._t_first + self._t_last))[:, None]).sum(axis=0) / np.maximum(weight.sum(axis=0), 1)
+        lag = np.where(counts > 0, self._newest - centroid, 0.0)[:, None]
+        # the squared rate is inflated by its own variance: subtract it (an unbiased bias^2), and
+        # ask for a rate of at least 2 sigma, so that nominal data keep the steadier mean
+        bias2 = np.maximum(finite_rate**2 - finite_std**2, 0.0) * lag**2
+        drifting = (bias2 > trend_std ** 2 - std ** 2) & (np.abs(finite_rate) > 2.0 * finite_std)
+        theta = np.where(drifting, trend, theta)
+        std = np.where(drifting, trend_std, std)
+        if rate_hint is not None:
             theta, std = np.where(use, value, theta), np.where(use, value_std, std)
             finite_rate, rate_std = np.where(use, hint, finite_rate), np.where(use, hint_std, rate_std)
         known = np.isfinite(noise_var)
@@ -538,11 +539,12 @@ class SlidingWindowIdentifier:
         damping_rate = np.where(slope_known, rate[:, 1], rate[:, 2])
         damping_rate_std = np.where(slope_known, rate_std[:, 1], rate_std[:, 2])
         applied = np.where(np.abs(deviation) > self.model_sigma * std, deviation, 0.0)
+        # nothing significant: the nominal rotor itself (the same values; validating a rotor is not free)
         identified = nominal.replace(
             lag_stiffness=nominal.lag_stiffness * (1.0 + applied[:, 0]),
             lag_damping=nominal.lag_damping * (1.0 + applied[:, 1]),
             damper_chi_bar=nominal.damper_chi_bar * (1.0 + applied[:, 2]),
-        )
+        ) if applied.any() else nominal
         return IdentificationResult(
             stiffness_deviation=deviation[:, 0], stiffness_std=std[:, 0],
             damping_deviation=damping, damping_std=damping_std,
@@ -569,6 +571,25 @@ class BlockSums:
     count: np.ndarray
     live: np.ndarray
     sums: dict
+
+
+def _shift_rows(arr, delta) -> np.ndarray:
+    """``T(delta) arr`` per block for augmented sums ``arr`` (slots, N, 2P[, ...]), ``T = [[I, 0],
+    [delta I, I]]`` (``delta`` (slots,)): the lower half plus delta times the upper (what the
+    product with T's zeros and ones gives, without them)."""
+    p = N_PARAMETERS
+    out = arr.copy()
+    scale = delta.reshape((-1,) + (1,) * (arr.ndim - 1))
+    out[:, :, p:] += scale * arr[:, :, :p]
+    return out
+
+
+def _shift_columns(arr, delta) -> np.ndarray:
+    """``arr T(delta)^T`` per block (the last axis of ``arr`` (slots, N, ..., 2P) augmented)."""
+    p = N_PARAMETERS
+    out = arr.copy()
+    out[..., p:] += delta.reshape((-1,) + (1,) * (arr.ndim - 1)) * arr[..., :p]
+    return out
 
 
 def _constant_model(name: str, arr) -> np.ndarray:
@@ -642,48 +663,50 @@ def _iv_solve(sums, count, prior_std, blocks, with_inflation=False):
     n_par = prior_std.size
     eye = np.eye(n_par)
     count = np.asarray(count)
-    informative = np.einsum("...ii->...i", sums["phiphi"]) > 0.0
-    dof = count - informative.sum(axis=-1)
+    informative = np.diagonal(sums["phiphi"], axis1=-2, axis2=-1) > 0.0
+    n_informative = informative.sum(axis=-1)
+    dof = count - n_informative
     # 2SLS normal equations, A^T S^-1 A and A^T S^-1 b; columns without signal get S = 1 there
     # (a few samples, e.g. a change detector's shortest candidate, leave S rank-deficient: a ridge
     # of 1e-12 of its scale keeps the solve defined without moving a well-determined estimate; a
     # sample whose instruments are still priming has regressors but S = 0: scale 1, the prior)
-    scale = np.max(np.einsum("...ii->...i", sums["zz"]), axis=-1, keepdims=True)[..., None]
+    scale = np.max(np.diagonal(sums["zz"], axis1=-2, axis2=-1), axis=-1, keepdims=True)[..., None]
     scale = np.where(scale > 0.0, scale, 1.0)
     zz = sums["zz"] + ((~informative)[..., None] + 1e-12 * scale) * eye
     weight = np.swapaxes(np.linalg.solve(zz, sums["zphi"]), -1, -2)  # A^T S^-1 (S symmetric)
     normal = weight @ sums["zphi"]
-    rhs = np.einsum("...ij,...j->...i", weight, sums["zy"])
+    rhs = (weight @ sums["zy"][..., None])[..., 0]
     known = dof > 0
-    theta = np.zeros(rhs.shape)
     floor = np.maximum(1e-24 * sums["yy"] / np.maximum(count, 1), 1e-300)  # exact (noise-free) data
-    inflation = np.ones(rhs.shape[:-1])
     prior_precision = eye / prior_std**2
-    for robust_pass in (False, blocks is not None):  # at nominal first (white errors), then at the estimate
-        rss = (sums["yy"] - 2.0 * np.einsum("...i,...i->...", theta, sums["phiy"])
-               + np.einsum("...i,...ij,...j->...", theta, sums["phiphi"], theta))
-        noise_var = np.where(known, np.maximum(rss / np.maximum(dof, 1), floor), np.inf)
-        if not robust_pass:
-            precision = normal / noise_var[..., None, None] + prior_precision
-            cov = np.linalg.inv(precision)
-            theta = np.einsum("...ij,...j->...i", cov, rhs / noise_var[..., None])
-            continue
-        # the normal equations' score weight @ sum z e has covariance weight Omega weight^T (white:
-        # noise_var * normal); data precision normal (that)^-1 normal, the prior added
-        white = np.where(known[..., None, None], noise_var[..., None, None], 0.0) * normal
-        robust = weight @ block_score_covariance(blocks, theta, informative.sum(axis=-1)) @ np.swapaxes(weight, -1, -2)
-        excess = _positive_part(robust - white)
-        score_cov = np.where(known[..., None, None], white + excess, eye)
-        score_cov = score_cov + (~informative)[..., None] * eye  # zero rows and columns of normal there
-        gain = np.where(known[..., None, None], normal @ np.linalg.inv(score_cov), 0.0)
-        cov = np.linalg.inv(gain @ normal + prior_precision)
-        theta = np.einsum("...ij,...j->...i", cov, np.einsum("...ij,...j->...i", gain, rhs))
-        if with_inflation:  # largest eigenvalue of white^-1 (white + excess): 1 + that of the excess, whitened
-            ridge = 1e-12 * np.max(np.einsum("...ii->...i", white), axis=-1, keepdims=True)[..., None] * eye
-            white_root = np.linalg.cholesky(np.where(known[..., None, None], white + ridge, eye)
-                                            + (~informative)[..., None] * eye)
-            whitened = np.linalg.solve(white_root, np.swapaxes(np.linalg.solve(white_root, excess), -1, -2))
-            inflation = np.where(known, 1.0 + np.linalg.eigvalsh(whitened)[..., -1], 1.0)
+    # at nominal first (white errors; rss = yy at theta = 0)
+    noise_var = np.where(known, np.maximum(sums["yy"] / np.maximum(dof, 1), floor), np.inf)
+    theta = np.linalg.solve(normal / noise_var[..., None, None] + prior_precision,
+                            (rhs / noise_var[..., None])[..., None])[..., 0]
+    # then at the estimate: white errors, or with the block scores' covariance
+    rss = (sums["yy"] - 2.0 * np.sum(theta * sums["phiy"], axis=-1)
+           + (theta[..., None, :] @ sums["phiphi"] @ theta[..., None])[..., 0, 0])
+    noise_var = np.where(known, np.maximum(rss / np.maximum(dof, 1), floor), np.inf)
+    if blocks is None:
+        cov = np.linalg.inv(normal / noise_var[..., None, None] + prior_precision)
+        return (cov @ (rhs / noise_var[..., None])[..., None])[..., 0], cov, noise_var, np.ones(rhs.shape[:-1])
+    # the normal equations' score weight @ sum z e has covariance weight Omega weight^T (white:
+    # noise_var * normal); data precision normal (that)^-1 normal, the prior added
+    white = np.where(known[..., None, None], noise_var[..., None, None], 0.0) * normal
+    robust = weight @ block_score_covariance(blocks, theta, n_informative) @ np.swapaxes(weight, -1, -2)
+    excess = _positive_part(robust - white)
+    score_cov = np.where(known[..., None, None], white + excess, eye)
+    score_cov = score_cov + (~informative)[..., None] * eye  # zero rows and columns of normal there
+    gain = np.where(known[..., None, None], normal @ np.linalg.inv(score_cov), 0.0)
+    cov = np.linalg.inv(gain @ normal + prior_precision)
+    theta = (cov @ (gain @ rhs[..., None]))[..., 0]
+    inflation = np.ones(rhs.shape[:-1])
+    if with_inflation:  # largest eigenvalue of white^-1 (white + excess): 1 + that of the excess, whitened
+        ridge = 1e-12 * np.max(np.diagonal(white, axis1=-2, axis2=-1), axis=-1, keepdims=True)[..., None] * eye
+        white_root = np.linalg.cholesky(np.where(known[..., None, None], white + ridge, eye)
+                                        + (~informative)[..., None] * eye)
+        whitened = np.linalg.solve(white_root, np.swapaxes(np.linalg.solve(white_root, excess), -1, -2))
+        inflation = np.where(known, 1.0 + np.linalg.eigvalsh(whitened)[..., -1], 1.0)
     return theta, cov, noise_var, inflation
 
 
@@ -693,11 +716,15 @@ def block_score_covariance(blocks: dict, theta, n_parameters) -> np.ndarray:
     (..., P), times ``B / (B - n_parameters)`` for the parameters fitted on the same data (B: the
     blocks with data; 0 with fewer than ``MIN_SCORE_BLOCKS``). Holds for equation errors correlated over much less than a block (the
     scores of different blocks then independent), whatever their spectrum."""
-    score = blocks["zy"] - np.einsum("b...ij,...j->b...i", blocks["zphi"], theta)
-    used = (np.abs(score) > 0.0).any(axis=-1).sum(axis=0)
+    zphi = blocks["zphi"]  # its batch axes may be fewer (systems sharing their regressors): broadcast
+    zphi = zphi.reshape(zphi.shape[:1] + (1,) * (theta.ndim + 2 - zphi.ndim) + zphi.shape[1:])
+    score = blocks["zy"] - (zphi @ theta[..., None])[..., 0]
+    used = (score != 0.0).any(axis=-1).sum(axis=0)
     # too few blocks (a window just restarted at a change) cannot estimate it: 0, the white one then
     correction = np.where(used >= MIN_SCORE_BLOCKS, used / np.maximum(used - n_parameters, 1), 0.0)
-    return correction[..., None, None] * np.einsum("b...i,b...j->...ij", score, score)
+    flat = score.reshape(score.shape[0], -1, score.shape[-1])  # (B, M, P): the sum over blocks as one product
+    outer = (flat.transpose(1, 2, 0) @ flat.transpose(1, 0, 2)).reshape(score.shape[1:] + score.shape[-1:])
+    return correction[..., None, None] * outer
 
 
 def _positive_part(matrix) -> np.ndarray:
