@@ -236,6 +236,7 @@ class SlidingWindowIdentifier:
         self.window_s = float(window_s)
         self.prior_std = float(prior_std)
         self.rate_prior_std = self.prior_std / self.window_s
+        self._trend_prior = np.r_[np.full(N_PARAMETERS, self.prior_std), np.full(N_PARAMETERS, self.rate_prior_std)]
         self.delay = int(delay)
         self.block_s = self.window_s / blocks
         slots, n, q = blocks + 2, rotor.n_blades, 2 * N_PARAMETERS
@@ -412,10 +413,9 @@ class SlidingWindowIdentifier:
         value at the newest sample and its std, rate and its std (``inf`` where a parameter has no
         signal), each (N, 3)."""
         p = N_PARAMETERS
-        trend_prior = np.r_[np.full(p, self.prior_std), np.full(p, self.rate_prior_std)]
         recent = live & (self._t_first[:, None] >= self._newest - TREND_FRACTION * self.window_s)
         recent_sums, recent_counts, recent_blocks = window(recent)
-        trend, trend_cov, _ = iv_posterior(recent_sums, recent_counts, trend_prior, recent_blocks)
+        trend, trend_cov, _ = iv_posterior(recent_sums, recent_counts, self._trend_prior, recent_blocks)
         trend_std = np.sqrt(np.einsum("kii->ki", trend_cov))
         informative = np.einsum("kii->ki", recent_sums["phiphi"])[:, :p] > 0.0
         rate_std = np.where(informative & (counts[:, None] > 0), trend_std[:, p:], np.inf)
@@ -461,8 +461,7 @@ class SlidingWindowIdentifier:
         live, counts, window = self._windows(with_inputs=True)
         p = N_PARAMETERS
         sums, _, blocks = window(live)
-        prior = np.r_[np.full(p, self.prior_std), np.full(p, self.rate_prior_std)]
-        theta, _, noise_var = iv_posterior(sums, counts, prior, blocks)
+        theta, _, noise_var = iv_posterior(sums, counts, self._trend_prior, blocks)
         order = np.argsort(np.where(self._index >= 0, self._index, np.iinfo(np.int64).max))
         order = order[live[order].any(axis=1)]
         scores = blocks["zy"][..., :p] - np.einsum("skij,kj->ski", blocks["zphi"][..., :p, :], theta)
@@ -642,7 +641,8 @@ def iv_posterior(sums: dict, count, prior_std, blocks: dict | None = None) -> tu
     Columns without signal (``phiphi`` diagonal 0) keep the prior.
 
     ``blocks``: the window's per-block ``zphi`` (B, ..., P, P) and ``zy`` (B, ..., P) (zero for a
-    block outside the window), whose sum is ``sums``: the estimate's covariance then also holds
+    block outside the window), whose sum is ``sums`` (``zphi``, ``zz``, ``phiphi`` and the blocks'
+    ``zphi`` may lack leading batch axes: systems that share them): the estimate's covariance then also holds
     for autocorrelated equation errors (:func:`block_score_covariance`), never below the
     white-error one.
     """
