@@ -7,7 +7,7 @@
 #   ros2 run rqt_robot_monitor rqt_robot_monitor                  # shows /diagnostics_agg as a tree
 #
 # The monitor publishes one status per task on /diagnostics, named "<fully qualified node name>:
-# <task>" (task: "stability", "blade N", "input"): "/rotor1/gr_monitor: stability" in the namespace
+# <task>" (task: "stability", "blade N", "landing gear", "input"): "/rotor1/gr_monitor: stability" in the namespace
 # /rotor1, "/gr_monitor: stability" in the root one. What the GenericAnalyzer does with it (Jazzy,
 # diagnostic_aggregator generic_analyzer.cpp, status_item.hpp):
 # - contains: takes every status whose name contains one of the strings: "/gr_monitor: " is the
