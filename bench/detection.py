@@ -611,7 +611,9 @@ def explain(args) -> int:
     if not found:
         print(f"--explain: no scenario {label!r} with seed {seed}", file=sys.stderr)
         return 2
-    run = simulate(replace(found[0], sensors=args.sensors, mismatch=tuple(args.mismatch)))
+    run = simulate(replace(found[0], sensors=args.sensors, mismatch=tuple(args.mismatch),
+                           speed_hunting=args.speed_hunting, speed_hunting_hz=args.speed_hunting_hz,
+                           speed_random=args.speed_random))
     for t, level, blades, _, _, message, _ in run["rows"]:
         if level not in (diagnostics.OK, diagnostics.STALE):
             print(f"{t:.0f} s {diagnostics.LEVEL_NAMES[level]} (blade levels {blades}): {message}")
