@@ -166,7 +166,7 @@ def aging_of(scn: Scenario, n: int):
 
 def max_multiplier(rotor, dk, dc, airframe: Airframe = Airframe()) -> float:
     """Largest Floquet multiplier modulus of the aged rotor on ``airframe``, at the nominal speed."""
-    if airframe.is_rigid_gear_only:
+    if airframe.adds_nothing:
         return float(floquet.max_multiplier(floquet.monodromy(rotor.aged(dk, dc), rotor.omega_nominal)))
     system = RotorSystem(rotor.aged(dk, dc), rotor.omega_nominal, airframe=airframe)
     return float(floquet.max_multiplier(floquet.system_monodromy(system)))

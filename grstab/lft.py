@@ -185,7 +185,7 @@ class UncertainLTP:
         (DOP853 when it does not converge) of the coupled state matrix."""
         rotor = self.rotor if delta is None else self.perturbed_rotor(delta)
         airframe, omega = self._airframe, self.omega
-        if airframe.is_rigid_gear_only:
+        if airframe.adds_nothing:
             return floquet.monodromy(rotor, omega, rtol)
 
         def a_of_t(t):  # one time or an array of them

@@ -531,7 +531,7 @@ class Airframe:
         return len(self.modes)
 
     @property
-    def is_rigid_gear_only(self) -> bool:
+    def adds_nothing(self) -> bool:
         """True when this airframe changes nothing: gear axes along x/y, no hardening, no mode."""
         return self.gear_axis_angle == 0.0 and not self.gear_hardening.any() and not self.modes
 
@@ -555,7 +555,7 @@ def coupled_ltp_matrices(rotor: Rotor, airframe: Airframe, psi, omega: float, om
     Shapes ``psi.shape + (N+2+M, N+2+M)``; ``Airframe()`` returns :func:`ltp_matrices` itself.
     """
     matrices = ltp_matrices(rotor, psi, omega, omega_rate)
-    if airframe.is_rigid_gear_only:
+    if airframe.adds_nothing:
         return matrices
     n, n_modes = rotor.n_dof, airframe.n_modes
     rotation = airframe.gear_rotation()

@@ -386,7 +386,7 @@ class RotorSimulator:
         state[:kept], state[new:new + kept] = self.airframe_state[:kept], self.airframe_state[old:old + kept]
         self.airframe, self.airframe_state = airframe, state
         # Airframe() changes nothing: the rotor's own equations, at their speed
-        self._coupling = None if airframe.is_rigid_gear_only else AirframeCoupling(self.rotor, airframe)
+        self._coupling = None if airframe.adds_nothing else AirframeCoupling(self.rotor, airframe)
 
     def set_noise_std(self, noise_std: dict[str, float]) -> None:
         """New white-noise standard deviation per channel (channels not named are set to 0)."""

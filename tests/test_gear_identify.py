@@ -94,7 +94,7 @@ def test_a_softer_gear_in_x_is_identified(softer_x):
     rotor, airframe = gear.model(ROTOR)
     np.testing.assert_allclose(rotor.hub_stiffness, ROTOR.hub_stiffness * [1 + gear.stiffness_deviation[0], 1])
     np.testing.assert_array_equal(rotor.hub_damping, ROTOR.hub_damping)
-    assert airframe.is_rigid_gear_only
+    assert airframe.adds_nothing
 
 
 def test_turned_gear_axes_are_identified():
@@ -123,7 +123,7 @@ def test_the_nominal_gear_reads_nominal_and_no_mode_on_model_data(nominal, softe
         assert fit.fits and fit.fit_statistic < fit.fit_threshold and not fit.misfit
         # the gear alone fits: the margin's hub model is the sliding window's as it comes
         rotor, airframe = fit.hub_model(ROTOR, None)
-        assert rotor is ROTOR and airframe.is_rigid_gear_only
+        assert rotor is ROTOR and airframe.adds_nothing
 
 
 def test_an_airframe_mode_is_found_with_its_parameters(with_mode):
@@ -155,7 +155,7 @@ def test_a_hub_model_that_does_not_fit_is_not_used():
     identified_gear = ROTOR.replace(hub_stiffness=ROTOR.hub_stiffness * 1.3)
     rotor, airframe = fit.hub_model(identified_gear, Airframe(gear_axis_angle=0.1))
     np.testing.assert_array_equal(rotor.hub_stiffness, ROTOR.hub_stiffness)
-    assert airframe.is_rigid_gear_only
+    assert airframe.adds_nothing
 
 
 def test_the_order_test_needs_continuous_data(with_mode):

@@ -273,7 +273,7 @@ class SimNode(Node):
             f"simulating {rotor.name} ({rotor.n_blades} blades, {', '.join(sorted(set(rotor.damper_law)))} dampers) "
             f"at {omega:.4g} rad/s, {self.rate_hz:g} Hz, {mode}"
             + (f", for {p('duration_s'):g} s" if self.total_samples else "")
-            + ("" if self.sim.airframe.is_rigid_gear_only else f"; airframe: {_describe(self.sim.airframe)}"))
+            + ("" if self.sim.airframe.adds_nothing else f"; airframe: {_describe(self.sim.airframe)}"))
 
     # --- parameters -------------------------------------------------------------------------
 

@@ -48,7 +48,7 @@ class RotorSystem:
                                            scale[n:], np.sqrt([m.mass for m in modes])])
         self.initial_state = np.zeros(self.n_states)
         self.initial_state[2] = np.deg2rad(0.01)
-        self._alone = self.airframe.is_rigid_gear_only  # the rotor model's own functions
+        self._alone = self.airframe.adds_nothing  # the rotor model's own functions
 
     def state_matrix(self, t) -> np.ndarray:
         if self._alone:
