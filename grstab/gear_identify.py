@@ -70,8 +70,9 @@ chi-square(1) quantile there, 29.6 at the default 1e-4), the mass is positive an
 inside the band, not at its edge. (The chi-square(4) of the four extra parameters ``m, a, f, zeta``
 is not the null distribution: ``a, f, zeta`` are not identified under H0, and on model data the
 grid's largest ``D`` reached 14-20 on 30 s, 5-17 on 60 s, where chi-square(4) puts its 1e-3 quantile
-at 18.5.) The refinement moves the estimate, not the decision; a refined damping ratio at
-:data:`MODE_DAMPING_FLOOR` counts as the edge too (a misfit drives the estimate there).
+at 18.5.) The refinement moves the estimate, not the decision; a refinement that ends at
+:data:`MODE_DAMPING_FLOOR` is not taken (noise in the moments drives a sharp mode's damping
+there), the grid's best point is.
 
 **The goodness of fit.** The same fit gives Hansen's J test: ``J`` of the chosen model (H0, or H1
 with the found mode) with the weight re-estimated at its own residual is chi-square(64 - 6), or
@@ -128,7 +129,8 @@ def gear_regressors(r, rd, hub_stiffness, hub_damping) -> np.ndarray:
 class GearEstimate:
     """A landing gear as the coupled model takes it (:class:`grstab.model.Airframe`): the
     principal axes of the identified stiffness matrix, ``axis_angle`` (rad, from x towards y, in
-    (-pi/4, pi/4]: axis 1 is the one nearer x) and its 1-sigma, and along those axes the relative
+    (-pi/4, pi/4]: axis 1 is the one nearer x) and its 1-sigma, and along those axes (along x/y
+    when the angle is within ``model_sigma`` of 0, as :meth:`model` takes it) the relative
     deviations of the stiffness and damping from the nominal rotor's ``hub_stiffness`` /
     ``hub_damping`` ``[axis 1, axis 2]`` and their 1-sigma ((2,) each). The model shares one pair
     of principal axes for stiffness and damping; the stiffness's are taken (the better identified:
@@ -159,9 +161,13 @@ class GearEstimate:
         gradient = np.array([-k[0, 1] * hub_stiffness[0], (k[0, 0] - k[1, 1]) * cross, k[0, 1] * hub_stiffness[1]])
         gradient = gradient / spread if spread > 0.0 else np.full(3, math.inf)
         angle_std = float(math.sqrt(max(gradient @ cov[:3, :3] @ gradient, 0.0))) if spread > 0.0 else math.inf
+        # the deviations along the axes the model turns the gear to (:meth:`model`): x/y when the angle
+        # is not significant (a nearly isotropic stiffness has arbitrary principal axes, and the
+        # damping along them would mix x's and y's: hammond1974's nominal gear read dC_x -25 % +- 5 %)
+        model_angle = angle if abs(angle) > model_sigma * angle_std else 0.0
         values = []
         for offset, nominal, matrix in ((0, hub_stiffness, k), (3, hub_damping, c)):
-            along, along_std = _along_axes(matrix, nominal, angle, cov[offset:offset + 3, offset:offset + 3])
+            along, along_std = _along_axes(matrix, nominal, model_angle, cov[offset:offset + 3, offset:offset + 3])
             values += [np.maximum(along / nominal - 1.0, -1.0), along_std / nominal]  # a gear cannot go negative
         return cls(*values, float(angle), angle_std, np.asarray(hub_stiffness, float), np.asarray(hub_damping, float),
                    float(model_sigma))
@@ -169,8 +175,7 @@ class GearEstimate:
     def model(self, rotor: Rotor, airframe: Airframe | None = None) -> tuple[Rotor, Airframe]:
         """``rotor`` with this gear (each deviation beyond ``model_sigma`` standard deviations; the
         nominal elsewhere) and ``airframe`` (None: ``Airframe()``) with the axis angle when it is
-        significant (else 0: the deviations along the identified axes then act along x/y, a
-        difference of second order in the angle)."""
+        significant (else 0, and the deviations are those along x/y)."""
         gear = []
         for nominal, deviation, std in ((self.hub_stiffness, self.stiffness_deviation, self.stiffness_std),
                                         (self.hub_damping, self.damping_deviation, self.damping_std)):
@@ -561,7 +566,10 @@ class ModeTest:
                         best, best_j = (a, math.log(f), zeta), j
         refined = optimize.minimize(self._criterion, np.array(best), method="Nelder-Mead",
                                     options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 400})
-        direction, log_f, zeta = refined.x if refined.fun <= best_j else best
+        # a refinement down to the damping floor is not trusted (noise in the moments drives a
+        # sharp mode's damping there: sanches2013's 0.05 read 0.01): the grid's point stays
+        trusted = refined.fun <= best_j and refined.x[2] > 1.05 * MODE_DAMPING_FLOOR
+        direction, log_f, zeta = refined.x if trusted else best
         frequency = math.exp(log_f)
         columns = self._columns(direction, frequency, zeta)
         theta, _ = self._gmm(columns, self.weight)
@@ -573,14 +581,13 @@ class ModeTest:
         j0, dof0 = self._hansen_j(self.y - self.gear @ self.beta0, self.h_gear, 0)
         residual1 = self.y - self.gear @ theta[:GEAR_PARAMETERS] - theta[-1] * self._mode_rows(direction, frequency, zeta)
         j1, dof1 = self._hansen_j(residual1, columns, 3)
-        edge = not (fs_grid[1] <= frequency <= fs_grid[-2]) or zeta <= 1.05 * MODE_DAMPING_FLOOR
+        edge = not (fs_grid[1] <= frequency <= fs_grid[-2])
         candidate = statistic > threshold and theta[-1] > 0.0 and not edge
         found = bool(candidate and j1 <= fit_threshold(dof1))
         reason = "" if found else (
             f"D = {statistic:.3g} <= {threshold:.3g}" if statistic <= threshold else
             f"the best fit's mass {theta[-1]:.3g} kg is not positive" if theta[-1] <= 0.0 else
-            f"the best fit ({frequency:.3g} Hz, damping ratio {zeta:.2g}) is at the edge of the band {MODE_BAND_HZ} Hz "
-            f"or of the damping ratios >= {MODE_DAMPING_FLOOR:g}" if edge else
+            f"the best fit ({frequency:.3g} Hz) is at the edge of the band {MODE_BAND_HZ} Hz" if edge else
             f"the best fit ({frequency:.3g} Hz) leaves the hub model misfitting")
         j, dof = (j1, dof1) if found else (j0, dof0)
         fits = j <= fit_threshold(dof)

@@ -8,7 +8,7 @@ import pytest
 from grstab.gear_identify import GearEstimate, GearIdentifier, HubEquations
 from grstab.ingest import SampleBatch
 from grstab.model import Airframe, AirframeMode, coupled_ltp_matrices
-from grstab.presets import sanches2013
+from grstab.presets import hammond1974, sanches2013
 from grstab.simulate import DEFAULT_EXCITATION, DEFAULT_NOISE_STD, RotorSimulator
 
 ROTOR = sanches2013()
@@ -26,8 +26,8 @@ def simulate(rotor, seconds, seed, airframe=Airframe()):
     return batch.with_speed(omega_rate=np.zeros(len(batch)))
 
 
-def identified(batch, window_s=60.0, chunk=1000):
-    gear = GearIdentifier(ROTOR, RATE_HZ, window_s=window_s)
+def identified(batch, window_s=60.0, chunk=1000, rotor=ROTOR):
+    gear = GearIdentifier(rotor, RATE_HZ, window_s=window_s)
     for lo in range(0, len(batch), chunk):
         gear.update(batch.take(slice(lo, lo + chunk)))
     return gear
@@ -124,6 +124,32 @@ def test_the_nominal_gear_reads_nominal_and_no_mode_on_model_data(nominal, softe
         # the gear alone fits: the margin's hub model is the sliding window's as it comes
         rotor, airframe = fit.hub_model(ROTOR, None)
         assert rotor is ROTOR and airframe.adds_nothing
+
+
+@pytest.mark.parametrize("seed", [1, 4])
+def test_a_gear_isotropic_in_stiffness_reads_nominal(seed):
+    """hammond1974's gear has one stiffness in x and y and dampings a factor 2 apart: its principal
+    axes are arbitrary (the angle is not significant), so the deviations are read along x/y; read
+    along the arbitrary axes (at 40 deg here) the damping mixed x's and y's: dC_x -25 % +- 5 %."""
+    rotor = hammond1974()
+    result = identified(simulate(rotor, 60.0, seed=seed), rotor=rotor).estimate()
+    assert abs(result.axis_angle) < 4.0 * result.axis_angle_std  # the angle is not significant
+    for deviation, std in ((result.stiffness_deviation, result.stiffness_std),
+                           (result.damping_deviation, result.damping_std)):
+        assert np.all(np.abs(deviation) < 3.0 * std) and np.all(std < 0.2), result
+
+
+@pytest.mark.parametrize("seed", [2, 3, 4])
+def test_the_airframe_mode_is_found_on_more_seeds(seed):
+    """The 3 Hz mode along y on other seeds: found, at its frequency and direction, its damping ratio
+    off the refinement's floor (on the monitor's own input, seed 1, the refinement went to the
+    floor, which rejected the mode until the grid's point was kept instead: bench/detection.py
+    --mismatch airframe)."""
+    fit = identified(simulate(ROTOR, 60.0, seed=seed, airframe=Airframe(modes=(Y_MODE,)))).mode_test_input().run()
+    assert fit.found, fit
+    assert abs(fit.frequency_hz / Y_MODE.frequency_hz - 1.0) < 0.05
+    assert abs(math.remainder(fit.direction - Y_MODE.direction, math.pi)) < math.radians(10.0)
+    assert fit.damping_ratio > 0.015  # not at the refinement's floor
 
 
 def test_an_airframe_mode_is_found_with_its_parameters(with_mode):
