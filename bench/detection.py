@@ -331,7 +331,8 @@ def simulate(scn: Scenario) -> dict:
         worst = pipeline.named_blade()
         held = max(float(dict(st.values).get("finding_held_s", 0.0)) for st in statuses[1:1 + rotor.n_blades])
         rows.append((float(s.time[-1]), stability.level, blade_levels, worst,
-                     float(values.get("time_to_instability_s", "inf")), stability.message, held))
+                     float(values.get("time_to_instability_s", "inf")), stability.message, held,
+                     float(np.abs(s.state[:, :2]).max())))  # the true hub displacement: a limit cycle shows
     return {"scenario": scn, "rows": rows, "seconds": time.perf_counter() - wall,
             "checks": pipeline.margin_checks, "reasons": dict(pipeline.margin_reasons), "changes": pipeline.changes}
 
@@ -367,12 +368,15 @@ def evaluate(run: dict) -> dict:
     else:
         alarms = 0
         previous = False
-        for r in run["rows"][int(30 / LEVEL_PERIOD_S):]:  # after the start-up transient of the first 30 s
-            alarm = r[1] in (diagnostics.WARN, diagnostics.ERROR) or any(lvl in (diagnostics.WARN, diagnostics.ERROR)
-                                                                       for lvl in r[2])
+        settled = int(30 / LEVEL_PERIOD_S)
+        alarmed = [r[1] in (diagnostics.WARN, diagnostics.ERROR) or any(lvl in (diagnostics.WARN, diagnostics.ERROR)
+                                                                      for lvl in r[2]) for r in run["rows"]]
+        for alarm in alarmed[settled:]:  # after the start-up transient of the first 30 s
             alarms += alarm and not previous
             previous = alarm
         out["false_alarms"] = alarms
+        out["start_up_alarm_s"] = sum(alarmed[:settled]) * LEVEL_PERIOD_S  # shown apart: the initial lag decays
+        out["hub_max_mm"] = 1e3 * max(r[7] for r in run["rows"])
         # how long the longest blade finding (WARN-level deviation, held or not yet) lasted: the
         # margin of blade_warn_hold_s
         out["longest_blade_finding_s"] = max((r[6] for r in run["rows"][int(30 / LEVEL_PERIOD_S):]), default=0.0)
@@ -526,10 +530,13 @@ def summarise(results: list[dict], left_out: list[str], args, wall_s: float, sen
                      f"{fmt(max(delays) if all(math.isfinite(d) for d in delays) else math.nan, '.2f')} |")
     lines += ["", "## Nominal runs", "", "Longest blade finding: the longest a blade's deviation stayed beyond "
               "`blade_sigma` and `blade_deviation_warn` without a break (a blade WARN needs `blade_warn_hold_s` of it).",
-              "", "| preset | seed | hours | false alarms | longest blade finding s | messages |",
-              "|---|---|---|---|---|---|"]
+              " Start-up alarm s: alarm status-seconds in the first 30 s (not counted as false alarms: the initial "
+              "lag decays then). Hub max: the true hub displacement's largest, mm (a limit cycle would show here).",
+              "", "| preset | seed | hours | false alarms | start-up alarm s | hub max mm | longest blade finding s | "
+              "messages |", "|---|---|---|---|---|---|---|---|"]
     for r in nominal:
         lines.append(f"| {r['preset']} | {r['seed']} | {r['data_s'] / 3600:.2f} | {r['false_alarms']} | "
+                     f"{fmt(r.get('start_up_alarm_s'), '.0f')} | {fmt(r.get('hub_max_mm'), '.2f')} | "
                      f"{fmt(r.get('longest_blade_finding_s'))} | {'; '.join(r['messages']) or '–'} |")
     if left_out:
         lines += ["", "## Left out", "", f"{len(left_out)} combinations:", ""] + [f"- {x}" for x in left_out]
@@ -614,7 +621,7 @@ def explain(args) -> int:
     run = simulate(replace(found[0], sensors=args.sensors, mismatch=tuple(args.mismatch),
                            speed_hunting=args.speed_hunting, speed_hunting_hz=args.speed_hunting_hz,
                            speed_random=args.speed_random))
-    for t, level, blades, _, _, message, _ in run["rows"]:
+    for t, level, blades, _, _, message, *_ in run["rows"]:
         if level not in (diagnostics.OK, diagnostics.STALE):
             print(f"{t:.0f} s {diagnostics.LEVEL_NAMES[level]} (blade levels {blades}): {message}")
     return 0

@@ -418,7 +418,11 @@ class SlidingWindowIdentifier:
         trend, trend_cov, _ = iv_posterior(recent_sums, recent_counts, self._trend_prior, recent_blocks)
         trend_std = np.sqrt(np.einsum("kii->ki", trend_cov))
         informative = np.einsum("kii->ki", recent_sums["phiphi"])[:, :p] > 0.0
-        rate_std = np.where(informative & (counts[:, None] > 0), trend_std[:, p:], np.inf)
+        # a rate from fewer blocks than the batch-means covariance needs has only the white-error
+        # sigma, too small under coloured noise (a 60 s window's first 12 s read a nominal
+        # blade's damping rate at 4.6 sigma): no rate yet
+        covered = ((self._count[:, None] > 0) & recent).sum(axis=0) >= MIN_SCORE_BLOCKS
+        rate_std = np.where(informative & (counts[:, None] > 0) & covered[:, None], trend_std[:, p:], np.inf)
         return trend[:, :p], trend_std[:, :p], trend[:, p:], rate_std
 
     def _constant_fits(self, sums, blocks, counts, rate=None, rate_std=None):
