@@ -154,8 +154,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "per axis, and the order test for an airframe mode on its newest continuous part", 10.0, 3600.0,
                   read_only=True),
     ParameterSpec("gear_mode_false_rate", 1e-4, "-",
-                  "false-detection probability of the airframe-mode order test (run before every mu check) on "
-                  "data without a mode", 1e-9, 0.1),
+                  "false-detection probability of the airframe-mode order test (run with a mu check once half of "
+                  "gear_window_s is new data) on data without a mode", 1e-9, 0.1),
     ParameterSpec("margin_period_s", 10.0, "s", "data time between regular mu margin checks (0: no checks)",
                   0.0, 3600.0),
     ParameterSpec("margin_min_spacing_s", 2.0, "s",
@@ -163,6 +163,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("margin_event_sigma", 4.0, "-",
                   "a mu check is triggered when an identified deviation has moved by this many standard "
                   "deviations since the last check", 0.1, 100.0),
+    ParameterSpec("margin_deviation_hold_s", 2.0, "s",
+                  "an identified blade deviation enters the mu check's rotor once beyond id_model_sigma for this "
+                  "long without a break (data time; at once on a blade the change detector found changed)", 0.0, 3600.0),
     ParameterSpec("n_h", 30, "-", "lifting: sub-intervals per rotor period", 4, 400),
     ParameterSpec("discretization", "foh", "-", "lifting: discretisation of each sub-interval",
                   choices=DISCRETIZATIONS),
@@ -242,6 +245,7 @@ class MonitorConfig:
     margin_period_s: float = _default("margin_period_s")
     margin_min_spacing_s: float = _default("margin_min_spacing_s")
     margin_event_sigma: float = _default("margin_event_sigma")
+    margin_deviation_hold_s: float = _default("margin_deviation_hold_s")
     n_h: int = _default("n_h")
     discretization: str = _default("discretization")
     gap_s: float = _default("gap_s")
@@ -447,6 +451,8 @@ class MonitorPipeline:
         self.running_speed = math.nan  # rad/s, the speed the margins are computed at (_update_running_speed)
         self._running_speed_stamp = math.nan
         self.blade_hold = diagnostics.BladeWarnHold(self.rotor.n_blades)
+        # since when (data time) each blade's stiffness and damping deviation has been significant (N, 2)
+        self._significant_since = np.full((self.rotor.n_blades, 2), np.nan)
         self.detector = ChangeDetector(threshold=cfg.change_threshold, prior_std=cfg.id_prior_std)
         self.growth = GrowthMonitor(min_rate=cfg.thresholds.lce_error)
         self.validator.reset_stream()
@@ -461,11 +467,11 @@ class MonitorPipeline:
                                     convergence_tol=cfg.lce_convergence_tol, gap_factor=1e12,
                                     state_scale=rotor_state_scale(self.rotor) if cfg.lce_coordinates == "energy" else None)
         self.identified: IdentificationResult = self._estimate()
-        # the landing gear from the hub rows, and the order test's latest outcome (run with each mu check)
+        # the landing gear from the hub rows, and the order test's latest outcome (with a mu check, :meth:`_mode_test_due`)
         self.gear = GearIdentifier(self.rotor, cfg.sample_rate_hz, cfg.gear_window_s, cfg.id_prior_std,
                                    model_sigma=cfg.id_model_sigma)
         self.gear_identified, self._gear_block = self.gear.estimate(), -1
-        self.mode_fit = None
+        self.mode_fit, self._mode_test_stamp = None, -math.inf
         self.latest_lce: WindowEstimate | None = None
         self.latest_margins = {}
         self.planes = {}  # uncertain set -> BoundaryPlane of its latest check
@@ -657,7 +663,7 @@ class MonitorPipeline:
                                                         ident.omega_rate)
             inputs = self.identifier.equations.inputs(ident.azimuth, ident.qdd, ident.omega_rate)
             self._identifiers(lambda identifier: identifier.add_regression(  # only the window that is tested
-                ident.stamps, *rows, inputs if identifier is self.identifier else None))
+                ident.stamps, *rows, inputs if identifier is self.identifier else None), new_samples_only=True)
         chunk = used.states
         self.gear.update(chunk)
         if not np.isnan(chunk.q[:, 2:]).any():
@@ -713,6 +719,7 @@ class MonitorPipeline:
         self._detect_change(stamp)
         self._check_model_fit()
         self.blade_hold.update(stamp, self.identified, self.config.thresholds)
+        self._update_significance(stamp)
         estimate = self.lce.estimate()
         if estimate.sample_count > 0:
             self.latest_lce = estimate
@@ -725,12 +732,15 @@ class MonitorPipeline:
         self._check_trajectory()
         self._schedule_margin(stamp)
 
-    def _identifiers(self, action) -> None:
-        """Apply ``action`` to the identification window and the longer rate window (if any)."""
+    def _identifiers(self, action, new_samples_only: bool = False) -> None:
+        """Apply ``action`` to the identification window and the longer rate window (if any); unless
+        it only adds samples, the rate hint is recomputed at the next report (a restart or a break
+        changes the rate window at once; new samples change it by a block's worth per block)."""
         action(self.identifier)
         if self.rate_identifier is not None:
             action(self.rate_identifier)
-        self._rate_hint = None
+        if not new_samples_only:
+            self._rate_hint = None
 
     def _estimate(self) -> IdentificationResult:
         """The identification now, its rates from the longer window where those are more precise
@@ -770,10 +780,40 @@ class MonitorPipeline:
         for blade in change.blades:  # each at its own most likely change time
             self._identifiers(lambda identifier: identifier.restart(change.stamps[blade], [blade]))
         self.identified = self._estimate()
+        self._significant_since[list(change.blades)] = -math.inf  # a detected change enters the checks at once
         self.changes += 1
         self.scheduler.change_detected()
         blades = ", ".join(str(k + 1) for k in change.blades)
         self._out.append(EventReport(stamp, "change", change.stamp, f"blade {blades}"))
+
+    def _update_significance(self, stamp: float) -> None:
+        """Since when each blade's stiffness and damping deviation has been beyond ``id_model_sigma``
+        without a break (NaN: it is not now)."""
+        idf = self.identified
+        significant = np.stack([np.abs(idf.stiffness_deviation) > self.config.id_model_sigma * idf.stiffness_std,
+                                np.abs(idf.damping_deviation) > self.config.id_model_sigma * idf.damping_std], axis=1)
+        since = self._significant_since
+        self._significant_since = np.where(significant, np.where(np.isnan(since), stamp, since), np.nan)
+
+    def _margin_rotor(self, stamp: float) -> Rotor:
+        """The identified rotor a μ check is made around: each blade deviation that has been
+        significant for ``margin_deviation_hold_s`` (or since a detected change); the design value
+        elsewhere. Under coloured noise one of a rotor's eight estimates passes ``id_model_sigma`` for
+        a second every minute or two: in a check at once, such an excursion (a nominal blade's damper
+        at -39 %) read a 9.4 % stiffness margin as 4.0 % (WARN)."""
+        held = stamp - self._significant_since >= self.config.margin_deviation_hold_s - TIME_EPS  # NaN: False
+        identified, nominal = self.identified.rotor, self.rotor
+        if held.all() or identified is nominal:
+            return identified
+        return nominal.replace(lag_stiffness=np.where(held[:, 0], identified.lag_stiffness, nominal.lag_stiffness),
+                               lag_damping=np.where(held[:, 1], identified.lag_damping, nominal.lag_damping),
+                               damper_chi_bar=np.where(held[:, 1], identified.damper_chi_bar, nominal.damper_chi_bar))
+
+    def _deviated(self, rotor: Rotor) -> tuple[np.ndarray, np.ndarray]:
+        """Which blades of ``rotor`` have a stiffness, a damping other than the design's ((N,) bool each)."""
+        nominal = self.rotor
+        return (rotor.lag_stiffness != nominal.lag_stiffness,
+                (rotor.lag_damping != nominal.lag_damping) | (rotor.damper_chi_bar != nominal.damper_chi_bar))
 
     # -- margin -----------------------------------------------------------------------------
 
@@ -835,7 +875,11 @@ class MonitorPipeline:
     def _schedule_margin(self, stamp: float) -> None:
         """Start a full check when :class:`grstab.scheduling.MarginScheduler` says one is due."""
         low = any(f.margin < self.config.thresholds.margin_warn for f in self.forecasts.values())
-        reason = self.scheduler.due(stamp, self.identified, low)
+        margin_rotor = self._margin_rotor(stamp)
+        # a deviation that has just held long enough moves the check's rotor: an event check
+        moved = self._margin_meta is not None and any(
+            not np.array_equal(now, then) for now, then in zip(self._deviated(margin_rotor), self._deviated(self._margin_meta[1].rotor)))
+        reason = self.scheduler.due(stamp, self.identified, low, moved)
         if reason is None:
             return
         if self._margin_future is not None:  # one check at a time: events wait, a period is skipped
@@ -844,16 +888,17 @@ class MonitorPipeline:
                 self.scheduler.skipped(stamp)
             return
         # the identified landing gear (its significant deviations, its principal axes)
-        rotor, airframe = self.gear_identified.model(self.identified.rotor)
+        rotor, airframe = self.gear_identified.model(margin_rotor)
         deviations = (("stiffness", self.identified.stiffness_deviation * (rotor.lag_stiffness != self.rotor.lag_stiffness)),
                       ("damping", self.identified.damping_deviation * (rotor.lag_damping != self.rotor.lag_damping)))
         # around the identified rotor, in fractions of the design values (self.rotor): a blade's
         # margin does not grow as its own property shrinks, and a lost damper keeps its channel;
         # the worker runs the hub model's tests first: with a mode it checks the coupled model, on a
         # misfit (or before the test can run) the nominal gear (grstab.gear_identify.ModeFit.hub_model)
+        mode_test = self.gear.mode_test_input(self.config.gear_mode_false_rate) if self._mode_test_due(stamp) else None
         request = MarginRequest(rotor, self.running_speed, self.margin_sets(self.rotor), self.config.n_h,
                                 self.config.discretization, deviations, reference=self.rotor, airframe=airframe,
-                                mode_test=self.gear.mode_test_input(self.config.gear_mode_false_rate))
+                                mode_test=mode_test, mode_fit=self.mode_fit if mode_test is None else None)
         self.scheduler.started(stamp, self.identified)
         if not request.sets:
             return
@@ -861,6 +906,13 @@ class MonitorPipeline:
         self.margin_reasons[reason] += 1
         self._margin_meta = (stamp, request, self.identified, self._generation, reason)
         self._margin_future = self.executor.submit(check_margins, request)
+
+    def _mode_test_due(self, stamp: float) -> bool:
+        """Whether the next check runs the landing gear's tests (about 1 s of CPU): when none has run
+        yet (or the last had too little data), and once half the gear window is new data since the
+        last (the airframe does not change faster; a test on mostly the same data says the same)."""
+        return (self.mode_fit is None or bool(self.mode_fit.reason)
+                or stamp - self._mode_test_stamp >= 0.5 * self.config.gear_window_s)
 
     def _collect(self) -> None:
         """Take the result of a finished margin check (if any) into the reports."""
@@ -893,7 +945,8 @@ class MonitorPipeline:
                                         request.method, identified.stiffness_deviation, identified.damping_deviation,
                                         forecast=now, reason=reason))
         self.latest_margins.update({r.uncertain: r for r in reports})
-        self.mode_fit = checked[0].mode_fit if checked else self.mode_fit
+        if checked and request.mode_test is not None:
+            self.mode_fit, self._mode_test_stamp = checked[0].mode_fit, stamp
         self._update_forecasts()
         self._out += reports
 

@@ -52,7 +52,9 @@ class MarginRequest:
     of the design values); None: ``rotor``'s own. ``airframe``: what the hub sits on
     (:class:`grstab.model.Airframe`; None: the rotor alone). ``mode_test``: the landing gear's
     tests to run first (:class:`grstab.gear_identify.ModeTestInput`; None: none): they choose the
-    hub model the check is made on (:func:`check_margins`).
+    hub model the check is made on (:func:`check_margins`); without them, ``mode_fit``: an earlier
+    test's outcome (:class:`grstab.gear_identify.ModeFit`) that chooses it (None: the hub model as
+    it comes).
     """
 
     rotor: Rotor
@@ -64,6 +66,7 @@ class MarginRequest:
     reference: Rotor | None = None
     airframe: object = None
     mode_test: object = None
+    mode_fit: object = None
 
 
 @dataclass(frozen=True)
@@ -93,8 +96,8 @@ class UnstableNominal:
 class CheckedMargin:
     """One uncertain set's result of a full check: the margin ``result`` and its linearised
     boundary ``plane`` (:class:`grstab.forecast.BoundaryPlane`; None without a worst case);
-    ``mode_fit``: the order test's outcome the check ran after (:class:`grstab.gear_identify.ModeFit`;
-    None: no test asked for)."""
+    ``mode_fit``: the order test's outcome the check ran after (:class:`grstab.gear_identify.ModeFit`,
+    run for it or an earlier one; None: none yet)."""
 
     result: object
     plane: object = None
@@ -124,13 +127,13 @@ def compute_margins(request: MarginRequest) -> list:
 
 def check_margins(request: MarginRequest) -> list[CheckedMargin]:
     """A full check (the worker's job): the landing gear's order and goodness-of-fit tests when
-    asked for (``request.mode_test``; the check's hub model is then
+    asked for (``request.mode_test``, else the earlier outcome ``request.mode_fit``; the check's hub model is then
     :meth:`grstab.gear_identify.ModeFit.hub_model`: a found mode puts it on the coupled model with
     the gear fitted jointly with the mode, a hub model that does not fit (or could not be tested
     yet) leaves it on the nominal gear), :func:`compute_margins`, then each set's boundary plane."""
     from .forecast import boundary_plane
 
-    mode_fit = request.mode_test.run() if request.mode_test is not None else None
+    mode_fit = request.mode_test.run() if request.mode_test is not None else request.mode_fit
     if mode_fit is not None:
         rotor, airframe = mode_fit.hub_model(request.rotor, request.airframe)
         request = dataclasses.replace(request, rotor=rotor, airframe=airframe)
@@ -234,8 +237,9 @@ class MarginScheduler:
         """A check asked for: the next :meth:`due` says ``"request"`` (whatever the period and spacing)."""
         self.request_pending = True
 
-    def due(self, stamp: float, identified, low_margin: bool) -> str | None:
-        """The reason a check is due at ``stamp`` for the rotor ``identified`` now, or None."""
+    def due(self, stamp: float, identified, low_margin: bool, rotor_moved: bool = False) -> str | None:
+        """The reason a check is due at ``stamp`` for the rotor ``identified`` now, or None;
+        ``rotor_moved``: the rotor a check would be made around has gained or lost a deviation."""
         if self.request_pending:
             return "request"
         if self.period_s <= 0.0:
@@ -252,7 +256,7 @@ class MarginScheduler:
             return None
         if low_margin:
             return "low_margin"
-        return "moved" if self._moved(identified) else None
+        return "moved" if rotor_moved or self._moved(identified) else None
 
     def started(self, stamp: float, identified) -> None:
         """A check started at ``stamp`` around ``identified``."""

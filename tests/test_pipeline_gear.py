@@ -1,5 +1,5 @@
 """The landing gear in the monitor pipeline: the identified gear in the margin checks, the
-airframe-mode order test before each check, the status "gr_monitor: landing gear"."""
+airframe-mode order test with the checks, the status "gr_monitor: landing gear"."""
 import dataclasses
 import math
 
@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from grstab import diagnostics
+from grstab.gear_identify import ModeFit
 from grstab.margin import mu_margin
 from grstab.model import Airframe
 from grstab.pipeline import MonitorConfig, MonitorPipeline
@@ -148,3 +149,69 @@ def test_a_hub_model_misfit_warns_and_the_check_keeps_the_nominal_gear():
     assert stability.level == diagnostics.WARN, stability.message
     assert "model does not fit the data" in stability.message and "hub rows: J test" in stability.message
     assert values(stability)["model_fit"].startswith("misfit: ") and "hub rows: J test" in values(stability)["model_fit"]
+
+
+def test_the_order_test_runs_once_half_the_gear_window_is_new_data():
+    """The order test (about 1 s of CPU) goes with the first check, again while it had too little
+    data, then once ``gear_window_s / 2`` of data is new; the checks in between take its last
+    outcome (the worker's hub model is chosen by it: :func:`grstab.scheduling.check_margins`)."""
+    from test_pipeline import fake_result
+
+    executor = FakeExecutor()
+    pipe = MonitorPipeline(ROTOR, dataclasses.replace(CONFIG, margin_period_s=2.0, gear_window_s=20.0),
+                           margin_executor=executor)
+    short = ModeFit(False, math.nan, 29.6, reason="needs 23 s of continuous data, has 3.0 s")
+    ran = ModeFit(False, 3.0, 29.6, fits=True)
+    batch = simulate(ROTOR, 36.0, seed=4)
+    for lo in range(0, len(batch), 500):
+        pipe.ingest(batch.take(slice(lo, lo + 500)))
+        for request, future in zip(executor.requests, executor.futures):
+            if not future.done():
+                fit = (short if len(executor.requests) == 1 else ran) if request.mode_test is not None else request.mode_fit
+                future.set_result([dataclasses.replace(fake_result(0.2), mode_fit=fit)] * len(request.sets))
+        pipe.poll()
+    tested = [i for i, r in enumerate(executor.requests) if r.mode_test is not None]
+    assert len(executor.requests) >= 12 and tested[:2] == [0, 1], tested  # the first had too little data
+    stamps = [pipe_stamp for pipe_stamp in (executor.requests[i].mode_test.rows[-1, 0] for i in tested)]
+    assert all(later - earlier >= 10.0 - 0.5 for earlier, later in zip(stamps[1:], stamps[2:])), stamps
+    assert len(tested) <= 2 + math.ceil((stamps[-1] - stamps[1]) / 10.0) + 1, tested
+    for i, r in enumerate(executor.requests):
+        if i not in tested:
+            assert r.mode_fit is (ran if i > 1 else short), i
+    assert pipe.mode_fit is ran
+
+
+def test_a_blade_deviation_enters_the_checks_once_it_has_held():
+    """A blade whose damper is 50 % low from the start: the checks keep its design damping until its
+    deviation has been significant for ``margin_deviation_hold_s`` without a break, and the check
+    after that (an event, not the next period) is made with it (a transient 3-sigma excursion of a
+    nominal blade does not move a check's rotor)."""
+    from test_pipeline import fake_result
+
+    executor = FakeExecutor()
+    config = MonitorConfig()  # the defaults: checks every 10 s, a 2 s hold
+    pipe = MonitorPipeline(ROTOR, config, margin_executor=executor)
+    batch = simulate(ROTOR.aged(damping_deviation=[-0.5, 0.0, 0.0, 0.0]), 16.0, seed=5)
+    significant_since, starts = [], []
+    since = math.nan
+    for lo in range(0, len(batch), 100):
+        pipe.ingest(batch.take(slice(lo, lo + 100)))
+        idf = pipe.identified
+        if abs(idf.damping_deviation[0]) > config.id_model_sigma * idf.damping_std[0]:
+            since = since if math.isfinite(since) else float(batch.stamps[min(lo + 99, len(batch) - 1)])
+        else:
+            since = math.nan
+        for future in executor.futures[len(starts):]:
+            starts.append((float(batch.stamps[min(lo + 99, len(batch) - 1)]), since))
+            future.set_result([fake_result(0.2)] * len(executor.requests[len(starts) - 1].sets))
+        pipe.poll()
+    with_blade = [i for i, r in enumerate(executor.requests) if r.rotor.lag_damping[0] != ROTOR.lag_damping[0]]
+    assert with_blade, starts
+    first = with_blade[0]
+    stamp, held_since = starts[first]
+    assert stamp - held_since >= config.margin_deviation_hold_s - 0.15, (starts, with_blade)
+    assert stamp - held_since <= config.margin_deviation_hold_s + config.margin_min_spacing_s + 0.2, (starts, with_blade)
+    assert executor.requests[first].rotor.lag_damping[0] < 0.8 * ROTOR.lag_damping[0]
+    assert pipe.margin_reasons["moved"] >= 1
+    for stamp, held_since in starts[:first]:  # before: not yet held long enough (or not significant)
+        assert not stamp - held_since >= config.margin_deviation_hold_s + 0.15, starts
