@@ -497,7 +497,10 @@ class ModeTest:
         for frequency in INSTRUMENT_BANK_HZ:
             b, a = _band_pass(frequency, INSTRUMENT_BANK_DAMPING, rate_hz)
             columns.append(signal.lfilter(b, a, motion[:, :2], axis=0)[start - lags[0]:start - lags[0] + n])
+        # demeaned over the stretch: a constant per axis in the hub rows, among the instruments too
+        # (sensor biases; one sigma of them lifted hammond1974's J from ~58 to 80-100 on 120 s)
         self.z = np.concatenate(columns, axis=1)
+        self.z -= self.z.mean(axis=0)
         self.y = y[start:]
         self.gear = gear_regressors(motion[start:, :2], motion[start:, 2:], hub_stiffness, hub_damping)  # (n, 2, 6)
         self.blocks = np.floor((rows[start:, 0] - rows[start, 0]) / TEST_BLOCK_S).astype(int)

@@ -215,3 +215,25 @@ def test_old_data_leave_the_window_exactly():
 def test_window_must_hold_blocks():
     with pytest.raises(ValueError, match="window_s: must be at least 2 s"):
         GearIdentifier(ROTOR, RATE_HZ, window_s=1.0)
+
+
+def test_constant_sensor_biases_do_not_move_the_hub_models_fit():
+    """Hub sensors with constant biases (3e-2 m/s^2 = 3 mg on the accelerometers, 9 sigma of their
+    noise on the displacement and velocity): the hub model fits and no mode is found, as without
+    them (the instruments are demeaned over the stretch: a constant per axis in the hub rows).
+    Before that, these biases read J = 124 > 106.8 here (a misfit, WARN) against 68 without."""
+    from grstab.sensors import ChannelSensor, IDEAL_NOISE_STD, SensorModel
+
+    def fit_with(bias_factor):
+        channels = {c: ChannelSensor(noise_std=IDEAL_NOISE_STD[c],
+                                     bias_std=bias_factor * (3e-2 if c == "hub_acceleration" else 9.0 * IDEAL_NOISE_STD[c])
+                                     if c.startswith("hub") else 0.0)
+                    for c in IDEAL_NOISE_STD}
+        sim = RotorSimulator(ROTOR, 1.0 / RATE_HZ, excitation=DEFAULT_EXCITATION, sensors=SensorModel("biased", channels),
+                             seed=6)
+        s = sim.step(int(40.0 * RATE_HZ))
+        batch = SampleBatch.from_measured(s.time, s.azimuth, s.omega, s.measured).with_speed(omega_rate=np.zeros(len(s.time)))
+        return identified(batch).mode_test_input().run()
+
+    for fit in (fit_with(1.0), fit_with(0.0)):  # (the bias draws change the noise's realisation too)
+        assert fit.fits and not fit.found and fit.statistic < fit.threshold, fit
