@@ -97,7 +97,7 @@ LIMIT_CYCLE_S = 100.0  # 40 s with the dampers gone: the motion has grown to be 
 AIRFRAME_MODE = AirframeMode(frequency_hz=3.0, damping_ratio=0.05, mass=300.0, direction=math.pi / 2)
 # both axes: +0.2 % of gear stiffness at 1 mm, +0.8 % at 2 mm. A stiffer one is a triggered ground
 # resonance on sanches2013 with the airframe mode: at 5e3 the hub jumps from 2-3 mm into a 10.5 mm
-# limit cycle after 250 s (seed 2), at 2e4 into 5 mm after 28 s (bench/healthy_rotor.py --hardening)
+# limit cycle after 250 s (seed 2), at 2e4 into 5.4 mm within 20 s (bench/healthy_rotor.py --hardening)
 GEAR_HARDENING_PER_M2 = 2e3
 GEAR_AXIS_ANGLE_DEG = 15.0
 MISMATCHES = ("airframe", "hardening", "gear-axes", "coloured-noise")

@@ -509,6 +509,18 @@ class ModeTest:
         beta0, _ = self._gmm(self.h_gear, np.eye(self.h.size))  # first step: identity weight
         self.weight = np.linalg.inv(self._moment_spread(self.y - self.gear @ beta0))
         self.beta0, self.j0 = self._gmm(self.h_gear, self.weight)
+        self._misfit0 = self.h - self.h_gear @ self.beta0  # the gear-only fit's, in the moments
+
+    def _added_column_criteria(self, columns) -> np.ndarray:
+        """``J1`` of the gear with each one of ``columns`` (64, k) added, in closed form: the gear
+        partialled out in the weight's metric, ``J1 = J0 - (c' W e0)^2 / (c' W c)`` with ``c`` the
+        column's part the gear does not explain and ``e0`` the gear-only misfit (the same as a
+        :meth:`_gmm` per column, for all of them at once)."""
+        weighted_gear = self.h_gear.T @ self.weight
+        partial = columns - self.h_gear @ np.linalg.solve(weighted_gear @ self.h_gear, weighted_gear @ columns)
+        weighted = partial.T @ self.weight  # (k, 64)
+        spread = np.einsum("km,mk->k", weighted, partial)
+        return self.j0 - np.where(spread > 0.0, (weighted @ self._misfit0) ** 2 / np.where(spread > 0.0, spread, 1.0), 0.0)
 
     def _moment_spread(self, residual) -> np.ndarray:
         """``S = sum_b g_b g_b^T`` of the moments per block (the clusters)."""
@@ -537,7 +549,7 @@ class ModeTest:
 
     def _columns(self, direction, frequency_hz, damping_ratio) -> np.ndarray:
         """H1's moment columns (64, 7): the gear's and the mode's ``d m G d.r''``."""
-        mode = np.einsum("nl,nk->lk", self.z, self._mode_rows(direction, frequency_hz, damping_ratio)).reshape(-1, 1)
+        mode = (self.z.T @ self._mode_rows(direction, frequency_hz, damping_ratio)).reshape(-1, 1)
         return np.concatenate([self.h_gear, mode], axis=1)
 
     def _criterion(self, parameters) -> float:
@@ -557,16 +569,17 @@ class ModeTest:
         fs_grid = np.geomspace(*MODE_BAND_HZ, MODE_FREQUENCIES)
         directions = np.arange(MODE_DIRECTIONS) * math.pi / MODE_DIRECTIONS
         best, best_j = None, math.inf
+        unit = np.stack([np.cos(directions), np.sin(directions)])  # (2, directions)
         for f in fs_grid:
             for zeta in MODE_DAMPING_GRID:
                 filtered = self._mode_filtered(f, zeta)  # (n, 2)
-                zf = np.einsum("nl,ni->li", self.z, filtered)  # (32, 2): sum Z G r''_i
-                for a in directions:
-                    d = np.array([math.cos(a), math.sin(a)])
-                    mode = np.outer(zf @ d, d).reshape(-1, 1)
-                    j = self._gmm(np.concatenate([self.h_gear, mode], axis=1), self.weight)[1]
-                    if j < best_j:
-                        best, best_j = (a, math.log(f), zeta), j
+                zf = self.z.T @ filtered  # (32, 2): sum Z G r''_i
+                # the mode's moment column d m G d.r'' per direction (64, directions), as h's layout
+                modes = ((zf @ unit)[:, None, :] * unit[None, :, :]).reshape(-1, directions.size)
+                j = self._added_column_criteria(modes)
+                k = int(np.argmin(j))
+                if j[k] < best_j:
+                    best, best_j = (directions[k], math.log(f), zeta), float(j[k])
         refined = optimize.minimize(self._criterion, np.array(best), method="Nelder-Mead",
                                     options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 400})
         # a refinement down to the damping floor is not trusted (noise in the moments drives a
@@ -618,7 +631,12 @@ def _second_order(frequency_hz: float, damping_ratio: float, rate_hz: float, num
     """Bilinear discretisation (prewarped at ``frequency_hz``) of ``(n1 w s + n0 w^2) / (s^2 + 2
     zeta w s + w^2)``, ``numerator = [n1, n0]``: ``(b, a)`` for :func:`scipy.signal.lfilter`."""
     w = 2.0 * rate_hz * math.tan(math.pi * frequency_hz / rate_hz)
-    return signal.bilinear([numerator[0] * w, numerator[1] * w * w], [1.0, 2.0 * damping_ratio * w, w * w], rate_hz)
+    # s = k (1 - 1/z) / (1 + 1/z), k = 2 rate_hz, in (b1 s + b0) / (s^2 + a1 s + a0) (what
+    # scipy.signal.bilinear does, written out for second order: it runs for every grid point)
+    k, b1, b0, a1, a0 = 2.0 * rate_hz, numerator[0] * w, numerator[1] * w * w, 2.0 * damping_ratio * w, w * w
+    a = np.array([k * k + a1 * k + a0, 2.0 * (a0 - k * k), k * k - a1 * k + a0])
+    b = np.array([b1 * k + b0, 2.0 * b0, b0 - b1 * k])
+    return b / a[0], a / a[0]
 
 
 def _band_pass(frequency_hz: float, damping_ratio: float, rate_hz: float):
