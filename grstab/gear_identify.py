@@ -510,14 +510,15 @@ class ModeTest:
         self.weight = np.linalg.inv(self._moment_spread(self.y - self.gear @ beta0))
         self.beta0, self.j0 = self._gmm(self.h_gear, self.weight)
         self._misfit0 = self.h - self.h_gear @ self.beta0  # the gear-only fit's, in the moments
+        self._weighted_gear = self.h_gear.T @ self.weight  # (6, 64), with its normal matrix (6, 6)
+        self._gear_normal = self._weighted_gear @ self.h_gear
 
     def _added_column_criteria(self, columns) -> np.ndarray:
         """``J1`` of the gear with each one of ``columns`` (64, k) added, in closed form: the gear
         partialled out in the weight's metric, ``J1 = J0 - (c' W e0)^2 / (c' W c)`` with ``c`` the
         column's part the gear does not explain and ``e0`` the gear-only misfit (the same as a
         :meth:`_gmm` per column, for all of them at once)."""
-        weighted_gear = self.h_gear.T @ self.weight
-        partial = columns - self.h_gear @ np.linalg.solve(weighted_gear @ self.h_gear, weighted_gear @ columns)
+        partial = columns - self.h_gear @ np.linalg.solve(self._gear_normal, self._weighted_gear @ columns)
         weighted = partial.T @ self.weight  # (k, 64)
         spread = np.einsum("km,mk->k", weighted, partial)
         return self.j0 - np.where(spread > 0.0, (weighted @ self._misfit0) ** 2 / np.where(spread > 0.0, spread, 1.0), 0.0)

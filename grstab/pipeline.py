@@ -789,9 +789,7 @@ class MonitorPipeline:
     def _update_significance(self, stamp: float) -> None:
         """Since when each blade's stiffness and damping deviation has been beyond ``id_model_sigma``
         without a break (NaN: it is not now)."""
-        idf = self.identified
-        significant = np.stack([np.abs(idf.stiffness_deviation) > self.config.id_model_sigma * idf.stiffness_std,
-                                np.abs(idf.damping_deviation) > self.config.id_model_sigma * idf.damping_std], axis=1)
+        significant = np.stack(self._deviated(self.identified.rotor), axis=1)  # the identified rotor has them
         since = self._significant_since
         self._significant_since = np.where(significant, np.where(np.isnan(since), stamp, since), np.nan)
 
@@ -908,7 +906,7 @@ class MonitorPipeline:
         self._margin_future = self.executor.submit(check_margins, request)
 
     def _mode_test_due(self, stamp: float) -> bool:
-        """Whether the next check runs the landing gear's tests (about 1 s of CPU): when none has run
+        """Whether the next check runs the landing gear's tests: when none has run
         yet (or the last had too little data), and once half the gear window is new data since the
         last (the airframe does not change faster; a test on mostly the same data says the same)."""
         return (self.mode_fit is None or bool(self.mode_fit.reason)
