@@ -110,6 +110,11 @@ TEST_BLOCK_S = 0.1  # clusters of the order test's moment covariance (the force'
 GRID_POINTS = MODE_DIRECTIONS * MODE_FREQUENCIES * len(MODE_DAMPING_GRID)  # the Bonferroni count of the test
 GEAR_PARAMETERS = 6  # [dK_xx, dK_xy, dK_yy, dC_xx, dC_xy, dC_yy]: the symmetric gear matrices
 MIN_BLOCKS = 12  # blocks of data before the robust covariance means anything (2 per parameter)
+# the found mode's fits pooled over the order tests (ModeEvidence) forget with this time constant
+# (data s): an airframe mode moves with fuel and payload, over minutes to hours; a fit inconsistent
+# with the pool (a changed gear, another mode) starts it again at once
+MODE_MEMORY_S = 300.0
+MODE_CONSISTENCY_RATE = 1e-3  # the chi-square test of a fit against the pool, its false-rejection probability
 
 
 def gear_regressors(r, rd, hub_stiffness, hub_damping) -> np.ndarray:
@@ -215,6 +220,49 @@ class GearResult(GearEstimate):
 
 
 @dataclass(frozen=True)
+class ModeEvidence:
+    """The found mode's H1 fits pooled over successive order tests: ``parameters`` (10,) ``[theta
+    (6, the gear's, :func:`gear_regressors`), mass (kg), direction (rad), frequency (Hz), damping
+    ratio]``, their ``information`` (10, 10) (the inverse covariance), ``stamp`` (s) the data time
+    of the newest test's last row and ``window_s`` (s) its span.
+
+    One test's mode is uncertain enough to move a weak rotor's margin by points (sanches2013 on a
+    3 Hz mode: a damping ratio of 0.013 +- 0.015 against 0.05, a gear 1.7 % stiffer along x on
+    one 60 s stretch, where +0.3 % costs it a point of margin), while the mode itself changes
+    slowly: :meth:`pooled` averages the tests in information form."""
+
+    parameters: np.ndarray
+    information: np.ndarray
+    stamp: float
+    window_s: float
+
+    def covariance(self) -> np.ndarray:
+        return np.linalg.pinv(self.information)
+
+    def pooled(self, newer: "ModeEvidence", memory_s: float = MODE_MEMORY_S,
+               consistency_rate: float = MODE_CONSISTENCY_RATE) -> "ModeEvidence":
+        """This pool with ``newer`` added: this pool's information decays by ``exp(-dt / memory_s)``
+        (``dt`` the data time between their stamps), ``newer``'s counts with the fraction of its
+        window that is new data (``min(1, dt / window_s)``: the tests' stretches overlap, their
+        shared data counted once). ``newer`` alone when the two disagree (the chi-square test of
+        their difference, 10 degrees of freedom, rejects at ``consistency_rate``): a changed gear
+        or another mode is not averaged with the old one."""
+        dt = max(newer.stamp - self.stamp, 0.0)
+        parameters = newer.parameters.copy()
+        # the direction is an axis (mod pi): taken nearest the pool's
+        parameters[7] = self.parameters[7] + math.remainder(parameters[7] - self.parameters[7], math.pi)
+        old = self.information * math.exp(-dt / memory_s)
+        difference = parameters - self.parameters
+        spread = np.linalg.pinv(old) + newer.covariance()
+        if float(difference @ np.linalg.pinv(spread) @ difference) > stats.chi2.isf(consistency_rate, difference.size):
+            return newer
+        new = newer.information * min(1.0, dt / newer.window_s) if newer.window_s > 0.0 else newer.information
+        information = old + new
+        mean = np.linalg.lstsq(information, old @ self.parameters + new @ parameters, rcond=None)[0]
+        return ModeEvidence(mean, information, newer.stamp, newer.window_s)
+
+
+@dataclass(frozen=True)
 class ModeFit:
     """The order test's outcome and the hub model's goodness of fit.
 
@@ -246,12 +294,37 @@ class ModeFit:
     misfit: str = ""
     hub_stiffness: np.ndarray = None  # the nominal gear a misfit falls back to, N/m (2,)
     hub_damping: np.ndarray = None  # N s/m (2,)
+    evidence: ModeEvidence | None = None
 
     def mode(self) -> AirframeMode:
         """The found mode as the coupled model takes it."""
         if not self.found:
             raise ValueError("no airframe mode was found")
         return AirframeMode(self.frequency_hz, self.damping_ratio, self.mass, self.direction)
+
+    def with_evidence(self, evidence: ModeEvidence, hub_stiffness, hub_damping, model_sigma: float) -> "ModeFit":
+        """This outcome with the mode's parameters, their sigma and the gear of ``evidence`` (the
+        nominal gear ``hub_stiffness``, ``hub_damping``, and ``model_sigma`` as in
+        :meth:`GearEstimate.from_fit`)."""
+        p, cov = evidence.parameters, evidence.covariance()
+        std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        gear = GearEstimate.from_fit(p[:GEAR_PARAMETERS], cov[:GEAR_PARAMETERS, :GEAR_PARAMETERS], hub_stiffness,
+                                     hub_damping, model_sigma)
+        return dataclasses.replace(self, mass=float(p[6]), mass_std=float(std[6]), direction=float(np.mod(p[7], math.pi)),
+                                   direction_std=float(std[7]), frequency_hz=float(p[8]), frequency_std=float(std[8]),
+                                   damping_ratio=float(p[9]), damping_ratio_std=float(std[9]), gear=gear, evidence=evidence)
+
+    def pooled_with(self, previous: "ModeFit | None") -> "ModeFit":
+        """This test's outcome with the earlier tests' pool (``previous.evidence``; None: none):
+        a found mode's parameters, sigma and gear are those of the pool with this test added
+        (:meth:`ModeEvidence.pooled`); a test that does not find it carries the pool on unchanged."""
+        pool = previous.evidence if previous is not None else None
+        if not self.found:
+            return dataclasses.replace(self, evidence=pool)
+        if pool is None or self.evidence is None:
+            return self
+        return self.with_evidence(pool.pooled(self.evidence), self.gear.hub_stiffness, self.gear.hub_damping,
+                                  self.gear.model_sigma)
 
     def hub_model(self, rotor: Rotor, airframe: Airframe | None) -> tuple[Rotor, Airframe]:
         """The hub model the margin is computed on: with a found mode, ``rotor`` with the gear
@@ -465,8 +538,9 @@ class ModeTestInput:
     hub_damping: np.ndarray
     model_sigma: float
 
-    def run(self) -> ModeFit:
-        """The order test and the goodness-of-fit test (see the module docstring)."""
+    def run(self, previous: ModeFit | None = None) -> ModeFit:
+        """The order test and the goodness-of-fit test (see the module docstring), a found mode
+        pooled with the earlier tests' (``previous``: the last outcome, :meth:`ModeFit.pooled_with`)."""
         threshold = float(stats.chi2.isf(self.false_rate / GRID_POINTS, 1))
         span = float(self.rows[-1, 0] - self.rows[0, 0]) if self.rows.shape[0] else 0.0
         if span < self.min_s + MODE_SETTLE_S:
@@ -475,7 +549,7 @@ class ModeTestInput:
         else:
             fit = ModeTest(self.rows, self.rate_hz, self.delay, self.hub_stiffness, self.hub_damping).run(
                 threshold, span, self.false_rate, self.model_sigma)
-        return dataclasses.replace(fit, hub_stiffness=self.hub_stiffness, hub_damping=self.hub_damping)
+        return dataclasses.replace(fit.pooled_with(previous), hub_stiffness=self.hub_stiffness, hub_damping=self.hub_damping)
 
 
 class ModeTest:
@@ -489,6 +563,7 @@ class ModeTest:
         lags = [int(round(f * delay)) for f in INSTRUMENT_DELAYS]
         start = max(max(lags), int(round(MODE_SETTLE_S * rate_hz)))
         self.start = start
+        self.stamp = float(rows[-1, 0])  # data time of the stretch's last row, s
         y, motion, self.acceleration = rows[:, 2:4], rows[:, 4:8], rows[:, 8:10]  # motion: r (2), r' (2)
         n = rows.shape[0] - start
         # instruments (n, 32): the hub displacements and velocities at each delay, and the
@@ -591,8 +666,7 @@ class ModeTest:
         columns = self._columns(direction, frequency, zeta)
         theta, _ = self._gmm(columns, self.weight)
         statistic = self.j0 - best_j  # the decision is the grid's (the Bonferroni bound holds for it)
-        cov = self._covariance(np.array([direction, frequency, zeta]), theta)
-        std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        information = self._information(np.array([direction, frequency, zeta]), theta)
         fit_threshold = lambda dof: float(stats.chi2.isf(false_rate, dof))  # noqa: E731
         # the goodness of fit of the gear alone, and of the gear with the best mode
         j0, dof0 = self._hansen_j(self.y - self.gear @ self.beta0, self.h_gear, 0)
@@ -610,14 +684,13 @@ class ModeTest:
         fits = j <= fit_threshold(dof)
         misfit = "" if fits else (f"J test of the gear{' and the mode' if found else ''}: J = {j:.4g} > "
                                   f"{fit_threshold(dof):.4g} (chi-square({dof:g}) at {false_rate:g})")
-        gear_theta, gear_cov = (theta[:GEAR_PARAMETERS], cov[:GEAR_PARAMETERS, :GEAR_PARAMETERS])
-        gear = GearEstimate.from_fit(gear_theta, gear_cov, self.hub_stiffness, self.hub_damping, model_sigma)
-        return ModeFit(found, statistic, threshold, frequency, std[-2], zeta, std[-1], theta[-1], std[GEAR_PARAMETERS],
-                       float(np.mod(direction, math.pi)), std[GEAR_PARAMETERS + 1], gear, span, reason,
-                       bool(fits), j, fit_threshold(dof), misfit)
+        evidence = ModeEvidence(np.concatenate([theta, [direction, frequency, zeta]]), information, self.stamp, span)
+        return ModeFit(found, statistic, threshold, window_s=span, reason=reason, fits=bool(fits), fit_statistic=j,
+                       fit_threshold=fit_threshold(dof), misfit=misfit).with_evidence(
+            evidence, self.hub_stiffness, self.hub_damping, model_sigma)
 
-    def _covariance(self, nonlinear, theta) -> np.ndarray:
-        """GMM covariance ``(Gamma^T W Gamma)^-1`` of ``[beta (6), m, a, f, zeta]``."""
+    def _information(self, nonlinear, theta) -> np.ndarray:
+        """GMM information ``Gamma^T W Gamma`` (the inverse covariance) of ``[beta (6), m, a, f, zeta]``."""
         fitted = self._columns(*nonlinear)
         jac = [fitted]  # d (columns theta) / d theta, then / d [a, f, zeta] (numerical)
         for i, step in enumerate((1e-4, 1e-4 * nonlinear[1], 1e-4)):
@@ -625,7 +698,7 @@ class ModeTest:
             moved[i] += step
             jac.append(((self._columns(*moved) - fitted) @ theta / step)[:, None])
         gamma = np.concatenate(jac, axis=1)
-        return np.linalg.pinv(gamma.T @ self.weight @ gamma)
+        return gamma.T @ self.weight @ gamma
 
 
 def _second_order(frequency_hz: float, damping_ratio: float, rate_hz: float, numerator):

@@ -449,6 +449,7 @@ class MonitorPipeline:
         self._rate_hint, self._rate_hint_block = None, -1
         self.trajectory, self._trajectory_block = None, -1
         self.running_speed = math.nan  # rad/s, the speed the margins are computed at (_update_running_speed)
+        self._speed_first_stage = math.nan  # rad/s, its first exponential mean
         self._running_speed_stamp = math.nan
         self.blade_hold = diagnostics.BladeWarnHold(self.rotor.n_blades)
         # since when (data time) each blade's stiffness and damping deviation has been significant (N, 2)
@@ -696,17 +697,21 @@ class MonitorPipeline:
 
     def _update_running_speed(self, stamps, omega) -> None:
         """The speed the rotor runs at, :attr:`running_speed` (rad/s): the measured speed averaged
-        over the identification window (an exponential mean of time constant ``id_window_s / 2``
-        in data time), the speed the margins and trajectory checks are computed at. The identified
-        rotor is an average over that window too; and a governor's hunting swings the constant-speed
-        margin of a weak rotor by several per cent per per cent of speed (sanches2013: 2.1 % at
-        -0.75 %, 15 % at +0.75 %), faster than the rotor's motion settles to any one of them."""
+        over the identification window, the speed the margins and trajectory checks are computed
+        at. Two exponential means in cascade, each of time constant ``id_window_s / 4`` in data
+        time: a ramp (a run-up) lags by ``id_window_s / 2``, as the window's centre does, and a
+        governor's hunting is attenuated by 1 / (1 + (2 pi f id_window_s / 4)^2) instead of one mean's
+        1 / sqrt(1 + (2 pi f id_window_s / 2)^2) (at 0.3 Hz: 1/23 instead of 1/9.5). It matters on a
+        weak rotor: sanches2013 on a 3 Hz airframe mode loses 0.85 points of stiffness margin per
+        0.1 % of speed (``bench/healthy_rotor.py``), and one mean's ±0.1 % residual of a ±1 % hunting
+        at 0.3 Hz swung its checks by ±0.9 points."""
         mean = float(np.mean(omega))
         if not math.isfinite(self.running_speed):
-            self.running_speed = mean
+            self._speed_first_stage = self.running_speed = mean
         else:
-            keep = math.exp(-max(float(stamps[-1]) - self._running_speed_stamp, 0.0) / (0.5 * self.config.id_window_s))
-            self.running_speed = keep * self.running_speed + (1.0 - keep) * mean
+            keep = math.exp(-max(float(stamps[-1]) - self._running_speed_stamp, 0.0) / (0.25 * self.config.id_window_s))
+            self._speed_first_stage = keep * self._speed_first_stage + (1.0 - keep) * mean
+            self.running_speed = keep * self.running_speed + (1.0 - keep) * self._speed_first_stage
         self._running_speed_stamp = float(stamps[-1])
 
     def _report(self) -> None:
@@ -896,7 +901,7 @@ class MonitorPipeline:
         mode_test = self.gear.mode_test_input(self.config.gear_mode_false_rate) if self._mode_test_due(stamp) else None
         request = MarginRequest(rotor, self.running_speed, self.margin_sets(self.rotor), self.config.n_h,
                                 self.config.discretization, deviations, reference=self.rotor, airframe=airframe,
-                                mode_test=mode_test, mode_fit=self.mode_fit if mode_test is None else None)
+                                mode_test=mode_test, mode_fit=self.mode_fit)
         self.scheduler.started(stamp, self.identified)
         if not request.sets:
             return

@@ -52,9 +52,9 @@ class MarginRequest:
     of the design values); None: ``rotor``'s own. ``airframe``: what the hub sits on
     (:class:`grstab.model.Airframe`; None: the rotor alone). ``mode_test``: the landing gear's
     tests to run first (:class:`grstab.gear_identify.ModeTestInput`; None: none): they choose the
-    hub model the check is made on (:func:`check_margins`); without them, ``mode_fit``: an earlier
-    test's outcome (:class:`grstab.gear_identify.ModeFit`) that chooses it (None: the hub model as
-    it comes).
+    hub model the check is made on (:func:`check_margins`), a found mode pooled with the earlier
+    tests' of ``mode_fit``, the last outcome (:class:`grstab.gear_identify.ModeFit`); without them,
+    ``mode_fit`` chooses it (None: the hub model as it comes).
     """
 
     rotor: Rotor
@@ -127,13 +127,13 @@ def compute_margins(request: MarginRequest) -> list:
 
 def check_margins(request: MarginRequest) -> list[CheckedMargin]:
     """A full check (the worker's job): the landing gear's order and goodness-of-fit tests when
-    asked for (``request.mode_test``, else the earlier outcome ``request.mode_fit``; the check's hub model is then
+    asked for (``request.mode_test``, pooled with the earlier outcome ``request.mode_fit``; else that outcome; the check's hub model is then
     :meth:`grstab.gear_identify.ModeFit.hub_model`: a found mode puts it on the coupled model with
     the gear fitted jointly with the mode, a hub model that does not fit (or could not be tested
     yet) leaves it on the nominal gear), :func:`compute_margins`, then each set's boundary plane."""
     from .forecast import boundary_plane
 
-    mode_fit = request.mode_test.run() if request.mode_test is not None else request.mode_fit
+    mode_fit = request.mode_test.run(request.mode_fit) if request.mode_test is not None else request.mode_fit
     if mode_fit is not None:
         rotor, airframe = mode_fit.hub_model(request.rotor, request.airframe)
         request = dataclasses.replace(request, rotor=rotor, airframe=airframe)
