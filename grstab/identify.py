@@ -431,9 +431,10 @@ class SlidingWindowIdentifier:
         variance (N,). With the rates known (``rate`` (N, 3) 1/s and their ``rate_std``), also the
         deviations at the newest sample: the fit of ``theta(t) = theta_now + rate (t - t_newest)``,
         i.e. the constant model on the targets ``y - phi . rate tau``, so the excitation's
-        weighting of the samples is the fit's own; its value and std (N, 3): the fit's, and
-        ``rate_std`` propagated through the (linear) dependence on the rate (None, None without
-        rates). All are one batched solve (the plain fit is the one at rate 0): the systems share
+        weighting of the samples is the fit's own; its value and std (N, 3): the fit's std plus
+        ``rate_std`` propagated through the (linear) dependence on the rate (the two added, as
+        for fully correlated errors: the rates' window holds this one's data), None, None without
+        rates. All are one batched solve (the plain fit is the one at rate 0): the systems share
         their instruments and regressors."""
         p = N_PARAMETERS
         zero = np.zeros((1,) + sums["zy"][..., :p].shape)
@@ -454,7 +455,13 @@ class SlidingWindowIdentifier:
         if rate is None:
             return theta[0], cov[0], noise_var[0], None, None
         spread = theta[2:] - theta[1]  # (p, N, p): parameter j's rate error moves every value
-        return theta[0], cov[0], noise_var[0], theta[1], np.sqrt(np.einsum("kii->ki", cov[1]) + np.sum(spread**2, axis=0))
+        # the rates come from a longer window that holds this one's data: their errors and the
+        # fit's are correlated (noise that lifts the newest samples lifts the longer window's slope
+        # too), by an amount these sums do not hold; the stds add (Cauchy-Schwarz: the bound for
+        # any correlation; as independent, the ideal sensors' z of the deviations had rms 1.15, 1.02
+        # without the rates)
+        value_std = np.sqrt(np.einsum("kii->ki", cov[1])) + np.sqrt(np.sum(spread**2, axis=0))
+        return theta[0], cov[0], noise_var[0], theta[1], value_std
 
     def residual_blocks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """What the model-adequacy tests (:mod:`grstab.adequacy`) judge, per block of the window in

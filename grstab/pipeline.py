@@ -798,19 +798,35 @@ class MonitorPipeline:
         since = self._significant_since
         self._significant_since = np.where(significant, np.where(np.isnan(since), stamp, since), np.nan)
 
+    def _held(self, stamp: float) -> np.ndarray:
+        """Which blade deviations (N, 2: stiffness, damping) the margins take now: those significant
+        for ``margin_deviation_hold_s`` (or since a detected change). Under coloured noise one of a
+        rotor's eight estimates passes ``id_model_sigma`` for a second every minute or two: taken at
+        once, such an excursion (a nominal blade's damper at -39 %) read a 9.4 % stiffness margin as
+        4.0 % in a check (WARN), and a 13.6 % damping margin as 1.3 % to first order (ERROR)."""
+        return stamp - self._significant_since >= self.config.margin_deviation_hold_s - TIME_EPS  # NaN: False
+
     def _margin_rotor(self, stamp: float) -> Rotor:
-        """The identified rotor a μ check is made around: each blade deviation that has been
-        significant for ``margin_deviation_hold_s`` (or since a detected change); the design value
-        elsewhere. Under coloured noise one of a rotor's eight estimates passes ``id_model_sigma`` for
-        a second every minute or two: in a check at once, such an excursion (a nominal blade's damper
-        at -39 %) read a 9.4 % stiffness margin as 4.0 % (WARN)."""
-        held = stamp - self._significant_since >= self.config.margin_deviation_hold_s - TIME_EPS  # NaN: False
+        """The identified rotor a μ check is made around: each blade deviation :meth:`_held`, the
+        design value elsewhere."""
+        held = self._held(stamp)
         identified, nominal = self.identified.rotor, self.rotor
         if held.all() or identified is nominal:
             return identified
         return nominal.replace(lag_stiffness=np.where(held[:, 0], identified.lag_stiffness, nominal.lag_stiffness),
                                lag_damping=np.where(held[:, 1], identified.lag_damping, nominal.lag_damping),
                                damper_chi_bar=np.where(held[:, 1], identified.damper_chi_bar, nominal.damper_chi_bar))
+
+    def _margin_identified(self, stamp: float) -> IdentificationResult:
+        """The identified rotor the first-order margins read (:mod:`grstab.forecast`): the
+        deviations not :meth:`_held` at 0, as in a μ check made now (their sigma and rates as
+        identified)."""
+        held = self._held(stamp)
+        found = self.identified
+        if held.all():
+            return found
+        return dataclasses.replace(found, stiffness_deviation=np.where(held[:, 0], found.stiffness_deviation, 0.0),
+                                   damping_deviation=np.where(held[:, 1], found.damping_deviation, 0.0))
 
     def _deviated(self, rotor: Rotor) -> tuple[np.ndarray, np.ndarray]:
         """Which blades of ``rotor`` have a stiffness, a damping other than the design's ((N,) bool each)."""
@@ -849,9 +865,10 @@ class MonitorPipeline:
 
     def _update_forecasts(self) -> None:
         """The first-order margin and forecast of every set with a boundary plane, for the rotor
-        identified now."""
+        identified now (its held deviations, :meth:`_margin_identified`)."""
         margin_error = self.config.thresholds.margin_error
-        self.forecasts = {name: forecast(plane, self.identified, margin_error, self.config.forecast_sigma)
+        identified = self._margin_identified(self._last_stamp)
+        self.forecasts = {name: forecast(plane, identified, margin_error, self.config.forecast_sigma)
                           for name, plane in self.planes.items()}
 
     def _check_trajectory(self) -> None:
@@ -937,12 +954,13 @@ class MonitorPipeline:
         for gone in set(self.latest_margins) - {uncertain for uncertain, _ in request.sets}:
             self.latest_margins.pop(gone)  # a set no check covers any more (its blades' nominal is 0)
             self.planes.pop(gone, None)
+        held = self._margin_identified(self._last_stamp)
         for (uncertain, blades), outcome in zip(request.sets, checked):
             if outcome.plane is None:
                 self.planes.pop(uncertain, None)
             else:
                 self.planes[uncertain] = outcome.plane
-            now = forecast(outcome.plane, self.identified, margin_error, self.config.forecast_sigma) \
+            now = forecast(outcome.plane, held, margin_error, self.config.forecast_sigma) \
                 if outcome.plane is not None else None
             reports.append(MarginReport(stamp, uncertain, blades, outcome.result, request.omega, request.n_h,
                                         request.method, identified.stiffness_deviation, identified.damping_deviation,

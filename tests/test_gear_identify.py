@@ -237,3 +237,66 @@ def test_constant_sensor_biases_do_not_move_the_hub_models_fit():
 
     for fit in (fit_with(1.0), fit_with(0.0)):  # (the bias draws change the noise's realisation too)
         assert fit.fits and not fit.found and fit.statistic < fit.threshold, fit
+
+
+def _evidence(parameters, std, stamp, window_s=60.0):
+    from grstab.gear_identify import ModeEvidence
+    return ModeEvidence(np.asarray(parameters, float), np.diag(1.0 / np.asarray(std, float) ** 2), stamp, window_s)
+
+
+PARAMETERS = [0.0] * 6 + [300.0, 0.5 * math.pi, 3.0, 0.05]
+STD = [0.01] * 6 + [50.0, 0.05, 0.05, 0.02]
+
+
+def test_pooled_mode_evidence_is_the_precision_weighted_mean_with_forgetting():
+    """Two tests 60 s apart (no shared data): the pool is their precision-weighted mean, the older's
+    information decayed by exp(-60 / MODE_MEMORY_S); half a window apart the newer counts half."""
+    from grstab.gear_identify import MODE_MEMORY_S
+    older = _evidence(PARAMETERS, STD, 100.0)
+    moved = np.array(PARAMETERS) + np.array([0.005] * 6 + [40.0, 0.03, 0.04, 0.02])
+    for dt, new_weight in ((60.0, 1.0), (30.0, 0.5)):
+        pool = older.pooled(_evidence(moved, STD, 100.0 + dt))
+        old_weight = math.exp(-dt / MODE_MEMORY_S)
+        expected = (old_weight * np.array(PARAMETERS) + new_weight * moved) / (old_weight + new_weight)
+        np.testing.assert_allclose(pool.parameters, expected, rtol=1e-9)
+        np.testing.assert_allclose(np.sqrt(np.diag(pool.covariance())), np.array(STD) / math.sqrt(old_weight + new_weight),
+                                   rtol=1e-9)
+        assert pool.stamp == 100.0 + dt
+
+
+def test_an_inconsistent_fit_starts_the_pool_again_and_the_direction_is_an_axis():
+    older = _evidence(PARAMETERS, STD, 100.0)
+    other_mode = np.array(PARAMETERS)
+    other_mode[8] = 6.0  # another mode: 60 sigma away in frequency
+    newer = _evidence(other_mode, STD, 160.0)
+    assert older.pooled(newer) is newer
+    # the same axis, read on the other side of pi: pooled, not averaged to pi/2 away
+    near_zero = _evidence(PARAMETERS[:7] + [0.02, 3.0, 0.05], STD, 0.0)
+    near_pi = _evidence(PARAMETERS[:7] + [math.pi - 0.02, 3.0, 0.05], STD, 60.0)
+    pooled_direction = near_zero.pooled(near_pi).parameters[7]
+    assert abs(math.remainder(pooled_direction, math.pi)) < 0.02
+
+
+def test_successive_order_tests_pool_the_found_mode(with_mode):
+    """Three order tests on successive 60 s stretches of one run with the 3 Hz mode: each pooled
+    with the last outcome; the pool's sigma of the damping ratio and the frequency shrink, and
+    the truth stays within 3 sigma of it. A test that does not run (too little data) carries the
+    pool on."""
+    batch = simulate(ROTOR, 150.0, seed=5, airframe=Airframe(modes=(Y_MODE,)))
+    gear = GearIdentifier(ROTOR, RATE_HZ, window_s=60.0)
+    previous, fits = None, []
+    for lo in range(0, len(batch), 1000):
+        gear.update(batch.take(slice(lo, lo + 1000)))
+        if (lo // 1000 + 1) % 30 == 0 and lo >= 59000:  # a test every 30 s once the window is full
+            previous = gear.mode_test_input().run(previous)
+            fits.append(previous)
+    found = [fit for fit in fits if fit.found]
+    assert len(found) >= 2, fits
+    assert found[-1].damping_ratio_std < found[0].damping_ratio_std
+    assert found[-1].frequency_std < found[0].frequency_std
+    assert abs(found[-1].damping_ratio - Y_MODE.damping_ratio) < 3.0 * found[-1].damping_ratio_std
+    assert abs(found[-1].frequency_hz - Y_MODE.frequency_hz) < 3.0 * found[-1].frequency_std
+    short = GearIdentifier(ROTOR, RATE_HZ, window_s=60.0)
+    short.update(batch.take(slice(0, 5000)))
+    carried = short.mode_test_input().run(found[-1])
+    assert not carried.found and carried.reason and carried.evidence is found[-1].evidence

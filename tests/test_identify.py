@@ -242,3 +242,27 @@ def test_a_window_of_samples_whose_instruments_are_still_priming_keeps_the_prior
     theta, cov, _ = iv_posterior(sums, np.array(1), np.full(p, 0.5))
     np.testing.assert_allclose(theta, 0.0, atol=1e-12)
     np.testing.assert_allclose(np.diag(cov), 0.25, rtol=1e-9)
+
+
+def test_the_published_sigma_covers_the_truth_with_the_rate_window():
+    """On the model's own data (nominal sanches2013, the simulator's default excitation and white
+    noise, the monitor at its defaults) the eight deviations' z = deviation / published sigma have
+    an rms near 1 once the 60 s rate window is full. The rate hint comes from a window that holds
+    the 10 s window's data, so their errors are correlated; combined as independent, the rms was
+    1.20 on this seed (and 1.14 on seed 4; 0.93 and 0.89 with the stds added)."""
+    from grstab.ingest import SampleBatch
+    from grstab.pipeline import MonitorConfig, MonitorPipeline
+    from grstab.simulate import DEFAULT_EXCITATION, DEFAULT_NOISE_STD
+
+    rotor = sanches2013()
+    sim = RotorSimulator(rotor, 1e-3, excitation=DEFAULT_EXCITATION, noise_std=DEFAULT_NOISE_STD, seed=3)
+    pipe = MonitorPipeline(rotor, MonitorConfig(margin_period_s=0.0))
+    z = []
+    for second in range(150):
+        s = sim.step(1000)
+        pipe.ingest(SampleBatch.from_measured(s.time, s.azimuth, s.omega, s.measured))
+        found = pipe.identified
+        if second >= 60:
+            z.append(np.r_[found.stiffness_deviation / found.stiffness_std, found.damping_deviation / found.damping_std])
+    rms = float(np.sqrt(np.mean(np.square(z))))
+    assert 0.75 < rms < 1.08, rms

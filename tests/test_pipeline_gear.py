@@ -215,3 +215,46 @@ def test_a_blade_deviation_enters_the_checks_once_it_has_held():
     assert pipe.margin_reasons["moved"] >= 1
     for stamp, held_since in starts[:first]:  # before: not yet held long enough (or not significant)
         assert not stamp - held_since >= config.margin_deviation_hold_s + 0.15, starts
+
+
+def test_the_first_order_margin_reads_only_the_held_deviations():
+    """Between checks the first-order margin (grstab.forecast) moves with the deviations a check
+    made now would take: a blade's damper 50 % low from the start leaves it at the check's value
+    until its deviation has held for ``margin_deviation_hold_s``, then takes it (the first check's
+    plane only: the later checks never complete). (A 1 s excursion of
+    a nominal blade's damping estimate had read a 13.6 % damping margin as 1.3 %: ERROR.)"""
+    from types import SimpleNamespace
+
+    from grstab.forecast import BoundaryPlane
+    from grstab.scheduling import CheckedMargin
+
+    executor = FakeExecutor()
+    config = MonitorConfig()
+    pipe = MonitorPipeline(ROTOR, config, margin_executor=executor)
+    batch = simulate(ROTOR.aged(damping_deviation=[-0.5, 0.0, 0.0, 0.0]), 12.0, seed=5)
+    readings, completed, since = [], 0, math.nan
+    for lo in range(0, len(batch), 100):
+        pipe.ingest(batch.take(slice(lo, lo + 100)))
+        for request, future in list(zip(executor.requests, executor.futures))[completed:1]:  # the first only
+            deviation = dict(request.deviations)["damping"]
+            plane = BoundaryPlane("damping", (0, 1, 2, 3), 0.2, -np.ones(4), deviation)  # less damping: less margin
+            results = [CheckedMargin(SimpleNamespace(margin=0.2, floquet_max_multiplier_nominal=0.98, seconds=1.5),
+                                     plane if uncertain == "damping" else None) for uncertain, _ in request.sets]
+            future.set_result(results)
+            completed += 1
+        pipe.poll()
+        idf = pipe.identified
+        if abs(idf.damping_deviation[0]) > config.id_model_sigma * idf.damping_std[0]:
+            since = since if math.isfinite(since) else pipe.data_time
+        else:
+            since = math.nan
+        held_s = pipe.data_time - since if math.isfinite(since) else -math.inf
+        if "damping" in pipe.forecasts and pipe.planes["damping"].deviation[0] == 0.0:  # a check without it
+            readings.append((pipe.data_time, held_s, pipe.forecasts["damping"].margin))
+    hold = config.margin_deviation_hold_s
+    # as long as blade 1's estimate has not held, the first-order margin is the check's own exactly
+    # (the reading before moved with every estimate, significant or not); once held, it takes it
+    unheld = [r for r in readings if r[1] < hold - 0.15]
+    taken = [r for r in readings if r[1] >= hold + 0.15]
+    assert unheld and all(r[2] == pytest.approx(0.2, abs=1e-12) for r in unheld), unheld
+    assert taken and all(r[2] < 0.2 - 0.05 for r in taken), taken  # 0.2 - 0.25 * 0.5 or so
