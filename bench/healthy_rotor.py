@@ -12,10 +12,15 @@
    displacement's largest per 10 s (mm) of sanches2013 on the airframe mode with the benchmark's
    excitation and coloured sensors at a constant speed. A jump to a limit cycle there is a
    triggered (nonlinear) ground resonance: the rotor is not healthy, whatever the linear margin.
+3. How far a weak rotor's margin moves with what the monitor identifies besides the blades
+   (``--gear-offsets``, ``--mode-damping-ratios``): sanches2013's margins on the airframe at the
+   nominal speed with the gear stiffer along x or y by each fraction, and with the mode's damping
+   ratio at each value. The monitor's margin is only as good as these estimates.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import pathlib
 import sys
 
@@ -61,6 +66,8 @@ def main(argv=None) -> int:
     parser.add_argument("--hardening", nargs="*", type=float, default=[], help="gear hardenings (1/m^2) for part 2")
     parser.add_argument("--seconds", type=float, default=300.0)
     parser.add_argument("--seed", type=int, default=2)
+    parser.add_argument("--gear-offsets", nargs="*", type=float, default=[], help="gear stiffness fractions for part 3")
+    parser.add_argument("--mode-damping-ratios", nargs="*", type=float, default=[], help="mode damping ratios for part 3")
     args = parser.parse_args(argv)
     print(f"machine: {machine_info()}")
     print("| preset | speed offset | stiffness alone | damping alone | stiffness on the airframe | damping on the airframe |")
@@ -72,6 +79,15 @@ def main(argv=None) -> int:
             cells = [margin_text(rotor, omega, uncertain, airframe)
                      for airframe in (Airframe(), Airframe(modes=(AIRFRAME_MODE,))) for uncertain in ("stiffness", "damping")]
             print(f"| {name} | {offset:+.2%} | " + " | ".join(cells) + " |", flush=True)
+    rotor = rotor_of("sanches2013")
+    variants = [(f"gear stiffness {offset:+.1%} along {axis}",
+                 rotor.replace(hub_stiffness=rotor.hub_stiffness * (1.0 + offset * np.eye(2)[k])), AIRFRAME_MODE)
+                for offset in args.gear_offsets for k, axis in enumerate("xy")]
+    variants += [(f"mode damping ratio {zeta:g}", rotor, dataclasses.replace(AIRFRAME_MODE, damping_ratio=zeta))
+                 for zeta in args.mode_damping_ratios]
+    for label, changed, mode in variants:
+        cells = [margin_text(changed, rotor.omega_nominal, uncertain, Airframe(modes=(mode,))) for uncertain in ("stiffness", "damping")]
+        print(f"sanches2013 on the airframe, {label}: stiffness {cells[0]}, damping {cells[1]}", flush=True)
     for hardening in args.hardening:
         maxima = hub_maxima_mm(hardening, args.seconds, args.seed)
         print(f"hardening {hardening:g} 1/m^2, seed {args.seed}, hub max per 10 s (mm): "

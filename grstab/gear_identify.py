@@ -227,9 +227,10 @@ class ModeEvidence:
     of the newest test's last row and ``window_s`` (s) its span.
 
     One test's mode is uncertain enough to move a weak rotor's margin by points (sanches2013 on a
-    3 Hz mode: a damping ratio of 0.013 +- 0.015 against 0.05, a gear 1.7 % stiffer along x on
-    one 60 s stretch, where +0.3 % costs it a point of margin), while the mode itself changes
-    slowly: :meth:`pooled` averages the tests in information form."""
+    3 Hz mode: a damping ratio of 0.013 +- 0.015 against 0.05 and a gear 1.7 % stiffer along x on
+    one 60 s stretch, where +0.3 % costs it a point of margin, ``bench/healthy_rotor.py
+    --gear-offsets 0.003``), while the mode itself changes slowly: :meth:`pooled` averages the
+    tests in information form."""
 
     parameters: np.ndarray
     information: np.ndarray

@@ -702,9 +702,9 @@ class MonitorPipeline:
         time: a ramp (a run-up) lags by ``id_window_s / 2``, as the window's centre does, and a
         governor's hunting is attenuated by 1 / (1 + (2 pi f id_window_s / 4)^2) instead of one mean's
         1 / sqrt(1 + (2 pi f id_window_s / 2)^2) (at 0.3 Hz: 1/23 instead of 1/9.5). It matters on a
-        weak rotor: sanches2013 on a 3 Hz airframe mode loses 0.85 points of stiffness margin per
-        0.1 % of speed (``bench/healthy_rotor.py``), and one mean's ±0.1 % residual of a ±1 % hunting
-        at 0.3 Hz swung its checks by ±0.9 points."""
+        weak rotor: sanches2013 on a 3 Hz airframe mode moves by 0.9 points of stiffness margin per
+        0.1 % of speed (``bench/healthy_rotor.py --offsets -0.001 0 0.001``), and one mean's ±0.1 %
+        residual of a ±1 % hunting at 0.3 Hz swung its checks by as much."""
         mean = float(np.mean(omega))
         if not math.isfinite(self.running_speed):
             self._speed_first_stage = self.running_speed = mean

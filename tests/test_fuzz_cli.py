@@ -307,3 +307,11 @@ def test_any_argv_is_handled(argv):
     code, out, err = run(argv + ["--max-seconds", "1e-9"])
     if code != 0:
         assert_one_line_error(code, out, err)
+
+
+@pytest.mark.parametrize("argv", [["--v"], ["--version"], ["--h"], ["--help"], ["mu", "--help"]])
+def test_help_and_version_return_zero_from_main(argv):
+    """What the fuzzing found: ``--v`` (argparse's abbreviation of ``--version``) raised SystemExit
+    out of ``main`` instead of returning its exit code."""
+    code, out, err = run(argv)
+    assert code == 0 and out and err == "", (code, out, err)

@@ -54,6 +54,8 @@ def main(argv=None) -> int:
     try:
         args = parser.parse_args(argv)  # usage errors: CliError (common.ArgumentParser.error)
         return int(args.func(args) or 0)
+    except SystemExit as exc:  # --help, --version (or an abbreviation, `--v`): printed; usage errors are CliError
+        return int(exc.code or 0)
     except BrokenPipeError:  # `grstab ... | head`: the reader left; nothing to report
         sys.stderr.close()
         return 0
