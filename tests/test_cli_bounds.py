@@ -139,9 +139,7 @@ def test_usage_errors_are_one_line(capsys, no_compute, argv, fragment):
 
 
 def test_help_still_prints_usage_and_exits_0(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["floquet", "--help"])
-    assert info.value.code == 0
+    assert main(["floquet", "--help"]) == 0  # returned, not raised: nothing escapes main
     assert "--max-seconds" in capsys.readouterr().out
 
 
