@@ -11,7 +11,7 @@ its result 0.5 s of data later, as in the node). Levels are read once per second
 node's diagnostics rate.
 
 - **Drifts**: stiffness (sanches2013 only: hammond1974 has no lag spring) and damping drifts from
-  t = 10 s at the rates ``RATES`` (relative per s), on one blade, two adjacent, two opposite,
+  t = 10 s (``--drift-start``) at the rates ``RATES`` (relative per s), on one blade, two adjacent, two opposite,
   three and all four blades, in each sign that destabilises the rotor within a deviation of 1
   (stiffness) or down to -1 (damping); 3 noise seeds each. The true onset is where the accurate
   Floquet multiplier of the true aged rotor reaches 1 (bisection to 0.01 s). Drifts whose onset is
@@ -127,6 +127,7 @@ class Scenario:
     speed_hunting_hz: float = 0.3
     speed_random: float = 0.0  # random speed variation, RMS fraction (0.05-2 Hz)
     mismatch: tuple[str, ...] = ()  # physics the monitor's model lacks (MISMATCHES)
+    drift_start_s: float = DRIFT_START_S  # data time a drift begins at (s; the monitor starts at 0)
 
     def speed(self, omega_nominal: float) -> SpeedProfile:
         """The scenario's rotor speed: the nominal, with its variation (seeded like the noise)."""
@@ -159,7 +160,7 @@ def aging_of(scn: Scenario, n: int):
     """(stiffness, damping) profiles of a scenario."""
     none = profiles(n, (), None)
     if scn.kind in ("drift", "limit_cycle"):
-        drift = profiles(n, scn.blades, lambda: Drift(start=DRIFT_START_S, rate=scn.value))
+        drift = profiles(n, scn.blades, lambda: Drift(start=scn.drift_start_s, rate=scn.value))
     elif scn.kind == "step":
         drift = profiles(n, scn.blades, lambda: Step(time=STEP_AT_S, deviation=scn.value))
     else:
@@ -218,9 +219,10 @@ def onset_deviation(rotor, parameter: str, blades, sign: float, airframe: Airfra
     return hi
 
 
-def drift_family(rates, airframe: Airframe = Airframe()) -> tuple[list[Scenario], list[str]]:
-    """Drift scenarios with their true onsets (of the rotor on ``airframe``), and the combinations
-    left out (and why)."""
+def drift_family(rates, airframe: Airframe = Airframe(),
+                 drift_start_s: float = DRIFT_START_S) -> tuple[list[Scenario], list[str]]:
+    """Drift scenarios with their true onsets (of the rotor on ``airframe``; the drifts beginning at
+    ``drift_start_s``), and the combinations left out (and why)."""
     scenarios, left_out = [], []
     for name, parameters in (("sanches2013", ("stiffness", "damping")), ("hammond1974", ("damping",))):
         rotor = rotor_of(name)
@@ -235,12 +237,12 @@ def drift_family(rates, airframe: Airframe = Airframe()) -> tuple[list[Scenario]
                     left_out.append(f"{name} {parameter} {sign * rate * 100:+g} %/s on {set_name}: onset "
                                     f"{reach_s:.0f} s after the start")
                     continue
-                scn = Scenario("drift", name, parameter, blades, sign * rate, 0, 0.0, math.nan)
+                scn = Scenario("drift", name, parameter, blades, sign * rate, 0, 0.0, math.nan,
+                               drift_start_s=drift_start_s)
                 stiffness, damping = aging_of(scn, rotor.n_blades)
-                onset = true_onset(rotor, stiffness, damping, DRIFT_START_S + reach_s + 1.0, airframe=airframe)
+                onset = true_onset(rotor, stiffness, damping, drift_start_s + reach_s + 1.0, airframe=airframe)
                 duration = onset + AFTER_ONSET_S
-                scenarios += [Scenario("drift", name, parameter, blades, sign * rate, seed, duration, onset)
-                              for seed in SEEDS]
+                scenarios += [replace(scn, seed=seed, duration_s=duration, onset_s=onset) for seed in SEEDS]
     return scenarios, left_out
 
 
@@ -346,6 +348,7 @@ def evaluate(run: dict) -> dict:
     stability = [r[1] for r in run["rows"]]
     blade_error = [max(r[2]) if r[2] else 0 for r in run["rows"]]
     out = {"label": scn.label, "kind": scn.kind, "preset": scn.preset, "seed": scn.seed, "onset_s": scn.onset_s,
+           "drift_start_s": scn.drift_start_s,
            "first_warn_s": first(t, stability, diagnostics.WARN), "first_error_s": first(t, stability, diagnostics.ERROR),
            "seconds": run["seconds"], "data_s": scn.duration_s, "checks": run["checks"], "changes": run["changes"]}
     if scn.kind in ("drift", "limit_cycle"):
@@ -403,7 +406,7 @@ def drift_rate(r: dict) -> float:
 def marginal(r: dict) -> bool:
     """A drift whose onset needs the property (nearly) gone: the rotor without those dampers is
     only neutrally stable (its undamped mode on the unit circle), not in ground resonance."""
-    return abs(drift_rate(r)) * (r["onset_s"] - DRIFT_START_S) >= 0.99
+    return abs(drift_rate(r)) * (r["onset_s"] - r.get("drift_start_s", DRIFT_START_S)) >= 0.99
 
 
 def speed_text(hunting: float, hunting_hz: float, random: float) -> str:
@@ -454,7 +457,7 @@ def summarise(results: list[dict], left_out: list[str], args, wall_s: float, sen
     slow = [r for r in drifts if abs(drift_rate(r)) <= 0.01]
     before = [r for r in slow if math.isfinite(r["first_error_s"]) and r["first_error_s"] < r["onset_s"]]
     warn10 = [r for r in slow if math.isfinite(r["first_warn_s"]) and r["onset_s"] - r["first_warn_s"] >= 10.0]
-    feasible = [r for r in slow if r["onset_s"] - DRIFT_START_S >= 20.0]
+    feasible = [r for r in slow if r["onset_s"] - r.get("drift_start_s", DRIFT_START_S) >= 20.0]
     warn10_feasible = [r for r in feasible if math.isfinite(r["first_warn_s"]) and r["onset_s"] - r["first_warn_s"] >= 10.0]
     leads = [r["lead_error_s"] for r in slow if math.isfinite(r["first_error_s"])]
     steps = [r for r in results if r["kind"] == "step"]
@@ -617,7 +620,7 @@ def explain(args) -> int:
     family = nominal_family(args.nominal_minutes, (seed,)) + limit_cycle_family(airframe) + step_family(airframe=airframe)
     found = [s for s in family if s.label == label and s.seed == seed]
     if not found:  # the drifts last: their onsets take a Floquet bisection each
-        found = [s for s in drift_family(RATES, airframe)[0] if s.label == label and s.seed == seed]
+        found = [s for s in drift_family(RATES, airframe, args.drift_start)[0] if s.label == label and s.seed == seed]
     if not found:
         print(f"--explain: no scenario {label!r} with seed {seed}", file=sys.stderr)
         return 2
@@ -660,6 +663,9 @@ def main(argv=None) -> int:
     parser.add_argument("--speed-hunting-hz", type=float, default=0.3, help="the hunting's frequency, Hz")
     parser.add_argument("--speed-random", type=float, default=0.0, metavar="FRACTION",
                         help="random speed variation of this RMS fraction (0.05-2 Hz) in every scenario")
+    parser.add_argument("--drift-start", type=float, default=DRIFT_START_S, metavar="S",
+                        help="data time the drifts begin at, s (the monitor starts at 0; later: in steady operation, "
+                        "e.g. once the order test has found an airframe mode)")
     parser.add_argument("--step-values", nargs="+", type=float, default=list(STEP_VALUES),
                         help="the damper steps' values (relative; -1: the damper lost)")
     parser.add_argument("--mismatch", nargs="+", choices=MISMATCHES, default=[],
@@ -702,7 +708,7 @@ def main(argv=None) -> int:
         rates = tuple(r for r in rates if any(math.isclose(r, wanted) for wanted in args.rates))
     airframe = airframe_of(args.mismatch)
     wanted = set(args.only or ("drift", "step", "limit_cycle", "nominal"))  # onsets only for what runs
-    drifts, left_out = drift_family(rates, airframe) if "drift" in wanted else ([], [])
+    drifts, left_out = drift_family(rates, airframe, args.drift_start) if "drift" in wanted else ([], [])
     if args.family == "quick":
         drifts = [s for s in drifts if s.seed == SEEDS[0]]
     scenarios = (drifts + (step_family(tuple(args.step_values), airframe) if "step" in wanted else [])
@@ -726,6 +732,7 @@ def main(argv=None) -> int:
     flags += ["--rates", *map(str, args.rates)] if args.rates else []
     flags += ["--nominal-seeds", *map(str, args.nominal_seeds)] if tuple(args.nominal_seeds) != SEEDS else []
     flags += ["--step-values", *map(str, args.step_values)] if tuple(args.step_values) != STEP_VALUES else []
+    flags += ["--drift-start", f"{args.drift_start:g}"] if args.drift_start != DRIFT_START_S else []
     flags += speed_flags(speed_args)
     flags += ["--mismatch", *args.mismatch] if args.mismatch else []
     wall_s = time.perf_counter() - start
