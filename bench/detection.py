@@ -306,9 +306,9 @@ def first(times, levels, at_least) -> float:
     return hit[0] if hit else math.nan
 
 
-def simulate(scn: Scenario) -> dict:
+def simulate(scn: Scenario, observe=None) -> dict:
     """Run one scenario through the pipeline; per second of data: the levels, the blade named,
-    the forecast."""
+    the forecast. ``observe(pipeline)``: called after each second of data (``--explain-estimates``)."""
     rotor = rotor_of(scn.preset, scn.damper_law, scn.cl_ratio)
     stiffness, damping = aging_of(scn, rotor.n_blades)
     state0 = np.zeros(rotor.n_states)
@@ -329,6 +329,8 @@ def simulate(scn: Scenario) -> dict:
     for _ in range(int(round(scn.duration_s / LEVEL_PERIOD_S))):
         s = sim.step(chunk)
         pipeline.ingest(SampleBatch.from_measured(s.time, s.measured_azimuth, s.measured_omega, s.measured))
+        if observe is not None:
+            observe(pipeline)
         statuses = pipeline.statuses()
         stability = statuses[0]
         values = dict(stability.values)
@@ -613,6 +615,35 @@ def summarise_log(log: str, args) -> str:
     return "\n".join(lines) + "\n"
 
 
+def explain_estimates(scn: Scenario):
+    """An observer for :func:`simulate` that prints, per second of data, what the level was made
+    from: the scenario's parameter identified on its blades (deviation and rate, each +- its
+    sigma), the first-order margins, the last check's margins and whether its hub model had the
+    airframe mode."""
+    blades = list(scn.blades) or [0]
+
+    def observe(pipeline) -> None:
+        found = pipeline.identified
+        if scn.parameter == "stiffness":
+            value, std, rate, rate_std = (found.stiffness_deviation, found.stiffness_std, found.stiffness_rate,
+                                          found.stiffness_rate_std)
+        else:
+            value, std, rate, rate_std = (found.damping_deviation, found.damping_std, found.damping_rate,
+                                          found.damping_rate_std)
+        identified = ", ".join(f"blade {k + 1} {value[k]:+.3f} +- {std[k]:.3f} (rate {rate[k]:+.4f} +- {rate_std[k]:.4f} 1/s)"
+                               for k in blades)
+        first_order = ", ".join(f"{name} {f.margin:.3f}" for name, f in pipeline.forecasts.items())
+        checked = ", ".join(f"{name} {r.result.margin:.3f}" for name, r in pipeline.latest_margins.items())
+        mode = pipeline.mode_fit
+        hub = "no order test yet" if mode is None else (
+            f"mode {mode.frequency_hz:.2f} Hz, damping ratio {mode.damping_ratio:.3f} +- {mode.damping_ratio_std:.3f}"
+            if mode.found else "no mode")
+        print(f"{pipeline.data_time:.0f} s: {scn.parameter or 'damping'} {identified}; first-order margins "
+              f"{first_order or '-'}; last check {checked or '-'} ({hub})", flush=True)
+
+    return observe
+
+
 def explain(args) -> int:
     """``--explain``: one scenario's non-OK seconds with the stability message (why it alarmed)."""
     label, seed = args.explain[0], int(args.explain[1])
@@ -624,9 +655,9 @@ def explain(args) -> int:
     if not found:
         print(f"--explain: no scenario {label!r} with seed {seed}", file=sys.stderr)
         return 2
-    run = simulate(replace(found[0], sensors=args.sensors, mismatch=tuple(args.mismatch),
-                           speed_hunting=args.speed_hunting, speed_hunting_hz=args.speed_hunting_hz,
-                           speed_random=args.speed_random))
+    scn = replace(found[0], sensors=args.sensors, mismatch=tuple(args.mismatch), speed_hunting=args.speed_hunting,
+                  speed_hunting_hz=args.speed_hunting_hz, speed_random=args.speed_random)
+    run = simulate(scn, explain_estimates(scn) if args.explain_estimates else None)
     for t, level, blades, _, _, message, *_ in run["rows"]:
         if level not in (diagnostics.OK, diagnostics.STALE):
             print(f"{t:.0f} s {diagnostics.LEVEL_NAMES[level]} (blade levels {blades}): {message}")
@@ -663,6 +694,9 @@ def main(argv=None) -> int:
     parser.add_argument("--speed-hunting-hz", type=float, default=0.3, help="the hunting's frequency, Hz")
     parser.add_argument("--speed-random", type=float, default=0.0, metavar="FRACTION",
                         help="random speed variation of this RMS fraction (0.05-2 Hz) in every scenario")
+    parser.add_argument("--explain-estimates", action="store_true",
+                        help="with --explain: print per second what the level was made from (the scenario's "
+                        "identified deviations and rates, the margins, the hub model)")
     parser.add_argument("--drift-start", type=float, default=DRIFT_START_S, metavar="S",
                         help="data time the drifts begin at, s (the monitor starts at 0; later: in steady operation, "
                         "e.g. once the order test has found an airframe mode)")
