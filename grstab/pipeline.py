@@ -949,26 +949,23 @@ class MonitorPipeline:
             return
         if generation != self._generation:  # started before a time reset: another stream's rotor
             return
-        margin_error = self.config.thresholds.margin_error
-        reports = []
         for gone in set(self.latest_margins) - {uncertain for uncertain, _ in request.sets}:
             self.latest_margins.pop(gone)  # a set no check covers any more (its blades' nominal is 0)
             self.planes.pop(gone, None)
-        held = self._margin_identified(self._last_stamp)
-        for (uncertain, blades), outcome in zip(request.sets, checked):
+        for (uncertain, _), outcome in zip(request.sets, checked):
             if outcome.plane is None:
                 self.planes.pop(uncertain, None)
             else:
                 self.planes[uncertain] = outcome.plane
-            now = forecast(outcome.plane, held, margin_error, self.config.forecast_sigma) \
-                if outcome.plane is not None else None
-            reports.append(MarginReport(stamp, uncertain, blades, outcome.result, request.omega, request.n_h,
-                                        request.method, identified.stiffness_deviation, identified.damping_deviation,
-                                        forecast=now, reason=reason))
+        self._update_forecasts()  # each report carries its set's forecast from the new plane
+        reports = [MarginReport(stamp, uncertain, blades, outcome.result, request.omega, request.n_h, request.method,
+                                identified.stiffness_deviation, identified.damping_deviation,
+                                forecast=self.forecasts.get(uncertain) if outcome.plane is not None else None,
+                                reason=reason)
+                   for (uncertain, blades), outcome in zip(request.sets, checked)]
         self.latest_margins.update({r.uncertain: r for r in reports})
         if checked and request.mode_test is not None:
             self.mode_fit, self._mode_test_stamp = checked[0].mode_fit, stamp
-        self._update_forecasts()
         self._out += reports
 
     def named_blade(self) -> int:

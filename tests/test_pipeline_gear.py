@@ -223,10 +223,8 @@ def test_the_first_order_margin_reads_only_the_held_deviations():
     until its deviation has held for ``margin_deviation_hold_s``, then takes it (the first check's
     plane only: the later checks never complete). (A 1 s excursion of
     a nominal blade's damping estimate had read a 13.6 % damping margin as 1.3 %: ERROR.)"""
-    from types import SimpleNamespace
-
     from grstab.forecast import BoundaryPlane
-    from grstab.scheduling import CheckedMargin
+    from test_pipeline import fake_result
 
     executor = FakeExecutor()
     config = MonitorConfig()
@@ -238,8 +236,8 @@ def test_the_first_order_margin_reads_only_the_held_deviations():
         for request, future in list(zip(executor.requests, executor.futures))[completed:1]:  # the first only
             deviation = dict(request.deviations)["damping"]
             plane = BoundaryPlane("damping", (0, 1, 2, 3), 0.2, -np.ones(4), deviation)  # less damping: less margin
-            results = [CheckedMargin(SimpleNamespace(margin=0.2, floquet_max_multiplier_nominal=0.98, seconds=1.5),
-                                     plane if uncertain == "damping" else None) for uncertain, _ in request.sets]
+            results = [dataclasses.replace(fake_result(0.2), plane=plane if uncertain == "damping" else None)
+                       for uncertain, _ in request.sets]
             future.set_result(results)
             completed += 1
         pipe.poll()
