@@ -705,6 +705,10 @@ def main(argv=None) -> int:
     parser.add_argument("--mismatch", nargs="+", choices=MISMATCHES, default=[],
                         help="physics the monitor's model lacks, in the simulator of every scenario")
     args = parser.parse_args(argv)
+    if args.explain_estimates and not args.explain:
+        parser.error("--explain-estimates: only with --explain LABEL SEED (it prints one scenario's estimates)")
+    if not args.drift_start >= 0.0:
+        parser.error(f"--drift-start: must be >= 0 s (the monitor starts at 0), got {args.drift_start}")
     if "coloured-noise" in args.mismatch and args.sensors != "ideal":
         parser.error("--mismatch coloured-noise brings its own sensors: leave out --sensors")
     args.mismatch = [m for m in MISMATCHES if m in args.mismatch]  # one order: one file name per set
