@@ -373,7 +373,8 @@ def gear_status(gear, mode_fit, paused: str, th: Thresholds) -> Status:
                ("axis_angle_std_deg", _fmt(math.degrees(gear.axis_angle_std))),
                ("window_s", _fmt(gear.window_s, ".3f")), ("sample_count", str(gear.sample_count))]
     if mode_fit is not None:
-        values += [("mode_found", str(mode_fit.found)), ("mode_statistic", _fmt(mode_fit.statistic, ".4g")),
+        values += [("mode_found", str(mode_fit.found)), ("mode_confirmed", str(mode_fit.confirmed)),
+                   ("mode_statistic", _fmt(mode_fit.statistic, ".4g")),
                    ("mode_threshold", _fmt(mode_fit.threshold, ".4g")), ("hub_model_fits", str(mode_fit.fits)),
                    ("hub_fit_statistic", _fmt(mode_fit.fit_statistic, ".4g")),
                    ("hub_fit_threshold", _fmt(mode_fit.fit_threshold, ".4g"))]

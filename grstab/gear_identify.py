@@ -70,7 +70,11 @@ chi-square(1) quantile there, 29.6 at the default 1e-4), the mass is positive an
 inside the band, not at its edge. (The chi-square(4) of the four extra parameters ``m, a, f, zeta``
 is not the null distribution: ``a, f, zeta`` are not identified under H0, and on model data the
 grid's largest ``D`` reached 14-20 on 30 s, 5-17 on 60 s, where chi-square(4) puts its 1e-3 quantile
-at 18.5.) The refinement moves the estimate, not the decision; a refinement that ends at
+at 18.5.) Once a mode is found, later tests also **confirm** it where the earlier tests' pool puts it: when
+the grid's ``D`` falls short, ``D`` at that one point (fixed by earlier data: chi-square(1), 15.1 at
+1e-4) decides, and the fit is refined from there (sanches2013's 3 Hz mode on 60 s stretches: the
+grid's ``D`` hovers about its 29.6, and a missed test had put the margin back on the gear alone).
+The refinement moves the estimate, not the decision; a refinement that ends at
 :data:`MODE_DAMPING_FLOOR` is not taken (noise in the moments drives a sharp mode's damping
 there), the grid's best point is.
 
@@ -267,7 +271,9 @@ class ModeEvidence:
 class ModeFit:
     """The order test's outcome and the hub model's goodness of fit.
 
-    ``statistic`` ``D = J0 - J1`` against ``threshold``; ``found``: H1 chosen (a mode the data hold,
+    ``statistic`` ``D = J0 - J1`` against ``threshold`` (the grid's Bonferroni bound, or with
+    ``confirmed`` the chi-square(1) quantile of the test at the earlier tests' pooled mode, see
+    :meth:`ModeTest.run`); ``found``: H1 chosen (a mode the data hold,
     inside the searched band and damping range, that makes the hub model fit). The mode's parameters
     (those of :class:`grstab.model.AirframeMode`: Hz, -, kg, rad) and their 1-sigma, and the gear
     fitted jointly with it (``gear``, a :class:`GearEstimate`), are those of the best H1 fit, NaN
@@ -296,6 +302,7 @@ class ModeFit:
     hub_stiffness: np.ndarray = None  # the nominal gear a misfit falls back to, N/m (2,)
     hub_damping: np.ndarray = None  # N s/m (2,)
     evidence: ModeEvidence | None = None
+    confirmed: bool = False  # found at the earlier tests' pooled mode (chi-square(1)), not by the grid's test
 
     def mode(self) -> AirframeMode:
         """The found mode as the coupled model takes it."""
@@ -548,8 +555,10 @@ class ModeTestInput:
             fit = ModeFit(False, math.nan, threshold, window_s=span,
                           reason=f"needs {self.min_s + MODE_SETTLE_S:g} s of continuous data, has {span:.1f} s")
         else:
+            pool = previous.evidence if previous is not None else None
             fit = ModeTest(self.rows, self.rate_hz, self.delay, self.hub_stiffness, self.hub_damping).run(
-                threshold, span, self.false_rate, self.model_sigma)
+                threshold, span, self.false_rate, self.model_sigma,
+                confirm_at=None if pool is None else tuple(pool.parameters[GEAR_PARAMETERS + 1:]))
         return dataclasses.replace(fit.pooled_with(previous), hub_stiffness=self.hub_stiffness, hub_damping=self.hub_damping)
 
 
@@ -642,7 +651,13 @@ class ModeTest:
         j = self._gmm(columns, np.linalg.inv(self._moment_spread(residual)))[1]
         return j, float(self.h.size - columns.shape[1] - estimated)
 
-    def run(self, threshold: float, span: float, false_rate: float, model_sigma: float) -> ModeFit:
+    def run(self, threshold: float, span: float, false_rate: float, model_sigma: float,
+            confirm_at: tuple[float, float, float] | None = None) -> ModeFit:
+        """The order test (the grid's largest ``D`` against ``threshold``) and the goodness-of-fit
+        test. ``confirm_at``: ``(direction rad, frequency Hz, damping ratio)`` of a mode found by
+        earlier tests (the pool's): where the grid's ``D`` falls short, ``D`` at that one point,
+        chi-square(1) under H0, against its ``false_rate`` quantile (15.1 at 1e-4) confirms the
+        mode is still there, and its fit is refined from that point."""
         fs_grid = np.geomspace(*MODE_BAND_HZ, MODE_FREQUENCIES)
         directions = np.arange(MODE_DIRECTIONS) * math.pi / MODE_DIRECTIONS
         best, best_j = None, math.inf
@@ -657,16 +672,27 @@ class ModeTest:
                 k = int(np.argmin(j))
                 if j[k] < best_j:
                     best, best_j = (directions[k], math.log(f), zeta), float(j[k])
+        statistic = self.j0 - best_j  # the decision is the grid's (the Bonferroni bound holds for it)
+        confirmed = False
+        if statistic <= threshold and confirm_at is not None:
+            # a mode the pool holds, tested where the pool puts it: one point fixed by earlier
+            # data, so chi-square(1) at false_rate, not the grid's Bonferroni bound (sanches2013's
+            # 3 Hz mode on 60 s stretches: the grid's D hovers around its 29.6, and a test that
+            # misses it had put the margin back on the gear alone, which then misfitted)
+            pooled = (confirm_at[0], math.log(confirm_at[1]), confirm_at[2])
+            pooled_j = self._criterion(pooled)
+            if math.isfinite(pooled_j) and self.j0 - pooled_j > stats.chi2.isf(false_rate, 1):
+                best, best_j, confirmed = pooled, pooled_j, True
+                threshold, statistic = float(stats.chi2.isf(false_rate, 1)), self.j0 - pooled_j
         refined = optimize.minimize(self._criterion, np.array(best), method="Nelder-Mead",
                                     options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 400})
         # a refinement down to the damping floor is not trusted (noise in the moments drives a
-        # sharp mode's damping there: sanches2013's 0.05 read 0.01): the grid's point stays
+        # sharp mode's damping there: sanches2013's 0.05 read 0.01): the start point stays
         trusted = refined.fun <= best_j and refined.x[2] > 1.05 * MODE_DAMPING_FLOOR
         direction, log_f, zeta = refined.x if trusted else best
         frequency = math.exp(log_f)
         columns = self._columns(direction, frequency, zeta)
         theta, _ = self._gmm(columns, self.weight)
-        statistic = self.j0 - best_j  # the decision is the grid's (the Bonferroni bound holds for it)
         information = self._information(np.array([direction, frequency, zeta]), theta)
         fit_threshold = lambda dof: float(stats.chi2.isf(false_rate, dof))  # noqa: E731
         # the goodness of fit of the gear alone, and of the gear with the best mode
@@ -687,7 +713,7 @@ class ModeTest:
                                   f"{fit_threshold(dof):.4g} (chi-square({dof:g}) at {false_rate:g})")
         evidence = ModeEvidence(np.concatenate([theta, [direction, frequency, zeta]]), information, self.stamp, span)
         return ModeFit(found, statistic, threshold, window_s=span, reason=reason, fits=bool(fits), fit_statistic=j,
-                       fit_threshold=fit_threshold(dof), misfit=misfit).with_evidence(
+                       fit_threshold=fit_threshold(dof), misfit=misfit, confirmed=confirmed and found).with_evidence(
             evidence, self.hub_stiffness, self.hub_damping, model_sigma)
 
     def _information(self, nonlinear, theta) -> np.ndarray:

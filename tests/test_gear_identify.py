@@ -300,3 +300,31 @@ def test_successive_order_tests_pool_the_found_mode(with_mode):
     short.update(batch.take(slice(0, 5000)))
     carried = short.mode_test_input().run(found[-1])
     assert not carried.found and carried.reason and carried.evidence is found[-1].evidence
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_a_short_stretch_confirms_the_pooled_mode_the_grid_misses(with_mode, seed):
+    """26 s of the 3 Hz mode: the grid's D falls short of its Bonferroni bound (29.6), so alone
+    the test finds nothing; with an earlier test's pool it is tested at the pooled mode, where D
+    beats chi-square(1)'s 15.1: found, marked confirmed, the hub model keeps the mode."""
+    pool = with_mode.mode_test_input().run()
+    assert pool.found and not pool.confirmed
+    gear = identified(simulate(ROTOR, 26.0, seed=seed, airframe=Airframe(modes=(Y_MODE,))))
+    alone = gear.mode_test_input().run()
+    assert not alone.found and alone.statistic < alone.threshold
+    confirmed = gear.mode_test_input().run(pool)
+    assert confirmed.found and confirmed.confirmed, confirmed
+    assert confirmed.statistic > confirmed.threshold and confirmed.threshold < alone.threshold
+    assert abs(confirmed.frequency_hz / Y_MODE.frequency_hz - 1.0) < 0.05
+    _, airframe = confirmed.hub_model(ROTOR, None)
+    assert len(airframe.modes) == 1
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_a_pooled_mode_is_not_confirmed_on_data_without_it(with_mode, seed):
+    """The model's own physics (no airframe mode) with the pool of a 3 Hz mode: D at the pooled
+    point stays below chi-square(1)'s quantile; the test carries the pool on, unfound."""
+    pool = with_mode.mode_test_input().run()
+    fit = identified(simulate(ROTOR, 26.0, seed=seed)).mode_test_input().run(pool)
+    assert not fit.found and not fit.confirmed and fit.reason, fit
+    assert fit.evidence is pool.evidence
