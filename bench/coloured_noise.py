@@ -10,7 +10,10 @@ healthy sanches2013 rotor, the simulator's default excitation, the monitor at it
 (``MonitorConfig()``), μ checks synchronous in data time, levels read once per second of data.
 Counted after the 12 s warm-up: alarm status-seconds (stability or blade WARN/ERROR), seconds the
 stability status reads the model misfit, and the share of converged reports whose every identified
-deviation lies within 3 of its published sigmas of the truth (0).
+deviation lies within 3 of its published sigmas of the truth (0). ``--mismatch`` (the physics
+the monitor's model lacks, as in ``bench/detection.py``: an airframe mode, a hardening gear, turned
+gear axes) and ``--speed-hunting`` (a governor's hunting at 0.3 Hz) add the rest of issue 27's
+physics to the run: the blades stay healthy, so the truth stays 0.
 
 Writes ``docs/coloured-noise.md`` (the table, the machine noted) and prints it.
 """
@@ -34,7 +37,10 @@ from grstab.pipeline import MonitorConfig, MonitorPipeline, SampleBatch  # noqa:
 from grstab.presets import preset  # noqa: E402
 from grstab.scheduling import DataTimeExecutor  # noqa: E402
 from grstab.sensors import PRESETS, coloured_sensors  # noqa: E402
-from grstab.simulate import DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, RotorSimulator  # noqa: E402
+from grstab.simulate import (DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, RotorSimulator,  # noqa: E402
+                             SpeedProfile, SpeedVariation)
+
+from detection import MISMATCHES, airframe_of  # noqa: E402
 
 WARM_UP_S = 12.0  # the identification window and the first μ check
 
@@ -49,14 +55,17 @@ def largest_z(found) -> float:
                      np.max(np.abs(found.damping_deviation) / found.damping_std_calibrated)))
 
 
-def run(seed: int, seconds: float, rotor_name: str = "sanches2013", sensors: str = "coloured") -> dict:
+def run(seed: int, seconds: float, rotor_name: str = "sanches2013", sensors: str = "coloured", mismatch=(),
+        speed_hunting: float = 0.0) -> dict:
     """One healthy run: alarm seconds, misfit seconds, the tests' smallest p-values, 3-sigma
-    coverage, the first alarm's message."""
+    coverage, the first alarm's message. ``mismatch``: :data:`detection.MISMATCHES` but the
+    sensors'; ``speed_hunting``: the hunting's fraction of the speed (at 0.3 Hz)."""
     rotor = preset(rotor_name)
     state0 = np.zeros(rotor.n_states)
     state0[2] = DEFAULT_INITIAL_LAG_RAD
-    sim = RotorSimulator(rotor, 1e-3, excitation=DEFAULT_EXCITATION, seed=seed, initial_state=state0,
-                         sensors=SENSORS[sensors]())
+    speed = SpeedProfile(rotor.omega_nominal, variation=SpeedVariation(hunting_fraction=speed_hunting, seed=seed))
+    sim = RotorSimulator(rotor, 1e-3, speed=speed, excitation=DEFAULT_EXCITATION, seed=seed, initial_state=state0,
+                         sensors=SENSORS[sensors](), airframe=airframe_of(mismatch))
     pipeline = None
     executor = DataTimeExecutor(lambda: pipeline.data_time)
     pipeline = MonitorPipeline(rotor, MonitorConfig(), margin_executor=executor)
@@ -91,15 +100,27 @@ def main(argv=None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--rotors", nargs="+", default=["sanches2013"])
     parser.add_argument("--sensors", nargs="+", default=list(SENSORS), choices=list(SENSORS))
+    parser.add_argument("--mismatch", nargs="+", default=[], choices=[m for m in MISMATCHES if m != "coloured-noise"],
+                        help="physics the monitor's model lacks, in the simulator only (bench/detection.py)")
+    parser.add_argument("--speed-hunting", type=float, default=0.0, metavar="FRACTION",
+                        help="the rotor speed hunts by this fraction at 0.3 Hz (0.01: +-1 %%)")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--output", default=str(ROOT / "docs" / "coloured-noise.md"))
     args = parser.parse_args(argv)
     start = time.perf_counter()
     cases = [(seed, rotor, sensors) for sensors in args.sensors for rotor in args.rotors for seed in args.seeds]
     with concurrent.futures.ProcessPoolExecutor(args.jobs) as pool:
-        results = list(pool.map(run, *zip(*[(seed, args.seconds, rotor, sensors) for seed, rotor, sensors in cases])))
+        results = list(pool.map(run, *zip(*[(seed, args.seconds, rotor, sensors, tuple(args.mismatch), args.speed_hunting)
+                                            for seed, rotor, sensors in cases])))
     command = "python bench/coloured_noise.py --seconds {:g} --seeds {} --rotors {} --sensors {}".format(
         args.seconds, " ".join(map(str, args.seeds)), " ".join(args.rotors), " ".join(args.sensors))
+    if args.mismatch:
+        command += " --mismatch " + " ".join(args.mismatch)
+    if args.speed_hunting:
+        command += f" --speed-hunting={args.speed_hunting:g}"
+    physics = [f"the rotor speed hunting by ±{args.speed_hunting:.2%} at 0.3 Hz"] if args.speed_hunting else []
+    physics += [f"`--mismatch {m}`" for m in args.mismatch]
+    physics = (" Also, in the simulator only: " + ", ".join(physics) + " (as in [detection.md](detection.md)).") if physics else ""
     lines = [
         "# The monitor on a healthy rotor under coloured sensor noise",
         "",
@@ -107,7 +128,7 @@ def main(argv=None) -> int:
         "The `coloured` sensors: the `ideal` levels times 3, first-order low-pass coloured at 20-50 Hz per channel, a bias "
         "of one noise sigma, the hub accelerometers' random walk, 16 bits ([sensors.md](sensors.md#coloured-noise)); `ideal`: the simulator's default white noise; the monitor "
         f"at its defaults; alarms counted after the {WARM_UP_S:g} s warm-up. Within 3 sigma: the share of "
-        "reports whose every identified deviation lies within 3 published sigmas of the truth (0).",
+        "reports whose every identified deviation lies within 3 published sigmas of the truth (0)." + physics,
         "",
         "| sensors | rotor | seed | s of data | alarm s (ERROR s) | blade alarm s | misfit s | smallest p: whiteness "
         "/ input | within 3 sigma | real-time factor |",

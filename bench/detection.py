@@ -74,12 +74,10 @@ from grstab.model import Airframe, AirframeMode  # noqa: E402
 from grstab.pipeline import MonitorConfig, MonitorPipeline, SampleBatch  # noqa: E402
 from grstab.presets import preset  # noqa: E402
 from grstab.scheduling import DataTimeExecutor  # noqa: E402
-from grstab.sensors import PRESETS, monitor_settings  # noqa: E402
+from grstab.sensors import PRESETS, coloured_sensors, monitor_settings  # noqa: E402
 from grstab.simulate import (DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, DEFAULT_NOISE_STD, RotorSimulator,  # noqa: E402
                              SpeedProfile, SpeedVariation)
 from grstab.systems.rotor import RotorSystem  # noqa: E402
-
-from coloured_noise import coloured_sensors  # noqa: E402
 
 RATES = (0.0005, 0.001, 0.0025, 0.005, 0.01, 0.02)  # relative per s: 0.05 to 2 %/s
 QUICK_RATES = (0.0005, 0.0025, 0.01, 0.02)

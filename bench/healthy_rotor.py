@@ -31,11 +31,11 @@ from machine import machine_info  # noqa: E402  (first: one BLAS thread)
 
 import numpy as np  # noqa: E402
 
-from coloured_noise import coloured_sensors  # noqa: E402
 from detection import AIRFRAME_MODE, rotor_of  # noqa: E402
 from grstab import floquet  # noqa: E402
 from grstab.margin import mu_margin  # noqa: E402
 from grstab.model import Airframe  # noqa: E402
+from grstab.sensors import coloured_sensors  # noqa: E402
 from grstab.simulate import DEFAULT_EXCITATION, DEFAULT_INITIAL_LAG_RAD, RotorSimulator  # noqa: E402
 from grstab.systems.rotor import RotorSystem  # noqa: E402
 

@@ -164,8 +164,12 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "a mu check is triggered when an identified deviation has moved by this many standard "
                   "deviations since the last check", 0.1, 100.0),
     ParameterSpec("margin_deviation_hold_s", 2.0, "s",
-                  "an identified blade deviation enters the mu check's rotor once beyond id_model_sigma for this "
-                  "long without a break (data time; at once on a blade the change detector found changed)", 0.0, 3600.0),
+                  "an identified blade deviation enters the mu check's rotor once beyond margin_deviation_sigma for "
+                  "this long without a break (data time; at once on a blade the change detector found changed)",
+                  0.0, 3600.0),
+    ParameterSpec("margin_deviation_sigma", 4.0, "-",
+                  "standard deviations an identified blade deviation must exceed to enter the mu checks and the "
+                  "first-order margins (and id_model_sigma: it must be in the identified model)", 0.0, 100.0),
     ParameterSpec("n_h", 30, "-", "lifting: sub-intervals per rotor period", 4, 400),
     ParameterSpec("discretization", "foh", "-", "lifting: discretisation of each sub-interval",
                   choices=DISCRETIZATIONS),
@@ -246,6 +250,7 @@ class MonitorConfig:
     margin_min_spacing_s: float = _default("margin_min_spacing_s")
     margin_event_sigma: float = _default("margin_event_sigma")
     margin_deviation_hold_s: float = _default("margin_deviation_hold_s")
+    margin_deviation_sigma: float = _default("margin_deviation_sigma")
     n_h: int = _default("n_h")
     discretization: str = _default("discretization")
     gap_s: float = _default("gap_s")
@@ -792,15 +797,27 @@ class MonitorPipeline:
         self._out.append(EventReport(stamp, "change", change.stamp, f"blade {blades}"))
 
     def _update_significance(self, stamp: float) -> None:
-        """Since when each blade's stiffness and damping deviation has been beyond ``id_model_sigma``
-        without a break (NaN: it is not now)."""
-        significant = np.stack(self._deviated(self.identified.rotor), axis=1)  # the identified rotor has them
+        """Since when each blade's stiffness and damping deviation has been beyond
+        ``margin_deviation_sigma`` (and in the identified rotor: beyond ``id_model_sigma``)
+        without a break (NaN: it is not now). The margins' gate is wider than the model's: the 2N
+        deviations are tested at every report and their estimates stay correlated for about a
+        window, so at 3 sigma a healthy rotor's estimates pass it somewhere several times an hour
+        (sanches2013 under coloured sensors, hunting and a hardening gear: a nominal damper read
+        -33 % +- 9 % for 5 s, and its stiffness margin 1.4 %: ERROR); at 4 sigma about once in
+        five hours (docs/detection.md)."""
+        found = self.identified
+        beyond = self.config.margin_deviation_sigma
+        strong = np.stack([np.abs(found.stiffness_deviation) > beyond * found.stiffness_std,
+                           (np.abs(found.damping_deviation) > beyond * found.damping_std)
+                           | (np.abs(found.chi_bar_deviation) > beyond * found.chi_bar_std)], axis=1)
+        significant = np.stack(self._deviated(found.rotor), axis=1) & strong  # the identified rotor has them
         since = self._significant_since
         self._significant_since = np.where(significant, np.where(np.isnan(since), stamp, since), np.nan)
 
     def _held(self, stamp: float) -> np.ndarray:
-        """Which blade deviations (N, 2: stiffness, damping) the margins take now: those significant
-        for ``margin_deviation_hold_s`` (or since a detected change). Under coloured noise one of a
+        """Which blade deviations (N, 2: stiffness, damping) the margins take now: those beyond
+        ``margin_deviation_sigma`` for ``margin_deviation_hold_s`` (or since a detected change,
+        :meth:`_update_significance`). Under coloured noise one of a
         rotor's eight estimates passes ``id_model_sigma`` for a second every minute or two: taken at
         once, such an excursion (a nominal blade's damper at -39 %) read a 9.4 % stiffness margin as
         4.0 % in a check (WARN), and a 13.6 % damping margin as 1.3 % to first order (ERROR)."""

@@ -197,7 +197,7 @@ def test_a_blade_deviation_enters_the_checks_once_it_has_held():
     for lo in range(0, len(batch), 100):
         pipe.ingest(batch.take(slice(lo, lo + 100)))
         idf = pipe.identified
-        if abs(idf.damping_deviation[0]) > config.id_model_sigma * idf.damping_std[0]:
+        if abs(idf.damping_deviation[0]) > config.margin_deviation_sigma * idf.damping_std[0]:
             since = since if math.isfinite(since) else float(batch.stamps[min(lo + 99, len(batch) - 1)])
         else:
             since = math.nan
@@ -215,6 +215,30 @@ def test_a_blade_deviation_enters_the_checks_once_it_has_held():
     assert pipe.margin_reasons["moved"] >= 1
     for stamp, held_since in starts[:first]:  # before: not yet held long enough (or not significant)
         assert not stamp - held_since >= config.margin_deviation_hold_s + 0.15, starts
+
+
+def test_a_deviation_below_the_margins_sigma_stays_out_of_the_checks():
+    """The same damper 50 % low, with the margins' gate ``margin_deviation_sigma`` set beyond what
+    16 s of data give it (while it is in the identified model at ``id_model_sigma``): no check's
+    rotor takes it; with the gate at the model's own 3 sigma the checks do."""
+    from test_pipeline import fake_result
+
+    batch = simulate(ROTOR.aged(damping_deviation=[-0.5, 0.0, 0.0, 0.0]), 16.0, seed=5)
+    taken = {}
+    for gate in (3.0, 100.0):
+        executor = FakeExecutor()
+        pipe = MonitorPipeline(ROTOR, MonitorConfig(margin_deviation_sigma=gate), margin_executor=executor)
+        in_model = False
+        for lo in range(0, len(batch), 100):
+            pipe.ingest(batch.take(slice(lo, lo + 100)))
+            in_model |= bool(pipe.identified.rotor.lag_damping[0] != ROTOR.lag_damping[0])
+            for future in executor.futures:
+                if not future.done():
+                    future.set_result([fake_result(0.2)] * len(executor.requests[0].sets))
+            pipe.poll()
+        assert in_model
+        taken[gate] = any(r.rotor.lag_damping[0] != ROTOR.lag_damping[0] for r in executor.requests)
+    assert taken == {3.0: True, 100.0: False}
 
 
 def test_the_first_order_margin_reads_only_the_held_deviations():
@@ -242,7 +266,7 @@ def test_the_first_order_margin_reads_only_the_held_deviations():
             completed += 1
         pipe.poll()
         idf = pipe.identified
-        if abs(idf.damping_deviation[0]) > config.id_model_sigma * idf.damping_std[0]:
+        if abs(idf.damping_deviation[0]) > config.margin_deviation_sigma * idf.damping_std[0]:
             since = since if math.isfinite(since) else pipe.data_time
         else:
             since = math.nan

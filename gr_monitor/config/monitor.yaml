@@ -36,6 +36,7 @@
     margin_min_spacing_s: 2.0
     margin_event_sigma: 4.0
     margin_deviation_hold_s: 2.0
+    margin_deviation_sigma: 4.0
     n_h: 30
     discretization: foh
     gap_s: 0.05
