@@ -10,7 +10,9 @@ healthy sanches2013 rotor, the simulator's default excitation, the monitor at it
 (``MonitorConfig()``), μ checks synchronous in data time, levels read once per second of data.
 Counted after the 12 s warm-up: alarm status-seconds (stability or blade WARN/ERROR), seconds the
 stability status reads the model misfit, and the share of converged reports whose every identified
-deviation lies within 3 of its published sigmas of the truth (0). ``--mismatch`` (the physics
+deviation lies within 3 of its published sigmas of the truth (0), and how often some deviation
+stays beyond 3 and 4 of the sigmas the margins' gate uses (``margin_deviation_sigma``) for 2 s.
+``--mismatch`` (the physics
 the monitor's model lacks, as in ``bench/detection.py``: an airframe mode, a hardening gear, turned
 gear axes) and ``--speed-hunting`` (a governor's hunting at 0.3 Hz) add the rest of issue 27's
 physics to the run: the blades stay healthy, so the truth stays 0.
@@ -55,6 +57,22 @@ def largest_z(found) -> float:
                      np.max(np.abs(found.damping_deviation) / found.damping_std_calibrated)))
 
 
+def largest_gate_z(found) -> float:
+    """The largest identified deviation over the sigma the margins' gate reads it against
+    (``margin_deviation_sigma``: the white-error allowance)."""
+    return float(max(np.max(np.abs(found.stiffness_deviation) / found.stiffness_std),
+                     np.max(np.abs(found.damping_deviation) / found.damping_std)))
+
+
+def excursions(z_per_s, beyond: float, hold_s: int) -> int:
+    """Stretches of at least ``hold_s`` consecutive seconds whose ``z`` is beyond ``beyond``."""
+    count, run = 0, 0
+    for z in z_per_s:
+        run = run + 1 if z > beyond else 0
+        count += run == hold_s
+    return count
+
+
 def run(seed: int, seconds: float, rotor_name: str = "sanches2013", sensors: str = "coloured", mismatch=(),
         speed_hunting: float = 0.0) -> dict:
     """One healthy run: alarm seconds, misfit seconds, the tests' smallest p-values, 3-sigma
@@ -82,7 +100,8 @@ def run(seed: int, seconds: float, rotor_name: str = "sanches2013", sensors: str
             smallest_p = [min(smallest_p[0], float(np.nanmin(fit.whiteness_p, initial=1.0))),
                           min(smallest_p[1], float(np.nanmin(fit.input_p, initial=1.0)))]
         rows.append((stamp, stability.level, max(st.level for st in blades), stability.message,
-                     largest_z(pipeline.identified), dict(stability.values).get("model_fit", "ok") != "ok"))
+                     largest_z(pipeline.identified), dict(stability.values).get("model_fit", "ok") != "ok",
+                     largest_gate_z(pipeline.identified)))
     judged = [r for r in rows if r[0] > WARM_UP_S]
     alarm = [r for r in judged if max(r[1], r[2]) in (diagnostics.WARN, diagnostics.ERROR)]
     return {"seed": seed, "rotor": rotor_name, "sensors": sensors, "seconds": seconds, "alarm_s": len(alarm),
@@ -91,6 +110,8 @@ def run(seed: int, seconds: float, rotor_name: str = "sanches2013", sensors: str
             "blade_alarm_s": sum(1 for r in judged if r[2] in (diagnostics.WARN, diagnostics.ERROR)),
             "misfit_s": sum(1 for r in judged if r[5]),
             "within_3_sigma": float(np.mean([r[4] <= 3.0 for r in judged])),
+            # the margins' gate: stretches of 2 s with some deviation beyond 3 / 4 sigma (margin_deviation_hold_s)
+            "excursions": [excursions([r[6] for r in judged], beyond, 2) for beyond in (3.0, 4.0)],
             "first_alarm": alarm[0][3] if alarm else "", "realtime_factor": seconds / monitor_s}
 
 
@@ -131,16 +152,21 @@ def main(argv=None) -> int:
         "reports whose every identified deviation lies within 3 published sigmas of the truth (0)." + physics,
         "",
         "| sensors | rotor | seed | s of data | alarm s (ERROR s) | blade alarm s | misfit s | smallest p: whiteness "
-        "/ input | within 3 sigma | real-time factor |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "/ input | within 3 sigma | 2 s beyond 3 / 4 sigma | real-time factor |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         lines.append(f"| {r['sensors']} | {r['rotor']} | {r['seed']} | {r['seconds']:g} | {r['alarm_s']} ({r['error_s']}) | "
                      f"{r['blade_alarm_s']} | {r['misfit_s']} | {r['min_whiteness_p']:.1e} / {r['min_input_p']:.1e} | "
-                     f"{r['within_3_sigma'] * 100:.0f} % | {r['realtime_factor']:.1f}x |")
+                     f"{r['within_3_sigma'] * 100:.0f} % | {r['excursions'][0]} / {r['excursions'][1]} | "
+                     f"{r['realtime_factor']:.1f}x |")
     total = sum(r["seconds"] - WARM_UP_S for r in results)
+    hours = total / 3600.0
     lines += ["", f"Misfit seconds in all {total:g} s judged: {sum(r['misfit_s'] for r in results)}; "
-              f"alarm seconds: {sum(r['alarm_s'] for r in results)}."]
+              f"alarm seconds: {sum(r['alarm_s'] for r in results)}. The margins' gate (`margin_deviation_sigma`, "
+              "held `margin_deviation_hold_s` = 2 s): stretches of at least 2 s with some identified deviation beyond "
+              f"3 sigma, {sum(r['excursions'][0] for r in results) / hours:.1f} per hour; beyond 4 sigma, "
+              f"{sum(r['excursions'][1] for r in results) / hours:.1f} per hour (all runs, {hours:.2f} h)."]
     lines += [""] + [f"- first alarm, {r['sensors']} sensors, {r['rotor']} seed {r['seed']}: {r['first_alarm']}"
                      for r in results if r["first_alarm"]]
     pathlib.Path(args.output).write_text("\n".join(lines) + "\n")
