@@ -115,8 +115,8 @@ GRID_POINTS = MODE_DIRECTIONS * MODE_FREQUENCIES * len(MODE_DAMPING_GRID)  # the
 GEAR_PARAMETERS = 6  # [dK_xx, dK_xy, dK_yy, dC_xx, dC_xy, dC_yy]: the symmetric gear matrices
 MIN_BLOCKS = 12  # blocks of data before the robust covariance means anything (2 per parameter)
 # the found mode's fits pooled over the order tests (ModeEvidence) forget with this time constant
-# (data s): an airframe mode moves with fuel and payload, over minutes to hours; a fit inconsistent
-# with the pool (a changed gear, another mode) starts it again at once
+# (data s): an airframe mode moves with fuel and payload, over minutes to hours; two successive fits
+# inconsistent with the pool and consistent with each other (a changed gear, another mode) start it again
 MODE_MEMORY_S = 300.0
 MODE_CONSISTENCY_RATE = 1e-3  # the chi-square test of a fit against the pool, its false-rejection probability
 
@@ -240,31 +240,46 @@ class ModeEvidence:
     information: np.ndarray
     stamp: float
     window_s: float
+    suspect: "ModeEvidence | None" = None  # the last fit inconsistent with this pool, held out
 
     def covariance(self) -> np.ndarray:
         return np.linalg.pinv(self.information)
+
+    def consistent(self, newer: "ModeEvidence", memory_s: float = MODE_MEMORY_S,
+                   consistency_rate: float = MODE_CONSISTENCY_RATE) -> bool:
+        """Whether ``newer`` agrees with this pool (its information decayed to ``newer``'s stamp):
+        the chi-square test of their difference (10 degrees of freedom) at ``consistency_rate``."""
+        dt = max(newer.stamp - self.stamp, 0.0)
+        difference = newer.parameters - self.parameters
+        difference[7] = math.remainder(difference[7], math.pi)  # the direction is an axis (mod pi)
+        spread = np.linalg.pinv(self.information * math.exp(-dt / memory_s)) + newer.covariance()
+        return float(difference @ np.linalg.pinv(spread) @ difference) <= stats.chi2.isf(consistency_rate, difference.size)
 
     def pooled(self, newer: "ModeEvidence", memory_s: float = MODE_MEMORY_S,
                consistency_rate: float = MODE_CONSISTENCY_RATE) -> "ModeEvidence":
         """This pool with ``newer`` added: this pool's information decays by ``exp(-dt / memory_s)``
         (``dt`` the data time between their stamps), ``newer``'s counts with the fraction of its
         window that is new data (``min(1, dt / window_s)``: the tests' stretches overlap, their
-        shared data counted once). ``newer`` alone when the two disagree (the chi-square test of
-        their difference, 10 degrees of freedom, rejects at ``consistency_rate``): a changed gear
-        or another mode is not averaged with the old one."""
+        shared data counted once). When the two disagree (:meth:`consistent`), a changed gear or
+        another mode is not averaged with the old one, and one test alone does not replace it: the
+        first such fit is held out as the pool's ``suspect`` (the pool stays as it was), and the
+        pool starts again from the next fit only when that one disagrees with the pool too and
+        agrees with the suspect (sanches2013 under all the physics: one 60 s test read the 3 Hz
+        mode at 2.82 Hz, damping ratio 0.18 +- 0.05, against a pool of 3.03 Hz, 0.048 +- 0.008,
+        and, taken alone, put the margin at 4.2 %: a WARN on a healthy rotor)."""
+        if not self.consistent(newer, memory_s, consistency_rate):
+            if self.suspect is not None and self.suspect.consistent(newer, memory_s, consistency_rate):
+                return dataclasses.replace(self.suspect.pooled(newer, memory_s, consistency_rate), suspect=None)
+            return dataclasses.replace(self, suspect=newer)
         dt = max(newer.stamp - self.stamp, 0.0)
         parameters = newer.parameters.copy()
         # the direction is an axis (mod pi): taken nearest the pool's
         parameters[7] = self.parameters[7] + math.remainder(parameters[7] - self.parameters[7], math.pi)
         old = self.information * math.exp(-dt / memory_s)
-        difference = parameters - self.parameters
-        spread = np.linalg.pinv(old) + newer.covariance()
-        if float(difference @ np.linalg.pinv(spread) @ difference) > stats.chi2.isf(consistency_rate, difference.size):
-            return newer
         new = newer.information * min(1.0, dt / newer.window_s) if newer.window_s > 0.0 else newer.information
         information = old + new
         mean = np.linalg.lstsq(information, old @ self.parameters + new @ parameters, rcond=None)[0]
-        return ModeEvidence(mean, information, newer.stamp, newer.window_s)
+        return ModeEvidence(mean, information, newer.stamp, newer.window_s)  # a consistent fit clears a suspect
 
 
 @dataclass(frozen=True)

@@ -264,12 +264,23 @@ def test_pooled_mode_evidence_is_the_precision_weighted_mean_with_forgetting():
         assert pool.stamp == 100.0 + dt
 
 
-def test_an_inconsistent_fit_starts_the_pool_again_and_the_direction_is_an_axis():
+def test_two_inconsistent_fits_start_the_pool_again_and_the_direction_is_an_axis():
+    """One fit inconsistent with the pool is held out (the pool stays); a second one that agrees
+    with it starts the pool again from the two; one that agrees with the pool instead clears it."""
     older = _evidence(PARAMETERS, STD, 100.0)
     other_mode = np.array(PARAMETERS)
     other_mode[8] = 6.0  # another mode: 60 sigma away in frequency
     newer = _evidence(other_mode, STD, 160.0)
-    assert older.pooled(newer) is newer
+    held = older.pooled(newer)
+    np.testing.assert_array_equal(held.parameters, older.parameters)
+    assert held.stamp == older.stamp and held.suspect is newer
+    again = held.pooled(_evidence(other_mode, STD, 220.0))
+    np.testing.assert_allclose(again.parameters, other_mode, rtol=1e-12)
+    assert again.suspect is None and again.stamp == 220.0
+    assert np.all(np.diag(again.covariance()) < np.array(STD) ** 2)  # both fits pooled
+    cleared = held.pooled(_evidence(PARAMETERS, STD, 220.0))
+    np.testing.assert_allclose(cleared.parameters, PARAMETERS, rtol=1e-12)
+    assert cleared.suspect is None
     # the same axis, read on the other side of pi: pooled, not averaged to pi/2 away
     near_zero = _evidence(PARAMETERS[:7] + [0.02, 3.0, 0.05], STD, 0.0)
     near_pi = _evidence(PARAMETERS[:7] + [math.pi - 0.02, 3.0, 0.05], STD, 60.0)
