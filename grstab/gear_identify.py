@@ -228,7 +228,8 @@ class ModeEvidence:
     """The found mode's H1 fits pooled over successive order tests: ``parameters`` (10,) ``[theta
     (6, the gear's, :func:`gear_regressors`), mass (kg), direction (rad), frequency (Hz), damping
     ratio]``, their ``information`` (10, 10) (the inverse covariance), ``stamp`` (s) the data time
-    of the newest test's last row and ``window_s`` (s) its span.
+    of the newest test's last row and ``window_s`` (s) its span; ``suspect``: a fit inconsistent
+    with the pool, held out until the next one says whether the mode or the gear changed (:meth:`pooled`).
 
     One test's mode is uncertain enough to move a weak rotor's margin by points (sanches2013 on a
     3 Hz mode: a damping ratio of 0.013 +- 0.015 against 0.05 and a gear 1.7 % stiffer along x on
