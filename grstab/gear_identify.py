@@ -71,7 +71,7 @@ inside the band, not at its edge. (The chi-square(4) of the four extra parameter
 is not the null distribution: ``a, f, zeta`` are not identified under H0, and on model data the
 grid's largest ``D`` reached 14-20 on 30 s, 5-17 on 60 s, where chi-square(4) puts its 1e-3 quantile
 at 18.5.) Once a mode is found, later tests also **confirm** it where the earlier tests' pool puts it: when
-the grid's ``D`` falls short, ``D`` at that one point (fixed by earlier data: chi-square(1), 15.1 at
+the grid's best fit is not found (``D`` short, the band's edge, a negative mass, a misfit), ``D`` at that one point (fixed by earlier data: chi-square(1), 15.1 at
 1e-4) decides, and the fit is refined from there (sanches2013's 3 Hz mode on 60 s stretches: the
 grid's ``D`` hovers about its 29.6, and a missed test had put the margin back on the gear alone).
 The refinement moves the estimate, not the decision; a refinement that ends at
@@ -671,9 +671,10 @@ class ModeTest:
             confirm_at: tuple[float, float, float] | None = None) -> ModeFit:
         """The order test (the grid's largest ``D`` against ``threshold``) and the goodness-of-fit
         test. ``confirm_at``: ``(direction rad, frequency Hz, damping ratio)`` of a mode found by
-        earlier tests (the pool's): where the grid's ``D`` falls short, ``D`` at that one point,
-        chi-square(1) under H0, against its ``false_rate`` quantile (15.1 at 1e-4) confirms the
-        mode is still there, and its fit is refined from that point."""
+        earlier tests (the pool's): where the grid's best fit is not found (its ``D`` falls short,
+        or it lies at the band's edge, has a negative mass or leaves the hub model misfitting),
+        ``D`` at that one point, chi-square(1) under H0, against its ``false_rate`` quantile (15.1
+        at 1e-4) confirms the mode is still there, and its fit is refined from that point."""
         fs_grid = np.geomspace(*MODE_BAND_HZ, MODE_FREQUENCIES)
         directions = np.arange(MODE_DIRECTIONS) * math.pi / MODE_DIRECTIONS
         best, best_j = None, math.inf
@@ -688,18 +689,28 @@ class ModeTest:
                 k = int(np.argmin(j))
                 if j[k] < best_j:
                     best, best_j = (directions[k], math.log(f), zeta), float(j[k])
-        statistic = self.j0 - best_j  # the decision is the grid's (the Bonferroni bound holds for it)
-        confirmed = False
-        if statistic <= threshold and confirm_at is not None:
-            # a mode the pool holds, tested where the pool puts it: one point fixed by earlier
-            # data, so chi-square(1) at false_rate, not the grid's Bonferroni bound (sanches2013's
-            # 3 Hz mode on 60 s stretches: the grid's D hovers around its 29.6, and a test that
-            # misses it had put the margin back on the gear alone, which then misfitted)
-            pooled = (confirm_at[0], math.log(confirm_at[1]), confirm_at[2])
-            pooled_j = self._criterion(pooled)
-            if math.isfinite(pooled_j) and self.j0 - pooled_j > stats.chi2.isf(false_rate, 1):
-                best, best_j, confirmed = pooled, pooled_j, True
-                threshold, statistic = float(stats.chi2.isf(false_rate, 1)), self.j0 - pooled_j
+        # the decision is the grid's (the Bonferroni bound holds for it)
+        fit = self._outcome(best, best_j, threshold, span, false_rate, model_sigma, fs_grid)
+        if fit.found or confirm_at is None:
+            return fit
+        # a mode the pool holds, tested where the pool puts it: one point fixed by earlier data, so
+        # chi-square(1) at false_rate, not the grid's Bonferroni bound (sanches2013's 3 Hz mode on
+        # 60 s stretches: the grid's D read 25-66 against 29.6, and once its best fit sat at 13.8 Hz,
+        # the band's edge; a test that missed the mode had put the margin back on the gear alone)
+        pooled = (confirm_at[0], math.log(confirm_at[1]), confirm_at[2])
+        pooled_j = self._criterion(pooled)
+        confirm_threshold = float(stats.chi2.isf(false_rate, 1))
+        if not (math.isfinite(pooled_j) and self.j0 - pooled_j > confirm_threshold):
+            return fit
+        confirmed = self._outcome(pooled, pooled_j, confirm_threshold, span, false_rate, model_sigma, fs_grid)
+        return dataclasses.replace(confirmed, confirmed=True) if confirmed.found else fit
+
+    def _outcome(self, best, best_j, threshold, span, false_rate, model_sigma, fs_grid) -> ModeFit:
+        """The test's outcome from its best point ``best`` ``(direction, log frequency, damping
+        ratio)`` with criterion ``best_j``: the fit refined from there, the decision (``D = J0 -
+        best_j`` against ``threshold``, a positive mass, a frequency off the band's edge, a hub
+        model that fits) and the goodness of fit."""
+        statistic = self.j0 - best_j
         refined = optimize.minimize(self._criterion, np.array(best), method="Nelder-Mead",
                                     options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 400})
         # a refinement down to the damping floor is not trusted (noise in the moments drives a
@@ -729,7 +740,7 @@ class ModeTest:
                                   f"{fit_threshold(dof):.4g} (chi-square({dof:g}) at {false_rate:g})")
         evidence = ModeEvidence(np.concatenate([theta, [direction, frequency, zeta]]), information, self.stamp, span)
         return ModeFit(found, statistic, threshold, window_s=span, reason=reason, fits=bool(fits), fit_statistic=j,
-                       fit_threshold=fit_threshold(dof), misfit=misfit, confirmed=confirmed and found).with_evidence(
+                       fit_threshold=fit_threshold(dof), misfit=misfit).with_evidence(
             evidence, self.hub_stiffness, self.hub_damping, model_sigma)
 
     def _information(self, nonlinear, theta) -> np.ndarray:
