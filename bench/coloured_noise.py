@@ -51,17 +51,13 @@ SENSORS = {"coloured": coloured_sensors, "ideal": lambda: PRESETS["ideal"].with_
 """The sensors of a run: the issue's coloured ones, and the simulator's default white noise for comparison."""
 
 
-def largest_z(found) -> float:
-    """The largest identified deviation over its published sigma (the truth is 0)."""
-    return float(max(np.max(np.abs(found.stiffness_deviation) / found.stiffness_std_calibrated),
-                     np.max(np.abs(found.damping_deviation) / found.damping_std_calibrated)))
-
-
-def largest_gate_z(found) -> float:
-    """The largest identified deviation over the sigma the margins' gate reads it against
-    (``margin_deviation_sigma``: the white-error allowance)."""
-    return float(max(np.max(np.abs(found.stiffness_deviation) / found.stiffness_std),
-                     np.max(np.abs(found.damping_deviation) / found.damping_std)))
+def largest_z(found, calibrated: bool = True) -> float:
+    """The largest identified deviation over its sigma (the truth is 0): the published one
+    (``calibrated``), or the white-error allowance the margins' gate (``margin_deviation_sigma``)
+    reads it against."""
+    suffix = "_calibrated" if calibrated else ""
+    return float(max(np.max(np.abs(found.stiffness_deviation) / getattr(found, "stiffness_std" + suffix)),
+                     np.max(np.abs(found.damping_deviation) / getattr(found, "damping_std" + suffix))))
 
 
 def excursions(z_per_s, beyond: float, hold_s: int) -> int:
@@ -101,7 +97,7 @@ def run(seed: int, seconds: float, rotor_name: str = "sanches2013", sensors: str
                           min(smallest_p[1], float(np.nanmin(fit.input_p, initial=1.0)))]
         rows.append((stamp, stability.level, max(st.level for st in blades), stability.message,
                      largest_z(pipeline.identified), dict(stability.values).get("model_fit", "ok") != "ok",
-                     largest_gate_z(pipeline.identified)))
+                     largest_z(pipeline.identified, calibrated=False)))
     judged = [r for r in rows if r[0] > WARM_UP_S]
     alarm = [r for r in judged if max(r[1], r[2]) in (diagnostics.WARN, diagnostics.ERROR)]
     return {"seed": seed, "rotor": rotor_name, "sensors": sensors, "seconds": seconds, "alarm_s": len(alarm),

@@ -246,6 +246,12 @@ class ModeEvidence:
     def covariance(self) -> np.ndarray:
         return np.linalg.pinv(self.information)
 
+    @property
+    def location(self) -> tuple[float, float, float]:
+        """The pooled mode's ``(direction rad, frequency Hz, damping ratio)``: where a later order
+        test confirms it (:meth:`ModeTest.run`)."""
+        return tuple(float(v) for v in self.parameters[GEAR_PARAMETERS + 1:])
+
     def consistent(self, newer: "ModeEvidence", memory_s: float = MODE_MEMORY_S,
                    consistency_rate: float = MODE_CONSISTENCY_RATE) -> bool:
         """Whether ``newer`` agrees with this pool (its information decayed to ``newer``'s stamp):
@@ -270,7 +276,7 @@ class ModeEvidence:
         and, taken alone, put the margin at 4.2 %: a WARN on a healthy rotor)."""
         if not self.consistent(newer, memory_s, consistency_rate):
             if self.suspect is not None and self.suspect.consistent(newer, memory_s, consistency_rate):
-                return dataclasses.replace(self.suspect.pooled(newer, memory_s, consistency_rate), suspect=None)
+                return self.suspect.pooled(newer, memory_s, consistency_rate)  # a fresh pool: no suspect
             return dataclasses.replace(self, suspect=newer)
         dt = max(newer.stamp - self.stamp, 0.0)
         parameters = newer.parameters.copy()
@@ -574,7 +580,7 @@ class ModeTestInput:
             pool = previous.evidence if previous is not None else None
             fit = ModeTest(self.rows, self.rate_hz, self.delay, self.hub_stiffness, self.hub_damping).run(
                 threshold, span, self.false_rate, self.model_sigma,
-                confirm_at=None if pool is None else tuple(pool.parameters[GEAR_PARAMETERS + 1:]))
+                confirm_at=None if pool is None else pool.location)
         return dataclasses.replace(fit.pooled_with(previous), hub_stiffness=self.hub_stiffness, hub_damping=self.hub_damping)
 
 
